@@ -271,7 +271,7 @@ def MakeBaselineDiagram(scenario: Scenario, kind: str):
     connect(loop.path_source.GetOutputPort("p_ref_dot"), controller.GetInputPort("p_ref_dot"))
     connect(loop.sensor_hold.GetOutputPort("q"), controller.GetInputPort("q"))
     connect(loop.sensor_hold.GetOutputPort("qdot"), controller.GetInputPort("qdot"))
-    connect(controller.GetOutputPort("qdot_d"), loop.joint_controller.GetInputPort("qdot_d"))
+    connect(controller.GetOutputPort("qdot_d"), loop.qdot_d_input())
     T = scenario.simulation.algorithm_period
     loggers = {
         "controller": LogVectorOutput(controller.GetOutputPort("signals"), builder, publish_period=T),
@@ -284,7 +284,7 @@ def MakeBaselineDiagram(scenario: Scenario, kind: str):
 def SimulateBaseline(scenario: Scenario, kind: str) -> BaselineResult:
     """Runs a baseline through the scenario, as ``simulate`` runs the sliding-mode scheme."""
     diagram, loop, controller, kinematics, loggers = MakeBaselineDiagram(scenario, kind)
-    context, wall_time = RunToLambdaEnd(diagram, loop.plant, loop.robot, loop.path_source, scenario)
+    context, wall_time = RunToLambdaEnd(diagram, loop, scenario)
     logs = {name: logger.FindLog(context) for name, logger in loggers.items()}
     t = logs["controller"].sample_times().copy()
     signals = controller.signal_layout.unpack(logs["controller"].data().T.copy())

@@ -26,6 +26,7 @@ from sm_drake.baselines import MakeBaselineDiagram, QpResolvedRate, SimulateBase
 from sm_drake.constraints import JointLimits, PointPlanes, ToolCone, WorkspacePlanes
 from sm_drake.diagram import MakeTrackingDiagram
 from sm_drake.kinematics import RobotKinematics
+from sm_drake.plan import MakePlan
 from sm_drake.redundancy_resolution import RedundancyResolution
 from sm_drake.scenario import LoadScenario, Scenario
 from sm_drake.simulate import SimulationResult, simulate
@@ -273,7 +274,7 @@ def RunBenchmarks(quick: bool = False) -> dict:
 
     # Whole runs, side by side: no log, MCAP log, the QP and the differential IK baselines.
     runs = 1 if quick else 3
-    walls = {"no log": [], "MCAP log": []}
+    walls = {"no log": [], "MCAP log": [], "offline": [], "offline plan": []}
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "bench.mcap"
         for _ in range(runs):
@@ -281,8 +282,12 @@ def RunBenchmarks(quick: bool = False) -> dict:
             walls["no log"].append(plain.wall_time)
             logged = simulate(scenario, log_path=log, overwrite=True)
             walls["MCAP log"].append(logged.wall_time)
+            walls["offline"].append(simulate(scenario, offline=True).wall_time)
+            _, planned = MakePlan(scenario, out=Path(tmp) / "plan.mcap", overwrite=True)
+            walls["offline plan"].append(planned.wall_time)
         log_size = log.stat().st_size
     sim_time = plain.simulated_time
+    wall = {name: statistics.median(values) for name, values in walls.items()}
     report["run"] = {
         "simulated_s": sim_time,
         "ticks": len(plain.t),
@@ -292,6 +297,12 @@ def RunBenchmarks(quick: bool = False) -> dict:
         "real_time_factor_mcap_log": sim_time / statistics.median(walls["MCAP log"]),
         "log_overhead": statistics.median(walls["MCAP log"]) / statistics.median(walls["no log"]) - 1,
         "log_mb_per_simulated_s": log_size / 1e6 / sim_time,
+        # Offline (Section 6's integrator robot, no plant), the same scenario: no log, and
+        # sm-drake plan's file (the MCAP log with /plan).
+        "wall_offline_s": wall["offline"],
+        "wall_offline_plan_s": wall["offline plan"],
+        "offline_speedup_no_log": wall["no log"] / wall["offline"],
+        "offline_speedup_logged": wall["MCAP log"] / wall["offline plan"],
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }
 
@@ -382,6 +393,9 @@ def Markdown(report: dict) -> str:
         f"| real-time factor, no log / MCAP log | {r['real_time_factor_no_log']:.2f} / "
         f"{r['real_time_factor_mcap_log']:.2f} (target: 5 with the log) |",
         f"| logging overhead | {100 * r['log_overhead']:.0f} % (target: under 30 %) |",
+        f"| offline (integrator robot, no plant), no log / plan file | {r['wall_offline_s']:.2f} s / "
+        f"{r['wall_offline_plan_s']:.2f} s: {r['offline_speedup_no_log']:.2f}x / "
+        f"{r['offline_speedup_logged']:.2f}x faster than online |",
         f"| one control tick (every block, no plant), SM / QP | {c['sm']['median_us']:.0f} µs / "
         f"{c['qp']['median_us']:.0f} µs, ratio {c['ratio']:.2f} (target: 0.2 or less) |",
         f"| log size | {r['log_mb_per_simulated_s']:.2f} MB per simulated second |",

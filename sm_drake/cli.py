@@ -26,6 +26,7 @@ from sm_drake.models import (
     MakePlant,
     ModelError,
 )
+from sm_drake.plan import PlanError
 from sm_drake.scenario import (
     DEFAULT_SCENARIO,
     DumpScenario,
@@ -39,6 +40,7 @@ EXIT_USAGE = 2  # bad input: nothing was run
 EXIT_INCOMPLETE = 1  # the run ended before lambda reached its end
 EXIT_FAULT = 3  # the run was stopped by a fault (a non-finite value); its log is valid
 EXIT_TRAPPED = 4  # lambda stood still with constraints active (Section 6's trap); its log is valid
+EXIT_PLAN_FAILED = 5  # sm-drake plan: the plan was written but failed its check
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -116,6 +118,46 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="print the scenario as resolved (file and overrides) and exit",
     )
+    run.add_argument(
+        "--plan",
+        metavar="FILE",
+        help="hybrid execution (Section 6): check this plan of sm-drake plan (.mcap or .csv) against "
+        "the scenario, run online with the plan as reference, and compare them",
+    )
+    run.add_argument(
+        "--open-loop",
+        action="store_true",
+        help="with --plan: send the plan's joint velocities to the joint controller with no scheme "
+        "in the loop (as a robot controller replaying it), and compare",
+    )
+    plan = commands.add_parser(
+        "plan",
+        help="offline execution (Section 6): make a joint-velocity plan against an integrator robot",
+        description=(
+            "Runs the scheme against a kinematic model of the robot (an integrator, q_dot = qdot_d; "
+            "no dynamics) and writes the joint-velocity plan {qdot_d0, qdot_d1, ...} at the 5 ms "
+            "command period with the positions it implies: an MCAP file (the offline run's log plus "
+            "a /plan channel) and optionally a CSV. Checks it: task completed, no constraint "
+            "violated, no trap. Exits 0 when the plan passed its check, 5 when it was written but "
+            "failed it, 2 on bad input, 3 on a fault, 4 when trapped. Execute it with "
+            "sm-drake run --plan FILE."
+        ),
+        epilog=f"packaged scenarios: {', '.join(available_scenarios())}",
+    )
+    plan.add_argument("--scenario", default=DEFAULT_SCENARIO, metavar="NAME|PATH")
+    plan.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario field (repeatable), as for run",
+    )
+    plan.add_argument(
+        "--out", metavar="FILE", help="the plan (default: logs/<scenario name>.plan.mcap); see docs/log.md"
+    )
+    plan.add_argument("--csv", metavar="FILE", help="also write the plan as CSV (t, q_i, qdot_d_i)")
+    plan.add_argument("--overwrite", action="store_true", help="replace the plan files if they exist")
     figures = commands.add_parser(
         "figures",
         help="draw the paper's Figs. 5-12 from a run's MCAP log",
@@ -184,6 +226,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
         if args.command == "run":
             return _run(args)
+        if args.command == "plan":
+            return _plan(args)
         if args.command == "repair":
             return _repair(args)
         if args.command == "figures":
@@ -192,7 +236,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _bench(args)
         if args.command == "montecarlo":
             return _montecarlo(args)
-    except (ModelError, ScenarioError, LogExistsError, RepairError, LogReadError) as error:
+    except (ModelError, ScenarioError, LogExistsError, RepairError, LogReadError, PlanError) as error:
         print(f"sm-drake: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     except TrappedError as error:
@@ -296,6 +340,80 @@ def _repair(args) -> int:
     return 0
 
 
+def _plan(args) -> int:
+    from sm_drake.plan import MakePlan, RemedyHint
+    from sm_drake.summary import summarize
+
+    scenario = LoadScenario(args.scenario, args.overrides)
+    out = Path(args.out or Path("logs") / f"{scenario.name}.plan.mcap")
+    progress = _Progress(scenario.path.lambda_start, scenario.path.lambda_end)
+    with _StopOnSignal() as stop:
+
+        def report(t, lam):
+            stop.check()
+            progress(t, lam)
+
+        try:
+            plan, result = MakePlan(
+                scenario, out=out, csv_path=args.csv, overwrite=args.overwrite, progress=report
+            )
+        finally:
+            progress.close()
+    print(summarize(result).format("sm-drake plan (offline)"))
+    print(plan.format())
+    print(f"  plan: {out}" + (f" and {args.csv}" if args.csv else ""))
+    if not plan.passed:
+        failures = "; ".join(plan.failures())
+        print(f"sm-drake: the plan failed its check: {failures}{RemedyHint(plan)}", file=sys.stderr)
+        return EXIT_PLAN_FAILED
+    return 0
+
+
+def _run_plan(args, scenario, log_path) -> int:
+    """run --plan FILE [--open-loop]."""
+    from sm_drake.plan import ExecuteHybrid, LoadPlan, ReplayOpenLoop
+    from sm_drake.summary import summarize
+
+    plan = LoadPlan(args.plan)
+    with _StopOnSignal() as stop:
+        if args.open_loop:
+            progress = _Progress(0.0, float(plan.t[-1]))
+
+            def report(t, end):
+                stop.check()
+                progress(t, t)
+
+            try:
+                replay = ReplayOpenLoop(
+                    plan, scenario, log_path=log_path, overwrite=args.overwrite, progress=report
+                )
+            finally:
+                progress.close()
+            print(f"sm-drake run --open-loop: {scenario.name}, plan {plan.source}")
+            print(replay.comparison.format())
+            print(f"  wall time {replay.wall_time:.2f} s")
+            if log_path is not None:
+                print(f"  log: {log_path}")
+            return 0
+        progress = _Progress(scenario.path.lambda_start, scenario.path.lambda_end)
+
+        def report(t, lam):
+            stop.check()
+            progress(t, lam)
+
+        try:
+            result, comparison = ExecuteHybrid(
+                plan, scenario, log_path=log_path, overwrite=args.overwrite, progress=report
+            )
+        finally:
+            progress.close()
+    print(summarize(result).format("sm-drake run --plan (hybrid)"))
+    print(comparison.format())
+    if log_path is not None:
+        print(f"  log: {log_path}")
+    return 0 if result.completed else EXIT_INCOMPLETE
+
+
 def _run(args) -> int:
     from sm_drake.simulate import simulate
     from sm_drake.summary import summarize
@@ -305,6 +423,12 @@ def _run(args) -> int:
         print(DumpScenario(scenario), end="")
         return 0
     log_path = None if args.no_log else Path(args.out or Path("logs") / f"{scenario.name}.mcap")
+    if args.open_loop and not args.plan:
+        raise ScenarioError("--open-loop replays a plan: give it with --plan FILE")
+    if args.plan:
+        if args.meshcat or args.html:
+            raise ScenarioError("--meshcat and --html draw online runs; leave them out with --plan")
+        return _run_plan(args, scenario, log_path)
     html = Path(args.html) if args.html else None
     if html is not None:
         CheckLogPath(html, overwrite=args.overwrite)

@@ -8,7 +8,9 @@ whole thing with Drake's ``VectorLogSink`` on every block's ``signals`` port
 and on the plant's state, logging every tick, and optionally the MCAP sinks
 (signals, /tf, /scene) and Meshcat. ``AddRobotLoop`` is the part every
 controller shares (plant, path source, sensors, joint controller); the QP
-baselines of ``sm_drake.baselines`` use it too.
+baselines of ``sm_drake.baselines`` use it too. With ``offline=True`` the
+plant and the joint controller give way to Section 6's integrator robot
+(``sm_drake.kinematic_robot``): the offline execution that makes a plan.
 
 Data flow of one tick (all blocks at T = 0.5 ms unless noted)::
 
@@ -28,7 +30,7 @@ from dataclasses import dataclass
 
 import foxglove
 import numpy as np
-from pydrake.geometry import Box, Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Rgba
+from pydrake.geometry import Box, Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Rgba, SceneGraph
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import Diagram, DiagramBuilder
@@ -51,6 +53,7 @@ from sm_drake.foxglove_scene import (
 )
 from sm_drake.joint_controller import JointController
 from sm_drake.kinematic_controller import KinematicController
+from sm_drake.kinematic_robot import KinematicRobot
 from sm_drake.kinematics import RobotKinematics
 from sm_drake.mcap_log import McapLogger, robot_layout
 from sm_drake.models import AddModel, MakePlant
@@ -60,6 +63,7 @@ from sm_drake.redundancy_resolution import RedundancyResolution
 from sm_drake.scenario import (
     Canvas,
     JointRange,
+    PerturbationConfig,
     Plane,
     PointPlane,
     Scenario,
@@ -77,6 +81,7 @@ BLOCKS = (
     "kinematic_controller",
     "redundancy_resolution",
     "joint_controller",
+    "kinematic_robot",
     "sensor_hold",
     "spray_gun",
 )
@@ -96,16 +101,24 @@ class TrackingHandles:
     path_conditioning: PathConditioning
     kinematic_controller: KinematicController
     redundancy_resolution: RedundancyResolution
-    joint_controller: JointController
+    joint_controller: JointController | None  # online: the velocity loop on the plant
+    kinematic_robot: KinematicRobot | None  # offline: the integrator that replaces plant and loop
     sensor_hold: SensorHold
     spray_gun: SprayGun
+    loop: RobotLoop
     loggers: dict[str, VectorLogSink] | None = None  # block name (and "robot") -> its log
     meshcat: MeshcatVisualizer | None = None
     mcap: McapLogger | None = None  # the MCAP sink, when the run is logged
 
+    @property
+    def offline(self) -> bool:
+        """True when the robot is the integrator of Section 6 (no dynamics)."""
+        return self.kinematic_robot is not None
+
     def blocks(self) -> dict[str, object]:
-        """Block name -> system, in the order of Fig. 1's data flow."""
-        return {name: getattr(self, name) for name in BLOCKS}
+        """Block name -> system, in the order of Fig. 1's data flow (the robot's stand-in included)."""
+        blocks = {name: getattr(self, name) for name in BLOCKS}
+        return {name: block for name, block in blocks.items() if block is not None}
 
     def constraint_names(self) -> dict[str, tuple[str, ...]]:
         """Block name -> its constraints' names, in the order of its sigma/phi/active arrays."""
@@ -179,7 +192,12 @@ def MakeSpeedConstraints(scenario: Scenario, num_velocities: int) -> list:
 
 @dataclass
 class RobotLoop:
-    """What every controller of the robot shares: the plant, the path, the sensors, the joint controller."""
+    """What every controller of the robot shares: the robot, the path, the sensors.
+
+    Online, the robot is the simulated plant driven by the joint controller;
+    offline (Section 6), it is the integrator ``kinematic_robot`` and ``plant``
+    is a model of the robot that is only drawn (it is not in the diagram).
+    """
 
     plant: MultibodyPlant
     robot: ModelInstanceIndex
@@ -188,39 +206,73 @@ class RobotLoop:
     control_robot: ModelInstanceIndex
     path_source: PathSource
     sensor_hold: SensorHold
-    joint_controller: JointController
+    joint_controller: JointController | None
+    kinematic_robot: KinematicRobot | None = None
+
+    def state_port(self):
+        """The robot's true state [q; qdot]."""
+        if self.kinematic_robot is not None:
+            return self.kinematic_robot.GetOutputPort("state")
+        return self.plant.get_state_output_port(self.robot)
+
+    def body_poses_port(self):
+        """Every body's pose in the world, indexed by BodyIndex of ``plant``."""
+        if self.kinematic_robot is not None:
+            return self.kinematic_robot.GetOutputPort("body_poses")
+        return self.plant.get_body_poses_output_port()
+
+    def qdot_d_input(self):
+        """Where the controller's desired joint velocities go."""
+        if self.kinematic_robot is not None:
+            return self.kinematic_robot.GetInputPort("qdot_d")
+        return self.joint_controller.GetInputPort("qdot_d")
+
+    def SetInitialState(self, root_context, q, qdot) -> None:
+        """Sets the robot's state in the simulator's ``root_context``."""
+        if self.kinematic_robot is not None:
+            robot = self.kinematic_robot
+            robot.SetState(robot.GetMyMutableContextFromRoot(root_context), q, qdot)
+            return
+        plant_context = self.plant.GetMyMutableContextFromRoot(root_context)
+        self.plant.SetPositions(plant_context, self.robot, np.asarray(q, dtype=float))
+        self.plant.SetVelocities(plant_context, self.robot, np.asarray(qdot, dtype=float))
+
+    def State(self, root_context) -> np.ndarray:
+        """The robot's state [q; qdot] in ``root_context``."""
+        return self.state_port().Eval(self.state_port().get_system().GetMyContextFromRoot(root_context))
 
 
-def AddRobotLoop(builder: DiagramBuilder, scenario: Scenario) -> RobotLoop:
-    """Adds the simulated robot, the path source, the 5 ms sensors and joint controller, wired.
+def AddRobotLoop(builder: DiagramBuilder, scenario: Scenario, *, offline: bool = False) -> RobotLoop:
+    """Adds the robot, the path source and the 5 ms sensors, wired.
 
-    Left open: the path source's ``lambda_dot`` input and the joint
-    controller's ``qdot_d`` input, for the controller in between.
-    The simulated plant is continuous (time_step = 0); the controller uses its
-    own copy of the robot model for kinematics and inverse dynamics.
+    Online (the default), the robot is the simulated plant, continuous
+    (time_step = 0), under the 5 ms joint controller; the controller uses its
+    own copy of the robot model for kinematics and inverse dynamics. Offline,
+    the robot is the integrator of Section 6 (:class:`KinematicRobot`), the
+    sensors are exact and ``scenario.perturbation`` is ignored: it describes
+    the real robot, which a plan cannot know.
+
+    Left open: the path source's ``lambda_dot`` input and
+    ``loop.qdot_d_input()``, for the controller in between.
     """
     T = scenario.simulation.algorithm_period
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
-    plant.set_name("plant")
-    robot = AddModel(plant, scenario.robot.model)
-    plant.Finalize()
-    nq, nv = plant.num_positions(robot), plant.num_velocities(robot)
-    control_plant, control_robot = MakePlant(scenario.robot.model)
     path, jc, perturbation = scenario.path, scenario.joint_controller, scenario.perturbation
+    if offline:
+        scene_graph = SceneGraph()  # holds the drawn model's geometry; not in the diagram
+        plant = MultibodyPlant(time_step=0.0)
+        plant.RegisterAsSourceForSceneGraph(scene_graph)
+        robot = AddModel(plant, scenario.robot.model)
+        plant.Finalize()
+        perturbation = PerturbationConfig()
+        control_plant, control_robot = MakePlant(scenario.robot.model)
+    else:
+        plant, robot, scene_graph, joints = AddPlantAndJointController(builder, scenario)
+        control_plant, control_robot = joints.plant, joints.instance
+    nq, nv = plant.num_positions(robot), plant.num_velocities(robot)
     flower = FlowerPath(path.centre, path.radius, path.frequency, path.phase)
     path_source = builder.AddNamedSystem(
         "path_source",
         PathSource(flower, lambda_start=path.lambda_start, lambda_end=path.lambda_end, period=T),
-    )
-    joints = builder.AddNamedSystem(
-        "joint_controller",
-        JointController(
-            control_plant,
-            control_robot,
-            K_dj=jc.K_dj * (1.0 + perturbation.gain_error),
-            period=jc.period,
-            mass_scales=perturbation.mass_scales,
-        ),
     )
     sensors = builder.AddNamedSystem(
         "sensor_hold",
@@ -234,16 +286,55 @@ def AddRobotLoop(builder: DiagramBuilder, scenario: Scenario) -> RobotLoop:
             seed=perturbation.seed,
         ),
     )
+    loop = RobotLoop(plant, robot, scene_graph, control_plant, control_robot, path_source, sensors, None)
+    if offline:
+        loop.kinematic_robot = builder.AddNamedSystem(
+            "kinematic_robot", KinematicRobot(plant, robot, period=jc.period, q0=scenario.robot.q0)
+        )
+    else:
+        loop.joint_controller = joints
+    builder.Connect(loop.state_port(), sensors.GetInputPort("state"))
+    return loop
+
+
+def AddPlantAndJointController(builder: DiagramBuilder, scenario: Scenario):
+    """Adds the simulated robot (continuous plant and SceneGraph) under its 5 ms joint controller.
+
+    The joint controller has its own model of the robot (``joint_controller.plant``),
+    off by ``scenario.perturbation``. Left open: its ``qdot_d`` input.
+    Returns (plant, robot instance, scene_graph, joint_controller).
+    """
+    jc, perturbation = scenario.joint_controller, scenario.perturbation
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    plant.set_name("plant")
+    robot = AddModel(plant, scenario.robot.model)
+    plant.Finalize()
+    control_plant, control_robot = MakePlant(scenario.robot.model)
+    joints = builder.AddNamedSystem(
+        "joint_controller",
+        JointController(
+            control_plant,
+            control_robot,
+            K_dj=jc.K_dj * (1.0 + perturbation.gain_error),
+            period=jc.period,
+            mass_scales=perturbation.mass_scales,
+        ),
+    )
     builder.Connect(plant.get_state_output_port(robot), joints.GetInputPort("state"))
-    builder.Connect(plant.get_state_output_port(robot), sensors.GetInputPort("state"))
     builder.Connect(joints.GetOutputPort("tau"), plant.get_actuation_input_port(robot))
-    return RobotLoop(plant, robot, scene_graph, control_plant, control_robot, path_source, sensors, joints)
+    return plant, robot, scene_graph, joints
 
 
-def AddTrackingControl(builder: DiagramBuilder, scenario: Scenario) -> TrackingHandles:
-    """Adds the robot and every block of Fig. 1 to ``builder``, wired as in Fig. 1."""
+def AddTrackingControl(
+    builder: DiagramBuilder, scenario: Scenario, *, offline: bool = False
+) -> TrackingHandles:
+    """Adds the robot and every block of Fig. 1 to ``builder``, wired as in Fig. 1.
+
+    ``offline``: the robot is Section 6's integrator instead of the plant and
+    its joint controller (see :func:`AddRobotLoop`).
+    """
     T = scenario.simulation.algorithm_period
-    loop = AddRobotLoop(builder, scenario)
+    loop = AddRobotLoop(builder, scenario, offline=offline)
     plant, robot, control_plant, control_robot = (
         loop.plant,
         loop.robot,
@@ -260,7 +351,7 @@ def AddTrackingControl(builder: DiagramBuilder, scenario: Scenario) -> TrackingH
         scenario.kinematic_controller,
         scenario.redundancy_resolution,
     )
-    path_source, joints, sensors = loop.path_source, loop.joint_controller, loop.sensor_hold
+    path_source, sensors = loop.path_source, loop.sensor_hold
 
     def add(name, system):
         system.set_name(name)
@@ -333,7 +424,7 @@ def AddTrackingControl(builder: DiagramBuilder, scenario: Scenario) -> TrackingH
     connect(sensors.GetOutputPort("qdot"), redundancy.GetInputPort("qdot"))
     connect(controller.GetOutputPort("p_dot_d"), speed.GetInputPort("p_dot_d"))
     connect(redundancy.GetOutputPort("qdot_d"), speed.GetInputPort("qdot_d"))
-    connect(redundancy.GetOutputPort("qdot_d" + suffix), joints.GetInputPort("qdot_d"))
+    connect(redundancy.GetOutputPort("qdot_d" + suffix), loop.qdot_d_input())
 
     return TrackingHandles(
         plant=plant,
@@ -346,9 +437,11 @@ def AddTrackingControl(builder: DiagramBuilder, scenario: Scenario) -> TrackingH
         path_conditioning=conditioning,
         kinematic_controller=controller,
         redundancy_resolution=redundancy,
-        joint_controller=joints,
+        joint_controller=loop.joint_controller,
+        kinematic_robot=loop.kinematic_robot,
         sensor_hold=sensors,
         spray_gun=gun,
+        loop=loop,
     )
 
 
@@ -382,7 +475,7 @@ def AddSceneLogger(builder, scenario: Scenario, handles: TrackingHandles, contex
             ),
         ),
     )
-    builder.Connect(plant.get_body_poses_output_port(), scene.GetInputPort("body_poses"))
+    builder.Connect(handles.loop.body_poses_port(), scene.GetInputPort("body_poses"))
     builder.Connect(handles.path_conditioning.GetOutputPort("p_ref_star"), scene.GetInputPort("p_ref_star"))
     builder.Connect(handles.spray_gun.GetOutputPort("on"), scene.GetInputPort("gun_on"))
     return scene
@@ -416,6 +509,7 @@ def MakeTrackingDiagram(
     *,
     mcap_context: foxglove.Context | None = None,
     meshcat: Meshcat | None = None,
+    offline: bool = False,
 ) -> tuple[Diagram, TrackingHandles]:
     """The whole diagram of Fig. 1, logging every block's signals every tick.
 
@@ -425,13 +519,16 @@ def MakeTrackingDiagram(
     whose sink keeps the same rows in memory. A
     periodic log at t_k sees the diagram before the discrete updates at t_k:
     exactly the values the Main Loop computes at tick k. With ``meshcat``, the
-    robot is also drawn in Drake's Meshcat.
+    robot is also drawn in Drake's Meshcat (online only). ``offline``: the
+    robot is Section 6's integrator (:func:`AddRobotLoop`).
     """
+    if offline and meshcat is not None:
+        raise ValueError("Meshcat draws the simulated plant; an offline run has none")
     builder = DiagramBuilder()
-    handles = AddTrackingControl(builder, scenario)
+    handles = AddTrackingControl(builder, scenario, offline=offline)
     T = scenario.simulation.algorithm_period
     ports = {name: block.GetOutputPort("signals") for name, block in handles.blocks().items()}
-    ports["robot"] = handles.plant.get_state_output_port(handles.robot)
+    ports["robot"] = handles.loop.state_port()
     if mcap_context is None:  # with a log, the MCAP sink keeps the rows it writes
         handles.loggers = {}
         for name, port in ports.items():

@@ -66,6 +66,8 @@ def ReadLog(path: str | Path) -> Log:
                     break
     except Exception as error:  # the mcap library raises many kinds; one line for the user
         raise LogReadError(f"{path}: not a readable MCAP log ({type(error).__name__}: {error})") from None
+    if "/plan_player" in rows:
+        raise LogReadError(f"{path}: an open-loop replay's log has none of the scheme's signals to draw")
     if "constraints" not in metadata or "scenario" not in metadata or "/path_source" not in rows:
         raise LogReadError(f"{path}: not an sm-drake log (no constraints/scenario metadata or /path_source)")
     channels = {}
@@ -160,8 +162,10 @@ def Figure5(log: Log, out: Path) -> Path:
     return _save(fig, out, "fig05_paths_3d")
 
 
-def Figure6(log: Log, out: Path) -> Path:
-    """Joint torques."""
+def Figure6(log: Log, out: Path) -> Path | None:
+    """Joint torques (None for an offline plan's log: its integrator robot has none)."""
+    if "/joint_controller" not in log.channels:
+        return None
     t, tau = log.t["/joint_controller"], log.channels["/joint_controller"]["tau"]
     fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
     for ax, joints in zip(axes, ((0, 1, 2), (3, 4, 5)), strict=True):
@@ -379,17 +383,23 @@ FIGURES = (
 
 
 def DrawFigures(log_path: str | Path, out_dir: str | Path) -> list[Path]:
-    """Draws Figs. 5-12 of the log into ``out_dir`` (created) and writes ``index.html``."""
+    """Draws Figs. 5-12 of the log into ``out_dir`` (created) and writes ``index.html``.
+
+    An offline plan's log has no torques: Fig. 6 is left out, and the page says so.
+    Returns the figures' paths, then the page's.
+    """
     log = ReadLog(log_path)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for draw, _, _ in FIGURES:
-        paths.append(draw(log, out))
+    drawn = [(draw(log, out), label, caption) for draw, label, caption in FIGURES]
+    paths = [path for path, _, _ in drawn if path is not None]
     items = "\n".join(
         f'<figure><img src="{html.escape(p.name)}" alt="{html.escape(label)}">'
         f"<figcaption><b>{html.escape(label)}.</b> {html.escape(caption)}</figcaption></figure>"
-        for p, (_, label, caption) in zip(paths, FIGURES, strict=True)
+        if p is not None
+        else f"<p><b>{html.escape(label)}.</b> Not in this log: an offline plan's robot is an "
+        "integrator, with no joint controller and no torques.</p>"
+        for p, label, caption in drawn
     )
     duration = log.t["/path_source"][-1]
     title = f"sm-drake: {log.scenario.name}"

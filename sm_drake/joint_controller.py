@@ -52,8 +52,8 @@ class JointController(TickSystem):
         mass_scales=(),
     ):
         super().__init__()
-        self._plant = plant  # keep the model alive: its context refers to it
-        self._instance = instance
+        self.plant = plant  # the controller's model (its context refers to it: keep it alive)
+        self.instance = instance
         self._context = plant.CreateDefaultContext()
         bodies = plant.GetBodyIndices(instance)
         if len(mass_scales) not in (0, len(bodies)):
@@ -91,7 +91,7 @@ class JointController(TickSystem):
         x = self._state_in.Eval(context)
         q, qdot = x[: self._nq], x[self._nq :]
         qdd_d = self.K_dj * (qdot_d - qdot)
-        plant, model = self._plant, self._context
+        plant, model = self.plant, self._context
         plant.SetPositions(model, q)
         plant.SetVelocities(model, qdot)
         plant.CalcForceElementsContribution(model, self._forces)  # gravity and damping

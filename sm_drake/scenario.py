@@ -314,6 +314,18 @@ def DumpScenario(scenario: Scenario) -> str:
     return yaml_dump_typed(scenario)
 
 
+def ParseScenario(text: str, where: str = "scenario") -> Scenario:
+    """A scenario from YAML text (what :func:`DumpScenario` wrote, or a file's contents).
+
+    Raises:
+        ScenarioError: the text is not a scenario; the message starts with ``where``.
+    """
+    try:
+        return yaml_load_typed(schema=Scenario, data=text, defaults=Scenario())
+    except (RuntimeError, ValueError, TypeError) as error:
+        raise ScenarioError(f"{where}: {_one_line(error)}") from None
+
+
 def _finite(value) -> bool:
     try:
         return bool(math.isfinite(float(value)))

@@ -107,6 +107,8 @@ def simulate(
     log_path: str | Path | None = None,
     overwrite: bool = False,
     meshcat=None,
+    offline: bool = False,
+    log_extras: Callable[[SimulationResult, foxglove.Context, object], None] | None = None,
 ) -> SimulationResult:
     """Runs ``scenario`` to the end of its path (or ``duration_max``).
 
@@ -120,6 +122,11 @@ def simulate(
             raised before anything runs.
         meshcat: a ``pydrake.geometry.Meshcat`` to draw the run in (live,
             and recorded for ``meshcat.StaticHtml()`` after the run).
+        offline: run against Section 6's integrator robot instead of the
+            plant (``sm_drake.plan`` makes plans this way).
+        log_extras: called as ``log_extras(result, mcap_context, writer)``
+            after a run that ended normally, before the log is closed, to
+            add channels or metadata to it.
 
     Raises:
         ScenarioError: a bad scenario value, before anything is built or written.
@@ -135,7 +142,9 @@ def simulate(
         CheckLogPath(log_path, overwrite=overwrite)
     mcap_context = foxglove.Context() if log_path is not None else None
     try:
-        diagram, handles = MakeTrackingDiagram(scenario, mcap_context=mcap_context, meshcat=meshcat)
+        diagram, handles = MakeTrackingDiagram(
+            scenario, mcap_context=mcap_context, meshcat=meshcat, offline=offline
+        )
     except ValueError as error:  # a block or constraint refused a scenario value
         raise ScenarioError(f"scenario {scenario.name!r}: {error}") from None
     _CheckInitialState(scenario, handles)
@@ -145,14 +154,20 @@ def simulate(
     writer = OpenMcapLog(log_path, mcap_context, overwrite=overwrite)
     try:
         WriteRunMetadata(writer, handles.constraint_names(), DumpScenario(scenario))
-        return _run(scenario, diagram, handles, progress, writer)
+        result = _run(scenario, diagram, handles, progress, writer)
+        if log_extras is not None:
+            log_extras(result, mcap_context, writer)
+        return result
     finally:
         handles.mcap.WritePending()
         writer.close()
 
 
-def RunToLambdaEnd(diagram, plant, robot, path_source, scenario: Scenario, on_chunk=None, diagnose=None):
+def RunToLambdaEnd(diagram, loop, scenario: Scenario, on_chunk=None, diagnose=None):
     """Simulates ``diagram`` from the scenario's q0 until lambda reaches its end or duration_max.
+
+    ``loop`` is the diagram's :class:`~sm_drake.diagram.RobotLoop` (or the
+    :class:`~sm_drake.diagram.TrackingHandles`, which hold one).
 
     ``on_chunk(t, lambda, context)`` is called every 0.1 s of simulated time. Returns
     (the simulator's root context, wall time in s).
@@ -162,13 +177,15 @@ def RunToLambdaEnd(diagram, plant, robot, path_source, scenario: Scenario, on_ch
             infinity from anywhere upstream reaches it within one 5 ms
             sample); ``diagnose(context)`` names where it came from.
     """
+    loop = getattr(loop, "loop", loop)
+    path_source = loop.path_source
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
-    plant_context = plant.GetMyMutableContextFromRoot(context)
-    plant.SetPositions(plant_context, robot, np.asarray(scenario.robot.q0, dtype=float))
-    plant.SetVelocities(plant_context, robot, np.asarray(scenario.robot.qdot0, dtype=float))
+    loop.SetInitialState(context, scenario.robot.q0, scenario.robot.qdot0)
     simulator.get_mutable_integrator().set_target_accuracy(scenario.simulation.integrator_accuracy)
     path_context = path_source.GetMyContextFromRoot(context)
+    state_port = loop.state_port()
+    state_context = state_port.get_system().GetMyContextFromRoot(context)
     lambda_end = path_source.lambda_end
 
     fault = []
@@ -176,9 +193,9 @@ def RunToLambdaEnd(diagram, plant, robot, path_source, scenario: Scenario, on_ch
     def monitor(root_context):
         if path_context.get_discrete_state(0).value()[0] >= lambda_end:
             return EventStatus.ReachedTermination(path_source, "lambda reached lambda_end")
-        if not np.isfinite(plant.GetPositionsAndVelocities(plant_context, robot)).all():
+        if not np.isfinite(state_port.Eval(state_context)).all():
             fault.append(root_context.get_time())
-            return EventStatus.ReachedTermination(plant, "non-finite state")
+            return EventStatus.ReachedTermination(state_port.get_system(), "non-finite state")
         return EventStatus.DidNothing()
 
     simulator.set_monitor(monitor)
@@ -225,9 +242,7 @@ def _run(scenario, diagram, handles, progress, writer=None) -> SimulationResult:
 
     if handles.meshcat is not None:
         handles.meshcat.StartRecording(set_transforms_while_recording=True)
-    context, wall_time = RunToLambdaEnd(
-        diagram, handles.plant, handles.robot, handles.path_source, scenario, on_chunk, _Diagnose(handles)
-    )
+    context, wall_time = RunToLambdaEnd(diagram, handles, scenario, on_chunk, _Diagnose(handles))
     if handles.meshcat is not None:
         handles.meshcat.StopRecording()
         handles.meshcat.PublishRecording()

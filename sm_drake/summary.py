@@ -55,14 +55,14 @@ class RunSummary:
     joint_speed_limit: float  # rad/s
     constraints: list[ConstraintSummary]
     amplitudes: list[AmplitudeSummary]
-    torques: TorqueSummary
+    torques: TorqueSummary | None  # None offline: the integrator robot has no torques
     painted_length: float  # the tcp's path length while the gun was on, m
     gun_off_time: float  # s
     wall_time: float  # s
     real_time_factor: float  # simulated s per wall s
 
-    def format(self) -> str:
-        lines = [f"sm-drake run: {self.scenario}"]
+    def format(self, title: str = "sm-drake run") -> str:
+        lines = [f"{title}: {self.scenario}"]
         if self.completed:
             lines.append(f"  task completed: lambda reached its end at t = {self.task_time:.3f} s")
         else:
@@ -98,7 +98,9 @@ class RunSummary:
                     f"(first at t = {a.first_below:.3f} s; as low as {a.worst_ratio:.2f} of the bound)"
                 )
         torque = self.torques
-        if torque.time_saturated > 0:
+        if torque is None:
+            lines.append("  torques: none (offline: the robot is an integrator, q_dot = qdot_d)")
+        elif torque.time_saturated > 0:
             lines.append(
                 f"  torques SATURATED at the effort limits for {torque.time_saturated:.3f} s "
                 f"(joint {torque.worst_joint} asked for {torque.worst_ratio:.2f} x its limit)"
@@ -113,6 +115,21 @@ class RunSummary:
             f"  wall time {self.wall_time:.2f} s, real-time factor {self.real_time_factor:.2f}",
         ]
         return "\n".join(lines)
+
+
+def _torques(result: SimulationResult) -> TorqueSummary:
+    plant, robot = result.handles.plant, result.handles.robot
+    T = result.scenario.simulation.algorithm_period
+    limits = np.array(
+        [plant.get_joint_actuator(i).effort_limit() for i in plant.GetJointActuatorIndices(robot)]
+    )
+    tau = np.abs(result.signals["joint_controller"]["tau"]) / limits
+    worst = int(np.argmax(tau.max(axis=0))) if tau.size else 0
+    return TorqueSummary(
+        time_saturated=float((tau > 1).any(axis=1).sum() * T),
+        worst_joint=worst + 1,
+        worst_ratio=float(tau[:, worst].max()) if tau.size else 0.0,
+    )
 
 
 def summarize(result: SimulationResult) -> RunSummary:
@@ -181,17 +198,7 @@ def summarize(result: SimulationResult) -> RunSummary:
                 worst_ratio=float(ratios.min()) if below.any() else 1.0,
             )
         )
-    plant = handles.plant
-    limits = np.array(
-        [plant.get_joint_actuator(i).effort_limit() for i in plant.GetJointActuatorIndices(handles.robot)]
-    )
-    tau = np.abs(result.signals["joint_controller"]["tau"]) / limits
-    worst = int(np.argmax(tau.max(axis=0))) if tau.size else 0
-    torques = TorqueSummary(
-        time_saturated=float((tau > 1).any(axis=1).sum() * T),
-        worst_joint=worst + 1,
-        worst_ratio=float(tau[:, worst].max()) if tau.size else 0.0,
-    )
+    torques = None if handles.offline else _torques(result)
     saa_config = scenario.speed_auto_regulation
     return RunSummary(
         scenario=scenario.name,

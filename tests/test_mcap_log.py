@@ -41,7 +41,8 @@ def _decoded(path, topic):
 def test_every_channel_has_its_schema_and_one_message_per_tick(logged_run):
     result, path = logged_run
     messages = {topic: rows for topic, rows in _messages(path).items() if topic not in ("/tf", "/scene")}
-    assert set(messages) == {f"/{name}" for name in (*BLOCKS, "robot")}
+    online = [name for name in BLOCKS if name != "kinematic_robot"]  # offline's stand-in for the plant
+    assert set(messages) == {f"/{name}" for name in (*online, "robot")}
     ticks = len(result.t)
     assert ticks == 1001
     for topic, rows in messages.items():

@@ -1,0 +1,185 @@
+"""Offline, hybrid and open-loop execution (Section 6): plans made, saved, loaded, refused, executed."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from sm_drake.plan import (
+    CONSTRAINT_TOLERANCE,
+    SPEED_TOLERANCE,
+    ExecuteHybrid,
+    LoadPlan,
+    MakePlan,
+    PlanError,
+    ReplayOpenLoop,
+    RequireMatchingScenario,
+)
+from sm_drake.scenario import LoadScenario
+from sm_drake.summary import summarize
+
+SATURATED = ["speed_auto_regulation.saturate_commands=true"]
+# Dynamics off by 10 %: the joint controller's model of every body 10 % heavier than the plant.
+HEAVIER = ["perturbation.mass_scales=[1.1, 1.1, 1.1, 1.1, 1.1, 1.1, 1.1]"]
+
+
+def _check(plan, start: str):
+    return next(check for check in plan.checks if check.name.startswith(start))
+
+
+@pytest.fixture(scope="module")
+def default_plan(tmp_path_factory):
+    """The paper's scenario planned offline, saved as MCAP and CSV."""
+    folder = tmp_path_factory.mktemp("plan")
+    plan, result = MakePlan(LoadScenario(), out=folder / "plan.mcap", csv_path=folder / "plan.csv")
+    return plan, result, folder
+
+
+@pytest.fixture(scope="module")
+def saturated_plan(tmp_path_factory):
+    """The paper's scenario with Section 6's saturation of the commands, planned offline."""
+    folder = tmp_path_factory.mktemp("saturated")
+    plan, _ = MakePlan(LoadScenario(overrides=SATURATED), out=folder / "plan.mcap")
+    return plan
+
+
+def test_offline_plan_of_the_default_scenario_holds_the_online_tolerances(default_plan, default_run):
+    plan, result, _ = default_plan
+    assert result.handles.offline and result.completed
+    assert _check(plan, "task completed").passed
+    # The same tolerances as the online run's tests (tests/test_case_study.py).
+    assert _check(plan, "workspace").value <= CONSTRAINT_TOLERANCE
+    assert _check(plan, "configuration").value <= CONSTRAINT_TOLERANCE
+    assert _check(plan, "tcp speed").value <= 0.6 * (1 + SPEED_TOLERANCE)
+    # Joint 4 rings above its limit through the 5 ms hold, offline as online (docs/choices.md):
+    # the check says so, and the plan is no worse than the online run.
+    joints = _check(plan, "joint speed")
+    assert not joints.passed and "joint 4" in joints.detail
+    assert joints.value <= summarize(default_run).joint_speed_max
+    # One sample per 5 ms up to the end of the task.
+    assert np.allclose(np.diff(plan.t), 0.005)
+    assert plan.t[-1] <= plan.task_time < plan.t[-1] + 0.005
+
+
+def test_the_integrator_robot_is_exact(default_plan):
+    """q_(k+1) = q_k + T_R qdot_d_k: Section 6's robot model, with no integration error."""
+    plan, _, _ = default_plan
+    np.testing.assert_allclose(plan.q[1:], plan.q[:-1] + plan.period * plan.qdot_d[:-1], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(plan.q[0], LoadScenario().robot.q0)
+
+
+def test_plans_reload_from_mcap_and_csv(default_plan):
+    plan, _, folder = default_plan
+    for path in (folder / "plan.mcap", folder / "plan.csv"):
+        loaded = LoadPlan(path)
+        for name in ("t", "lam", "q", "qdot_d"):
+            np.testing.assert_array_equal(getattr(loaded, name), getattr(plan, name), err_msg=str(path))
+        assert loaded.joints == plan.joints and loaded.period == plan.period
+        assert [c.format() for c in loaded.checks] == [c.format() for c in plan.checks]
+        RequireMatchingScenario(loaded, LoadScenario())  # the scenario travels with the plan
+
+
+def test_saturated_plan_passes_every_check_and_replays_open_loop_with_a_small_deviation(saturated_plan):
+    plan = saturated_plan
+    assert plan.passed, plan.failures()
+    replay = ReplayOpenLoop(plan, LoadScenario(overrides=SATURATED))
+    comparison = replay.comparison
+    assert comparison.samples == len(plan.t)
+    # Measured: 6.5 mm at most (the first 0.2 s, joint 1 at its effort limit), 3.9 mm RMS.
+    assert comparison.tcp_deviation < 0.010
+    assert comparison.tcp_deviation_rms < 0.006
+    assert comparison.joint_deviation < 0.02
+
+
+def test_hybrid_execution_on_a_perturbed_plant_completes_with_constraints_held(saturated_plan, tmp_path):
+    scenario = LoadScenario(overrides=SATURATED + HEAVIER)
+    log = tmp_path / "hybrid.mcap"
+    result, comparison = ExecuteHybrid(saturated_plan, scenario, log_path=log)
+    assert result.completed
+    after = result.t > scenario.simulation.transient
+    assert result.configuration_sigma()[after].max() <= CONSTRAINT_TOLERANCE
+    assert result.signals["path_conditioning"]["sigma"].max() <= CONSTRAINT_TOLERANCE
+    # Measured: 2.5 mm from the plan at equal lambda after 1 s, 0.16 s slower.
+    assert comparison.tcp_deviation < 0.005
+    assert abs(comparison.task_time - comparison.plan_task_time) < 0.5
+    # The log holds the plan beside the execution, marked as a reference (not loadable as a plan).
+    with pytest.raises(PlanError, match="log of a plan's execution"):
+        LoadPlan(log)
+
+
+def test_a_plan_for_another_scenario_or_robot_is_refused_before_anything_runs(default_plan, tmp_path):
+    plan, _, _ = default_plan
+    log = tmp_path / "never.mcap"
+    with pytest.raises(PlanError, match=r"path\.radius is 0\.255 in the plan, 0\.2 here"):
+        ExecuteHybrid(plan, LoadScenario(overrides=["path.radius=0.2"]), log_path=log)
+    with pytest.raises(PlanError, match="made for robot package://sm_drake/puma560"):
+        ReplayOpenLoop(plan, LoadScenario("arm4r_flower"), log_path=log)
+    # A plan that failed its check is not executed either, and the message names the remedy.
+    with pytest.raises(PlanError, match=r"joint speed.*saturate_commands=true"):
+        ExecuteHybrid(plan, LoadScenario(), log_path=log)
+    assert not log.exists()
+
+
+def test_a_field_that_does_not_shape_the_plan_may_differ(default_plan):
+    plan, _, _ = default_plan
+    RequireMatchingScenario(plan, LoadScenario(overrides=[*HEAVIER, "spray_gun.error_threshold=0.02"]))
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (b"", "not a plan"),
+        (b"t,q\n1,2\n", "not a plan"),
+        (b"\x89MCAP0\r\n\x00\x01", "not a readable plan"),
+    ],
+)
+def test_damaged_or_foreign_files_are_refused_in_one_line(tmp_path, content, message):
+    path = tmp_path / ("plan.csv" if content[:1] != b"\x89" else "plan.mcap")
+    path.write_bytes(content)
+    with pytest.raises(PlanError, match=message) as error:
+        LoadPlan(path)
+    assert "\n" not in str(error.value)
+
+
+def test_an_online_log_is_not_a_plan(tmp_path):
+    from sm_drake.simulate import simulate
+
+    log = tmp_path / "online.mcap"
+    simulate(LoadScenario(overrides=["simulation.duration_max=0.05"]), log_path=log)
+    with pytest.raises(PlanError, match="not a plan"):
+        LoadPlan(log)
+
+
+def test_a_truncated_csv_plan_is_refused(default_plan, tmp_path):
+    _, _, folder = default_plan
+    lines = (folder / "plan.csv").read_text().splitlines(keepends=True)
+    cut = tmp_path / "cut.csv"
+    cut.write_text("".join(lines[:-3]) + lines[-3][: len(lines[-3]) // 2])
+    with pytest.raises(PlanError):
+        LoadPlan(cut)
+
+
+def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "sm_drake", *args], capture_output=True, text=True, timeout=300, cwd=cwd
+    )
+
+
+def test_cli_refuses_without_losing_anything(default_plan, tmp_path):
+    _, _, folder = default_plan
+    existing = tmp_path / "existing.mcap"
+    existing.write_bytes(b"keep me")
+    result = _cli("plan", "--out", str(existing))
+    assert result.returncode == 2 and "exists" in result.stderr and existing.read_bytes() == b"keep me"
+    result = _cli("run", "--open-loop")
+    assert result.returncode == 2 and "--plan FILE" in result.stderr
+    plan_csv = str(folder / "plan.csv")
+    result = _cli("run", "--plan", plan_csv, "--set", "path.radius=0.2", "--out", str(existing))
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1 and "another scenario" in result.stderr
+    assert existing.read_bytes() == b"keep me"
+    result = _cli("run", "--plan", str(tmp_path / "missing.csv"))
+    assert result.returncode == 2 and "no plan" in result.stderr
