@@ -103,7 +103,8 @@ def _parser() -> argparse.ArgumentParser:
     log.add_argument(
         "--out",
         metavar="FILE",
-        help="the MCAP log of every signal (default: logs/<scenario name>.mcap); see docs/log.md",
+        help="the MCAP log of every signal (default: logs/<scenario name>.mcap, with --plan "
+        "logs/<scenario name>.hybrid.mcap or .open_loop.mcap); see docs/log.md",
     )
     log.add_argument("--no-log", action="store_true", help="write no log")
     run.add_argument(
@@ -422,7 +423,8 @@ def _run(args) -> int:
     if args.print_scenario:
         print(DumpScenario(scenario), end="")
         return 0
-    log_path = None if args.no_log else Path(args.out or Path("logs") / f"{scenario.name}.mcap")
+    mode = ".open_loop" if args.open_loop else ".hybrid" if args.plan else ""
+    log_path = None if args.no_log else Path(args.out or Path("logs") / f"{scenario.name}{mode}.mcap")
     if args.open_loop and not args.plan:
         raise ScenarioError("--open-loop replays a plan: give it with --plan FILE")
     if args.plan:

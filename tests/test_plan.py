@@ -183,3 +183,20 @@ def test_cli_refuses_without_losing_anything(default_plan, tmp_path):
     assert existing.read_bytes() == b"keep me"
     result = _cli("run", "--plan", str(tmp_path / "missing.csv"))
     assert result.returncode == 2 and "no plan" in result.stderr
+
+
+def test_a_plan_opens_like_a_log_with_its_3d_scene_and_figures(default_plan, tmp_path):
+    from mcap.reader import make_reader
+
+    from sm_drake.figures import DrawFigures
+
+    _, result, folder = default_plan
+    with open(folder / "plan.mcap", "rb") as f:
+        summary = make_reader(f).get_summary()
+    counts = {c.topic: summary.statistics.channel_message_counts[i] for i, c in summary.channels.items()}
+    assert counts["/plan"] == len(LoadPlan(folder / "plan.mcap").t)
+    assert counts["/kinematic_robot"] == counts["/robot"] == len(result.t)
+    assert "/joint_controller" not in counts and counts["/tf"] > 0  # the robot drawn from the integrator
+    paths = DrawFigures(folder / "plan.mcap", tmp_path / "figures")
+    assert len(paths) == 7 + 1  # Figs. 5, 7-12 and the page: no torques offline
+    assert "Not in this log" in paths[-1].read_text()
