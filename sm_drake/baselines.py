@@ -73,9 +73,10 @@ class _ResolvedRate(TickSystem):
         self._q_last = None
 
     def _sample(self, q, qdot):
-        if self._q_last is None or not np.array_equal(q, self._q_last):
+        key = q.tobytes() + qdot.tobytes()  # the same memo as the SM blocks'
+        if key != self._q_last:
             self._kinematics.set_state(q, qdot)
-            self._q_last = q.copy()
+            self._q_last = key
             self._on_new_sample()
         return self._kinematics
 

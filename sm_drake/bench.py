@@ -103,7 +103,7 @@ def AlgorithmCosts(scenario: Scenario, repeat: int) -> dict:
         if name == "redundancy_resolution":
 
             def forget(block=block):
-                block._sample_key = (None, None)
+                block._sample_key = None
 
             row["new_sample"] = _times(
                 lambda block=block, c=context, s=s: block._CalcSignals(c, s), repeat, setup=forget
@@ -239,7 +239,7 @@ def Growth(counts: list[int], repeat: int) -> dict:
             block.GetInputPort("qdot").FixValue(context, np.zeros(6))
             if label == "sm":
                 block.GetInputPort("p_dot_d").FixValue(context, [0.0, 0.3, 0.1])
-                forget = lambda block=block: setattr(block, "_sample_key", (None, None))  # noqa: E731
+                forget = lambda block=block: setattr(block, "_sample_key", None)  # noqa: E731
             else:
                 block.GetInputPort("p_ref").FixValue(context, [0.7818, -0.15, 0.03])
                 block.GetInputPort("p_ref_dot").FixValue(context, [0.0, 0.3, 0.1])

@@ -74,6 +74,9 @@ class PathConditioning(TickSystem):
         self.amplitude = float(amplitude)
         self.period = float(period)
         self._Ad, self._Bd = butterworth2_matrices(alpha, period)
+        # The same filter on [f; f_dot] of all three axes at once: one 6 x 6 and one 6 x 3 product.
+        self._A6 = np.kron(self._Ad, np.eye(3))
+        self._B6 = np.kron(self._Bd.reshape(2, 1), np.eye(3))
         self._empty = (np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3, 3)))
         self._zero = np.zeros(3)
         self._p_ref = self.DeclareVectorInputPort("p_ref", 3)
@@ -105,8 +108,10 @@ class PathConditioning(TickSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._Update)
 
     def _CalcSignals(self, context, s):
+        # State and the first signals by index: [f, f_dot, p*_{k-1}, p*_dot_{k-1}] and
+        # [p*, p*_dot, f_PC, f_PC_dot] (the layout above).
         x = context.get_discrete_state(self._state).value()
-        f, f_dot, p_star_prev, p_star_dot_prev = x[0:3], x[3:6], x[6:9], x[9:12]
+        p_star_prev, p_star_dot_prev = x[6:9], x[9:12]
         p_ref = self._p_ref.Eval(context)
 
         sigma, gradient, hessian = EvaluateAll(self.constraints, p_star_prev, self._empty)
@@ -120,21 +125,20 @@ class PathConditioning(TickSystem):
             if k_norm > SWITCH_THRESHOLD:
                 u = (-self.amplitude / k_norm) * k
                 u_plus = self.amplitude / k_norm
-        Ad, Bd = self._Ad, self._Bd
-        f_new = Ad[0, 0] * f + Ad[0, 1] * f_dot + Bd[0] * u
-        f_dot_new = Ad[1, 0] * f + Ad[1, 1] * f_dot + Bd[1] * u
-        p_star = p_ref + f_new
-        p_star_dot = (p_star - p_star_prev) / self.period
+        filtered = self._A6 @ x[0:6]  # f_PC, f_PC_dot (19), exact ZOH
+        if any_active:
+            filtered += self._B6 @ u
+        s[6:12] = filtered
+        p_star = s[0:3]
+        p_star[:] = p_ref + filtered[0:3]
+        p_star_dot = s[3:6]
+        p_star_dot[:] = (p_star - p_star_prev) / self.period
 
         if any_active:
             bound = self._bound(
                 context, p_ref, p_star, p_star_dot, gradient[active], hessian[active], self.K[active]
             )
         at = self._at
-        s[at["p_ref_star"]] = p_star
-        s[at["p_ref_star_dot"]] = p_star_dot
-        s[at["f_pc"]] = f_new
-        s[at["f_pc_dot"]] = f_dot_new
         s[at["u_pc"]] = u
         s[at["sigma"]] = sigma
         s[at["phi"]] = phi
@@ -160,9 +164,6 @@ class PathConditioning(TickSystem):
 
     def _Update(self, context, discrete_state):
         s = self.signals(context)
-        at = self._at
         state = discrete_state.get_mutable_value(self._state)
-        state[0:3] = s[at["f_pc"]]
-        state[3:6] = s[at["f_pc_dot"]]
-        state[6:9] = s[at["p_ref_star"]]
-        state[9:12] = s[at["p_ref_star_dot"]]
+        state[0:6] = s[6:12]  # f_PC, f_PC_dot
+        state[6:12] = s[0:6]  # p*, p*_dot

@@ -58,19 +58,24 @@ class FlowerPath:
             raise ValueError(f"FlowerPath: centre must be a finite 3-vector, got {centre}")
         if not (math.isfinite(self.radius) and self.radius > 0):
             raise ValueError(f"FlowerPath: radius must be finite and > 0 m, got {radius}")
+        self._centre = tuple(self.centre.tolist())
 
     def evaluate(self, lam: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         k, r = self.frequency, self.radius
         angle = lam - self.phase
         c, s = math.cos(angle), math.sin(angle)
         sk, ck = math.sin(k * lam), math.cos(k * lam)
-        # u = [0, cos, sin], u' = [0, -sin, cos], u'' = -u
-        v = self.centre + r * sk * np.array([0.0, c, s])
-        dv = r * np.array([0.0, k * ck * c - sk * s, k * ck * s + sk * c])
-        ddv = r * np.array(
-            [0.0, -(k * k + 1) * sk * c - 2 * k * ck * s, -(k * k + 1) * sk * s + 2 * k * ck * c]
+        # u = [0, cos, sin], u' = [0, -sin, cos], u'' = -u; scalar arithmetic, one array.
+        x, y, z = self._centre
+        a, b = (k * k + 1) * sk, 2 * k * ck
+        rows = np.array(
+            [
+                [x, y + r * sk * c, z + r * sk * s],
+                [0.0, r * (k * ck * c - sk * s), r * (k * ck * s + sk * c)],
+                [0.0, r * (-a * c - b * s), r * (-a * s + b * c)],
+            ]
         )
-        return v, dv, ddv
+        return rows[0], rows[1], rows[2]
 
 
 class PathSource(TickSystem):
@@ -112,28 +117,23 @@ class PathSource(TickSystem):
             ]
         )
         self._DeclareSignals(layout, self._CalcSignals)
-        self._slices = layout.slices
         for name in ("lambda", "p_ref", "p_ref_dot", "p_ref_ddot"):
             self._DeclareSignalOutput(name)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._Update)
 
     def _CalcSignals(self, context, s):
-        lambda_prev, lambda_dot_prev = context.get_discrete_state(self._state).value()
-        lambda_dot = self._lambda_dot.Eval(context)[0]
+        # The layout above, by index: lambda, lambda_dot, lambda_ddot, p_ref, p_ref_dot, p_ref_ddot.
+        lambda_prev, lambda_dot_prev = context.get_discrete_state(self._state).value().tolist()
+        lambda_dot = float(self._lambda_dot.Eval(context)[0])
         lam = min(lambda_prev + self.period * lambda_dot, self.lambda_end)
         lambda_ddot = (lambda_dot - lambda_dot_prev) / self.period
         v, dv, ddv = self.path.evaluate(lam)
-        at = self._slices
-        s[at["lambda"]] = lam
-        s[at["lambda_dot"]] = lambda_dot
-        s[at["lambda_ddot"]] = lambda_ddot
-        s[at["p_ref"]] = v
-        s[at["p_ref_dot"]] = dv * lambda_dot
-        s[at["p_ref_ddot"]] = ddv * lambda_dot**2 + dv * lambda_ddot
+        s[0] = lam
+        s[1] = lambda_dot
+        s[2] = lambda_ddot
+        s[3:6] = v
+        s[6:9] = dv * lambda_dot
+        s[9:12] = ddv * (lambda_dot * lambda_dot) + dv * lambda_ddot
 
     def _Update(self, context, discrete_state):
-        s = self.signals(context)
-        at = self._slices
-        state = discrete_state.get_mutable_value(self._state)
-        state[0] = s[at["lambda"]][0]
-        state[1] = s[at["lambda_dot"]][0]
+        discrete_state.get_mutable_value(self._state)[:] = self.signals(context)[0:2]  # lambda, lambda_dot

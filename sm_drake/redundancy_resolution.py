@@ -146,14 +146,14 @@ class RedundancyResolution(TickSystem):
         # A memo, not state: J+, N and the constraints are a pure function of
         # the sampled (q, qdot), which the sensors hold for 10 ticks.
         self._sample = None
-        self._sample_key = (None, None)
+        self._sample_key = None
         self._switch = None  # the switching law's values for the current sample ("measured")
         self._switch_key = None
 
     def _at_sample(self, q, qdot):
         """J+, N and the constraints at the sampled (q, qdot): recomputed once per sample."""
-        q_last, qdot_last = self._sample_key
-        if q_last is not None and np.array_equal(q, q_last) and np.array_equal(qdot, qdot_last):
+        key = q.tobytes() + qdot.tobytes()  # exact, and far cheaper than np.array_equal
+        if key == self._sample_key:
             return self._sample
         kin = self._kinematics
         kin.set_state(q, qdot)
@@ -162,7 +162,7 @@ class RedundancyResolution(TickSystem):
         )
         sigma, gradient, curvature = EvaluateAll(self.constraints, kin, self._empty)
         self._sample = (J_pinv, N, sigma, gradient, curvature, kin.point_positions().ravel(), sigma_min)
-        self._sample_key = (q.copy(), qdot.copy())
+        self._sample_key = key
         return self._sample
 
     def _switching(self, sample, velocity):

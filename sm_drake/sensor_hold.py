@@ -72,9 +72,9 @@ class SensorHold(TickSystem):
             raise ValueError(f"SensorHold: latency_ticks must be 0 or 1, got {latency_ticks}")
         self._latency = latency_ticks
         self._state_in = self.DeclareVectorInputPort("state", self._n)
-        self._held = self.DeclareDiscreteState(self._n)
-        self._tick = self.DeclareDiscreteState(1)  # ticks since t = 0
-        self._previous = self.DeclareDiscreteState(self._n)  # the input one tick ago (latency)
+        # One state vector (one read per tick): [ticks since t = 0, the held sample,
+        # the input one tick ago (for the latency)].
+        self._x = self.DeclareDiscreteState(1 + 2 * self._n)
         layout = SignalLayout([("q", num_positions), ("qdot", num_velocities)])
         self._DeclareSignals(layout, self._CalcSignals)
         self._DeclareSignalOutput("q")
@@ -82,16 +82,17 @@ class SensorHold(TickSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._Update)
 
     def _CalcSignals(self, context, s):
-        tick = int(context.get_discrete_state(self._tick).value()[0])
+        x = context.get_discrete_state(self._x).value()
+        tick = int(x[0])
         if tick % self._ticks == 0:
             if self._latency and tick > 0:
-                s[:] = context.get_discrete_state(self._previous).value()
+                s[:] = x[1 + self._n :]
             else:
                 s[:] = self._state_in.Eval(context)
             if self._noisy:
                 s[:] += self._std * self._noise(tick)
         else:
-            s[:] = context.get_discrete_state(self._held).value()
+            s[:] = x[1 : 1 + self._n]
 
     def _noise(self, tick: int) -> np.ndarray:
         # One draw per sample, the same however often the port is evaluated.
@@ -100,6 +101,8 @@ class SensorHold(TickSystem):
         return self._noise_value
 
     def _Update(self, context, discrete_state):
-        discrete_state.get_mutable_value(self._held)[:] = self.signals(context)
-        discrete_state.get_mutable_value(self._tick)[0] += 1
-        discrete_state.get_mutable_value(self._previous)[:] = self._state_in.Eval(context)
+        x = discrete_state.get_mutable_value(self._x)
+        x[0] += 1
+        x[1 : 1 + self._n] = self.signals(context)
+        if self._latency:
+            x[1 + self._n :] = self._state_in.Eval(context)

@@ -85,7 +85,7 @@ class SpeedAutoRegulation(TickSystem):
     def _CalcSignals(self, context, s):
         p_dot_d = self._p_dot_d.Eval(context)
         qdot_d = self._qdot_d.Eval(context)
-        f_prev = context.get_discrete_state(self._f).value()
+        f_prev = context.get_discrete_state(self._f).value().tolist()
         scale = self.lambda_dot_d
         for g, constraint in enumerate(self.constraints):
             sigma = float(constraint.sigma(p_dot_d, qdot_d).max())

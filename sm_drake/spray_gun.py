@@ -56,11 +56,11 @@ class SprayGun(TickSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._Update)
 
     def _CalcSignals(self, context, s):
-        e = self._e_p.Eval(context)
-        v = self._p_dot.Eval(context)
-        speed = math.sqrt(v @ v)
-        on = math.sqrt(e @ e) < self.error_threshold
-        length, off = context.get_discrete_state(self._state).value()
+        ex, ey, ez = self._e_p.Eval(context).tolist()  # 3-vectors: scalar arithmetic is cheaper
+        vx, vy, vz = self._p_dot.Eval(context).tolist()
+        speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+        on = math.sqrt(ex * ex + ey * ey + ez * ez) < self.error_threshold
+        length, off = context.get_discrete_state(self._state).value().tolist()
         s[0] = 1.0 if on else 0.0
         s[1] = (min(1.0, speed / self.p_dot_max) if self.proportional_flow else 1.0) if on else 0.0
         s[2] = length + (speed * self.period if on else 0.0)
