@@ -253,7 +253,8 @@ def AddRobotLoop(builder: DiagramBuilder, scenario: Scenario, *, offline: bool =
     the real robot, which a plan cannot know.
 
     Left open: the path source's ``lambda_dot`` input and
-    ``loop.qdot_d_input()``, for the controller in between.
+    ``loop.qdot_d_input()``, for the controller in between. The path source
+    ends the simulation at the tick lambda reaches its end (``terminate_at_end``).
     """
     T = scenario.simulation.algorithm_period
     path, jc, perturbation = scenario.path, scenario.joint_controller, scenario.perturbation
@@ -272,7 +273,13 @@ def AddRobotLoop(builder: DiagramBuilder, scenario: Scenario, *, offline: bool =
     flower = FlowerPath(path.centre, path.radius, path.frequency, path.phase)
     path_source = builder.AddNamedSystem(
         "path_source",
-        PathSource(flower, lambda_start=path.lambda_start, lambda_end=path.lambda_end, period=T),
+        PathSource(
+            flower,
+            lambda_start=path.lambda_start,
+            lambda_end=path.lambda_end,
+            period=T,
+            terminate_at_end=True,
+        ),
     )
     sensors = builder.AddNamedSystem(
         "sensor_hold",

@@ -26,6 +26,7 @@ import math
 from typing import Protocol
 
 import numpy as np
+from pydrake.systems.framework import EventStatus
 
 from sm_drake.signals import SignalLayout, TickSystem
 
@@ -86,6 +87,9 @@ class PathSource(TickSystem):
         lambda_start: lambda at t = 0.
         lambda_end: the last lambda; lambda stops there.
         period: the algorithm period T, s.
+        terminate_at_end: end the simulation at the tick lambda reaches
+            lambda_end (the Main Loop's ``while lambda < lambda_end``), through
+            the update event's status; off, lambda stays at its end.
     """
 
     def __init__(
@@ -95,8 +99,10 @@ class PathSource(TickSystem):
         lambda_start: float = 0.0,
         lambda_end: float = 2 * math.pi,
         period: float = ALGORITHM_PERIOD_S,
+        terminate_at_end: bool = False,
     ):
         super().__init__()
+        self.terminate_at_end = bool(terminate_at_end)
         if not lambda_start < lambda_end:
             raise ValueError(f"PathSource: need lambda_start < lambda_end, got {lambda_start}, {lambda_end}")
         self.path = path
@@ -136,4 +142,8 @@ class PathSource(TickSystem):
         s[9:12] = ddv * (lambda_dot * lambda_dot) + dv * lambda_ddot
 
     def _Update(self, context, discrete_state):
-        discrete_state.get_mutable_value(self._state)[:] = self.signals(context)[0:2]  # lambda, lambda_dot
+        s = self.signals(context)
+        discrete_state.get_mutable_value(self._state)[:] = s[0:2]  # lambda, lambda_dot
+        if self.terminate_at_end and s[0] >= self.lambda_end:
+            return EventStatus.ReachedTermination(self, "lambda reached lambda_end")
+        return EventStatus.Succeeded()

@@ -186,17 +186,17 @@ def RunToLambdaEnd(diagram, loop, scenario: Scenario, on_chunk=None, diagnose=No
     path_context = path_source.GetMyContextFromRoot(context)
     state_port = loop.state_port()
     state_context = state_port.get_system().GetMyContextFromRoot(context)
-    lambda_end = path_source.lambda_end
 
     fault = []
+    did_nothing = EventStatus.DidNothing()
 
+    # The path source ends the run at lambda_end itself (its update's status); the
+    # monitor only stops a robot state gone non-finite (a NaN or an infinity makes the sum so).
     def monitor(root_context):
-        if path_context.get_discrete_state(0).value()[0] >= lambda_end:
-            return EventStatus.ReachedTermination(path_source, "lambda reached lambda_end")
-        if not np.isfinite(state_port.Eval(state_context)).all():
+        if not math.isfinite(state_port.Eval(state_context).sum()):
             fault.append(root_context.get_time())
             return EventStatus.ReachedTermination(state_port.get_system(), "non-finite state")
-        return EventStatus.DidNothing()
+        return did_nothing
 
     simulator.set_monitor(monitor)
     start = time.perf_counter()
