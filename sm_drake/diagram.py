@@ -34,7 +34,7 @@ from pydrake.geometry import Box, Meshcat, MeshcatVisualizer, MeshcatVisualizerP
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
+from pydrake.systems.primitives import Demultiplexer, LogVectorOutput, VectorLogSink
 
 from sm_drake.constraints import (
     JointLimits,
@@ -85,6 +85,37 @@ BLOCKS = (
     "sensor_hold",
     "spray_gun",
 )
+
+
+class SignalWiring:
+    """Connects the blocks' signals through Drake's C++ ``Demultiplexer``, one per block.
+
+    Every block also has a named output port per signal it offers (a slice
+    of its ``signals`` port, computed in Python); inside our own diagrams the
+    same slices come from a demultiplexer on ``signals`` instead, which
+    costs no Python call per port per tick (measured: docs/performance.md).
+    The values, and when they are computed, are the same.
+    """
+
+    def __init__(self, builder: DiagramBuilder):
+        self._builder = builder
+        self._outputs: dict[int, dict[str, object]] = {}
+
+    def Port(self, block, signal: str):
+        """The output port carrying ``block``'s ``signal``."""
+        key = id(block)
+        if key not in self._outputs:
+            layout = block.signal_layout
+            names = [name for name in layout.names if layout.sizes[name] > 0]
+            demux = self._builder.AddNamedSystem(
+                f"{block.get_name()}_signals", Demultiplexer([layout.sizes[name] for name in names])
+            )
+            self._builder.Connect(block.GetOutputPort("signals"), demux.get_input_port(0))
+            self._outputs[key] = {name: demux.get_output_port(i) for i, name in enumerate(names)}
+        return self._outputs[key][signal]
+
+    def Connect(self, block, signal: str, destination) -> None:
+        self._builder.Connect(self.Port(block, signal), destination)
 
 
 @dataclass
@@ -413,25 +444,26 @@ def AddTrackingControl(
             period=T,
         ),
     )
-    connect = builder.Connect
-    connect(speed.GetOutputPort("lambda_dot"), path_source.GetInputPort("lambda_dot"))
-    connect(sensors.GetOutputPort("qdot"), controller.GetInputPort("qdot"))
-    connect(controller.GetOutputPort("e_p"), gun.GetInputPort("e_p"))
-    connect(controller.GetOutputPort("p_dot"), gun.GetInputPort("p_dot"))
+    wire = SignalWiring(builder)
+    connect = wire.Connect
+    builder.Connect(speed.GetOutputPort("lambda_dot"), path_source.GetInputPort("lambda_dot"))
+    connect(sensors, "qdot", controller.GetInputPort("qdot"))
+    connect(controller, "e_p", gun.GetInputPort("e_p"))
+    connect(controller, "p_dot", gun.GetInputPort("p_dot"))
     for name in ("p_ref", "p_ref_dot", "p_ref_ddot"):
-        connect(path_source.GetOutputPort(name), conditioning.GetInputPort(name))
-    connect(conditioning.GetOutputPort("p_ref_star"), controller.GetInputPort("p_ref_star"))
-    connect(conditioning.GetOutputPort("p_ref_star_dot"), controller.GetInputPort("p_ref_star_dot"))
-    connect(sensors.GetOutputPort("q"), controller.GetInputPort("q"))
+        connect(path_source, name, conditioning.GetInputPort(name))
+    connect(conditioning, "p_ref_star", controller.GetInputPort("p_ref_star"))
+    connect(conditioning, "p_ref_star_dot", controller.GetInputPort("p_ref_star_dot"))
+    connect(sensors, "q", controller.GetInputPort("q"))
     # With saturation, the RRS and the joint controller get the capped commands;
     # the SAA always sees the raw ones, so it still slows lambda.
     suffix = "_sat" if saturate else ""
-    connect(controller.GetOutputPort("p_dot_d" + suffix), redundancy.GetInputPort("p_dot_d"))
-    connect(sensors.GetOutputPort("q"), redundancy.GetInputPort("q"))
-    connect(sensors.GetOutputPort("qdot"), redundancy.GetInputPort("qdot"))
-    connect(controller.GetOutputPort("p_dot_d"), speed.GetInputPort("p_dot_d"))
-    connect(redundancy.GetOutputPort("qdot_d"), speed.GetInputPort("qdot_d"))
-    connect(redundancy.GetOutputPort("qdot_d" + suffix), loop.qdot_d_input())
+    connect(controller, "p_dot_d" + suffix, redundancy.GetInputPort("p_dot_d"))
+    connect(sensors, "q", redundancy.GetInputPort("q"))
+    connect(sensors, "qdot", redundancy.GetInputPort("qdot"))
+    connect(controller, "p_dot_d", speed.GetInputPort("p_dot_d"))
+    connect(redundancy, "qdot_d", speed.GetInputPort("qdot_d"))
+    connect(redundancy, "qdot_d" + suffix, loop.qdot_d_input())
 
     return TrackingHandles(
         plant=plant,
