@@ -370,52 +370,33 @@ def _plan(args) -> int:
     return 0
 
 
-def _run_plan(args, scenario, log_path) -> int:
-    """run --plan FILE [--open-loop]."""
-    from sm_drake.plan import ExecuteHybrid, LoadPlan, ReplayOpenLoop
-    from sm_drake.summary import summarize
+def _open_loop(args, scenario, plan, log_path) -> int:
+    """run --plan FILE --open-loop: the plan's qdot_d to the joint controller, no scheme."""
+    from sm_drake.plan import ReplayOpenLoop
 
-    plan = LoadPlan(args.plan)
+    progress = _Progress(0.0, float(plan.t[-1]))
     with _StopOnSignal() as stop:
-        if args.open_loop:
-            progress = _Progress(0.0, float(plan.t[-1]))
 
-            def report(t, end):
-                stop.check()
-                progress(t, t)
-
-            try:
-                replay = ReplayOpenLoop(
-                    plan, scenario, log_path=log_path, overwrite=args.overwrite, progress=report
-                )
-            finally:
-                progress.close()
-            print(f"sm-drake run --open-loop: {scenario.name}, plan {plan.source}")
-            print(replay.comparison.format())
-            print(f"  wall time {replay.wall_time:.2f} s")
-            if log_path is not None:
-                print(f"  log: {log_path}")
-            return 0
-        progress = _Progress(scenario.path.lambda_start, scenario.path.lambda_end)
-
-        def report(t, lam):
+        def report(t, end):
             stop.check()
-            progress(t, lam)
+            progress(t, t)
 
         try:
-            result, comparison = ExecuteHybrid(
+            replay = ReplayOpenLoop(
                 plan, scenario, log_path=log_path, overwrite=args.overwrite, progress=report
             )
         finally:
             progress.close()
-    print(summarize(result).format("sm-drake run --plan (hybrid)"))
-    print(comparison.format())
+    print(f"sm-drake run --open-loop: {scenario.name}, plan {plan.source}")
+    print(replay.comparison.format())
+    print(f"  wall time {replay.wall_time:.2f} s")
     if log_path is not None:
         print(f"  log: {log_path}")
-    return 0 if result.completed else EXIT_INCOMPLETE
+    return 0
 
 
 def _run(args) -> int:
+    from sm_drake.plan import ExecuteHybrid, LoadPlan
     from sm_drake.simulate import simulate
     from sm_drake.summary import summarize
 
@@ -427,10 +408,11 @@ def _run(args) -> int:
     log_path = None if args.no_log else Path(args.out or Path("logs") / f"{scenario.name}{mode}.mcap")
     if args.open_loop and not args.plan:
         raise ScenarioError("--open-loop replays a plan: give it with --plan FILE")
-    if args.plan:
-        if args.meshcat or args.html:
-            raise ScenarioError("--meshcat and --html draw online runs; leave them out with --plan")
-        return _run_plan(args, scenario, log_path)
+    if args.open_loop and (args.meshcat or args.html):
+        raise ScenarioError("--meshcat and --html draw the scheme's runs; leave them out with --open-loop")
+    plan = LoadPlan(args.plan) if args.plan else None
+    if args.open_loop:
+        return _open_loop(args, scenario, plan, log_path)
     html = Path(args.html) if args.html else None
     if html is not None:
         CheckLogPath(html, overwrite=args.overwrite)
@@ -441,24 +423,33 @@ def _run(args) -> int:
         meshcat = StartMeshcat()
         print(f"meshcat: {meshcat.web_url()}", file=sys.stderr)
     progress = _Progress(scenario.path.lambda_start, scenario.path.lambda_end)
+    comparison = None
     with _StopOnSignal() as stop:
 
         def report(t, lam):
             stop.check()
             progress(t, lam)
 
+        options = dict(progress=report, log_path=log_path, overwrite=args.overwrite, meshcat=meshcat)
+        result = None
         try:
-            result = simulate(
-                scenario, progress=report, log_path=log_path, overwrite=args.overwrite, meshcat=meshcat
-            )
+            if plan is None:
+                result = simulate(scenario, **options)
+            else:
+                result, comparison = ExecuteHybrid(plan, scenario, **options)
         finally:
             progress.close()
-    print(summarize(result).format())
+            if html is not None:  # also when a fault, a trap or a signal stopped the run
+                html.parent.mkdir(parents=True, exist_ok=True)
+                html.write_text(meshcat.StaticHtml())
+                if result is None:
+                    print(f"sm-drake: replay page up to the stop: {html}", file=sys.stderr)
+    print(summarize(result).format("sm-drake run" if plan is None else "sm-drake run --plan (hybrid)"))
+    if comparison is not None:
+        print(comparison.format())
     if log_path is not None:
         print(f"  log: {log_path}")
     if html is not None:
-        html.parent.mkdir(parents=True, exist_ok=True)
-        html.write_text(meshcat.StaticHtml())
         print(f"  replay page: {html}")
     if args.meshcat and sys.stdin.isatty():
         # The server lives as long as this process: keep it for the replay.

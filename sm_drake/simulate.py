@@ -242,10 +242,12 @@ def _run(scenario, diagram, handles, progress, writer=None) -> SimulationResult:
 
     if handles.meshcat is not None:
         handles.meshcat.StartRecording(set_transforms_while_recording=True)
-    context, wall_time = RunToLambdaEnd(diagram, handles, scenario, on_chunk, _Diagnose(handles))
-    if handles.meshcat is not None:
-        handles.meshcat.StopRecording()
-        handles.meshcat.PublishRecording()
+    try:
+        context, wall_time = RunToLambdaEnd(diagram, handles, scenario, on_chunk, _Diagnose(handles))
+    finally:  # a trapped, faulty or interrupted run is replayed up to where it stopped
+        if handles.meshcat is not None:
+            handles.meshcat.StopRecording()
+            handles.meshcat.PublishRecording()
     return _collect(scenario, handles, context, wall_time)
 
 

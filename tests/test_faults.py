@@ -141,8 +141,8 @@ UNREACHABLE = [  # a flower 1 cm beyond the 4-joint arm's reach: it stretches ou
 
 
 def test_a_trapped_run_stops_with_a_report_exit_4_and_a_valid_log(tmp_path):
-    log = tmp_path / "trapped.mcap"
-    args = ["--scenario", "arm4r_flower", "--out", str(log)]
+    log, page = tmp_path / "trapped.mcap", tmp_path / "trapped.html"
+    args = ["--scenario", "arm4r_flower", "--out", str(log), "--html", str(page)]
     for override in UNREACHABLE:
         args += ["--set", override]
     result = subprocess.run(
@@ -155,6 +155,8 @@ def test_a_trapped_run_stops_with_a_report_exit_4_and_a_valid_log(tmp_path):
     )
     assert "active constraints: W" in message  # the speed limit holds lambda: the error cannot close
     assert _summary(log).statistics.message_end_time / 1e9 > 2.0
+    assert f"replay page up to the stop: {page}" in result.stderr  # the Meshcat replay, too
+    assert "<html" in page.read_text().lower()
 
 
 def test_trap_detection_can_be_switched_off():
