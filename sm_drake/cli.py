@@ -311,7 +311,7 @@ def _montecarlo(args) -> int:
 def _bench(args) -> int:
     from sm_drake.bench import Markdown, RunBenchmarks, WriteReport
 
-    print("sm-drake bench: measuring (about 90 s; --quick about 10 s)...", file=sys.stderr)
+    print("sm-drake bench: measuring (about 2 minutes; --quick about 10 s)...", file=sys.stderr)
     report = RunBenchmarks(quick=args.quick)
     json_path, md_path = WriteReport(report, args.out)
     print(Markdown(report))
