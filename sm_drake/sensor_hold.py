@@ -67,7 +67,7 @@ class SensorHold(TickSystem):
             [np.full(num_positions, noise_std[0]), np.full(num_velocities, noise_std[1])]
         )
         self._noisy = bool(np.any(self._std > 0))
-        self._rng = np.random.default_rng(seed)  # seeded: the same scenario, the same run
+        self._seed = int(seed)
         if latency_ticks not in (0, 1):
             raise ValueError(f"SensorHold: latency_ticks must be 0 or 1, got {latency_ticks}")
         self._latency = latency_ticks
@@ -95,9 +95,11 @@ class SensorHold(TickSystem):
             s[:] = x[1 : 1 + self._n]
 
     def _noise(self, tick: int) -> np.ndarray:
-        # One draw per sample, the same however often the port is evaluated.
+        """The noise of the sample at ``tick``: a function of (seed, tick) alone, so the same in
+        every context and every run, however often and in whatever order it is evaluated."""
         if getattr(self, "_noise_tick", None) != tick:
-            self._noise_tick, self._noise_value = tick, self._rng.standard_normal(self._n)
+            draw = np.random.default_rng((self._seed, tick)).standard_normal(self._n)
+            self._noise_tick, self._noise_value = tick, draw
         return self._noise_value
 
     def _Update(self, context, discrete_state):

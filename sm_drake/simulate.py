@@ -206,7 +206,10 @@ def RunToLambdaEnd(diagram, loop, scenario: Scenario, on_chunk=None, diagnose=No
         try:
             status = simulator.AdvanceTo(min(duration, context.get_time() + PROGRESS_INTERVAL_S))
         except RuntimeError as error:
-            if "NaN" not in str(error):  # Drake refuses NaN torques: a fault upstream
+            # Drake refuses non-finite inputs (NaN torques, say): a fault upstream if a block's
+            # signals say so (or, with no diagnosis at hand, if Drake's message does).
+            where = diagnose(context) if diagnose is not None else None
+            if where is None and "NaN" not in str(error):
                 raise
             fault.append(context.get_time())
             break
@@ -215,7 +218,7 @@ def RunToLambdaEnd(diagram, loop, scenario: Scenario, on_chunk=None, diagnose=No
         if status.reason() == status.ReturnReason.kReachedTerminationCondition:
             break
     if fault:
-        where = diagnose(context) if diagnose is not None else "the robot's state"
+        where = (diagnose(context) if diagnose is not None else None) or "the robot's state"
         raise NonFiniteError(
             f"non-finite value at t = {fault[0]:.4f} s, first in {where}; the run was stopped"
         )
@@ -305,8 +308,8 @@ def _TrapReport(handles, context, t: float, lam: float, trap_time: float) -> str
 
 
 def _Diagnose(handles):
-    def diagnose(context) -> str:
-        """The first block, in the data flow's order, whose signals are not all finite now."""
+    def diagnose(context) -> str | None:
+        """The first block.signal, in the data flow's order, not all finite now (None: all are)."""
         for name, block in handles.blocks().items():
             values = block.signal_layout.unpack(block.signals(block.GetMyContextFromRoot(context)))
             for signal, value in values.items():
@@ -314,7 +317,7 @@ def _Diagnose(handles):
                     continue  # infinite when transversality fails: a fact, not a fault
                 if not np.isfinite(value).all():
                     return f"{name}.{signal}"
-        return "the robot's state"
+        return None
 
     return diagnose
 
