@@ -7,6 +7,7 @@ functions that tests and tools call directly.
 from __future__ import annotations
 
 import argparse
+import copy
 import signal
 import sys
 import time
@@ -32,6 +33,7 @@ from sm_drake.scenario import (
     DumpScenario,
     LoadScenario,
     ScenarioError,
+    apply_override,
     available_scenarios,
 )
 from sm_drake.simulate import NonFiniteError, TrappedError
@@ -87,9 +89,8 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--scenario",
-        default=DEFAULT_SCENARIO,
         metavar="NAME|PATH",
-        help="packaged scenario name or YAML file (default: %(default)s)",
+        help=f"packaged scenario name or YAML file (default: {DEFAULT_SCENARIO}; with --plan: the plan's)",
     )
     run.add_argument(
         "--set",
@@ -122,8 +123,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--plan",
         metavar="FILE",
-        help="hybrid execution (Section 6): check this plan of sm-drake plan (.mcap or .csv) against "
-        "the scenario, run online with the plan as reference, and compare them",
+        help="hybrid execution (Section 6): run online with this plan of sm-drake plan (.mcap or .csv) "
+        "as reference, and compare them; the scenario is the plan's own (--set applies on top), "
+        "and a plan for another scenario or robot, or one that failed its check, is refused",
     )
     run.add_argument(
         "--open-loop",
@@ -400,7 +402,13 @@ def _run(args) -> int:
     from sm_drake.simulate import simulate
     from sm_drake.summary import summarize
 
-    scenario = LoadScenario(args.scenario, args.overrides)
+    plan = LoadPlan(args.plan) if args.plan else None
+    if plan is not None and args.scenario is None:  # the plan's own scenario, --set on top
+        scenario = copy.deepcopy(plan.scenario)  # overrides change it in place; the plan keeps its own
+        for override in args.overrides:
+            scenario = apply_override(scenario, override)
+    else:
+        scenario = LoadScenario(args.scenario or DEFAULT_SCENARIO, args.overrides)
     if args.print_scenario:
         print(DumpScenario(scenario), end="")
         return 0
@@ -410,7 +418,6 @@ def _run(args) -> int:
         raise ScenarioError("--open-loop replays a plan: give it with --plan FILE")
     if args.open_loop and (args.meshcat or args.html):
         raise ScenarioError("--meshcat and --html draw the scheme's runs; leave them out with --open-loop")
-    plan = LoadPlan(args.plan) if args.plan else None
     if args.open_loop:
         return _open_loop(args, scenario, plan, log_path)
     html = Path(args.html) if args.html else None

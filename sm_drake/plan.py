@@ -9,7 +9,7 @@ situation is a hybrid execution".
 
 - :func:`MakePlan` runs the scheme against the integrator robot
   (``simulate(offline=True)``), samples {t_k, q_k, qdot_d_k} at the command
-  period T_R and checks it (:data:`CHECKS`). The plan file is the offline
+  period T_R and checks it (:func:`CheckRun`). The plan file is the offline
   run's whole MCAP log plus a ``/plan`` channel and ``plan`` metadata; a CSV
   copy is optional (docs/log.md gives both layouts).
 - :func:`LoadPlan` reads either back; :func:`RequireMatchingScenario` refuses
@@ -113,9 +113,12 @@ class Plan:
 
     @property
     def passed(self) -> bool:
-        return all(check.passed for check in self.checks)
+        """Every check passed (a plan with no checks on record has not passed)."""
+        return bool(self.checks) and all(check.passed for check in self.checks)
 
     def failures(self) -> list[str]:
+        if not self.checks:
+            return ["no checks on record"]
         return [check.format() for check in self.checks if not check.passed]
 
     def format(self) -> str:
@@ -481,7 +484,7 @@ def RemedyHint(plan: Plan) -> str:
     if speeds and not plan.scenario.speed_auto_regulation.saturate_commands:
         return (
             "; saturating the commands keeps the speeds within their limits: "
-            "--set speed_auto_regulation.saturate_commands=true"
+            "sm-drake plan --set speed_auto_regulation.saturate_commands=true"
         )
     return ""
 

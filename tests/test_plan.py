@@ -200,3 +200,12 @@ def test_a_plan_opens_like_a_log_with_its_3d_scene_and_figures(default_plan, tmp
     paths = DrawFigures(folder / "plan.mcap", tmp_path / "figures")
     assert len(paths) == 7 + 1  # Figs. 5, 7-12 and the page: no torques offline
     assert "Not in this log" in paths[-1].read_text()
+
+
+def test_run_with_a_plan_runs_the_plan_scenario_with_overrides_on_top(saturated_plan):
+    result = _cli(
+        "run", "--plan", saturated_plan.source, "--set", "spray_gun.error_threshold=0.02", "--print-scenario"
+    )
+    assert result.returncode == 0, result.stderr
+    assert "saturate_commands: true" in result.stdout  # from the plan, not the packaged default
+    assert "error_threshold: 0.02" in result.stdout
