@@ -268,10 +268,6 @@ class RobotLoop:
         self.plant.SetPositions(plant_context, self.robot, np.asarray(q, dtype=float))
         self.plant.SetVelocities(plant_context, self.robot, np.asarray(qdot, dtype=float))
 
-    def State(self, root_context) -> np.ndarray:
-        """The robot's state [q; qdot] in ``root_context``."""
-        return self.state_port().Eval(self.state_port().get_system().GetMyContextFromRoot(root_context))
-
 
 def AddRobotLoop(builder: DiagramBuilder, scenario: Scenario, *, offline: bool = False) -> RobotLoop:
     """Adds the robot, the path source and the 5 ms sensors, wired.

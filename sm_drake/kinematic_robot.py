@@ -70,10 +70,8 @@ class KinematicRobot(TickSystem):
         q0 = np.zeros(nq) if q0 is None else np.asarray(q0, dtype=float)
         qdot0 = np.zeros(nv) if qdot0 is None else np.asarray(qdot0, dtype=float)
         self._qdot_d = self.DeclareVectorInputPort("qdot_d", nv)
-        # State: q_k, the held qdot_d(t_k), and t_k.
-        self._q = self.DeclareDiscreteState(q0)
-        self._held = self.DeclareDiscreteState(qdot0)
-        self._t_k = self.DeclareDiscreteState(1)
+        # State, one vector (one read per evaluation): [q_k, the held qdot_d(t_k), t_k].
+        self._x = self.DeclareDiscreteState(np.concatenate([q0, qdot0, [0.0]]))
         layout = SignalLayout([("qdot_d", nv)])
         self._DeclareSignals(layout, self._CalcSignals, prerequisites={self.xd_ticket()})
         self._state = self.DeclareVectorOutputPort(
@@ -89,20 +87,18 @@ class KinematicRobot(TickSystem):
 
     def SetState(self, context, q, qdot) -> None:
         """Sets the state at the context's time (as MultibodyPlant.SetPositions/SetVelocities would)."""
-        context.SetDiscreteState(self._q, np.asarray(q, dtype=float))
-        context.SetDiscreteState(self._held, np.asarray(qdot, dtype=float))
-        context.SetDiscreteState(self._t_k, [context.get_time()])
+        x = np.concatenate([np.asarray(q, dtype=float), np.asarray(qdot, dtype=float), [context.get_time()]])
+        context.SetDiscreteState(self._x, x)
 
     def _CalcSignals(self, context, s):
-        s[:] = context.get_discrete_state(self._held).value()
+        s[:] = context.get_discrete_state(self._x).value()[self._n : 2 * self._n]
 
     def _CalcState(self, context, output):
-        q = context.get_discrete_state(self._q).value()
-        qdot = context.get_discrete_state(self._held).value()
-        t_k = context.get_discrete_state(self._t_k).value()[0]
-        x = output.get_mutable_value()
-        x[: self._n] = q + (context.get_time() - t_k) * qdot
-        x[self._n :] = qdot
+        x, n = context.get_discrete_state(self._x).value(), self._n
+        qdot = x[n : 2 * n]
+        y = output.get_mutable_value()
+        y[:n] = x[:n] + (context.get_time() - x[2 * n]) * qdot
+        y[n:] = qdot
 
     def _CalcBodyPoses(self, context, output):
         self._plant.SetPositions(self._plant_context, self._state.Eval(context)[: self._n])
@@ -111,7 +107,7 @@ class KinematicRobot(TickSystem):
         )
 
     def _Update(self, context, discrete_state):
-        x = self._state.Eval(context)  # q(t_k), reached with the previous qdot_d
-        discrete_state.get_mutable_value(self._q)[:] = x[: self._n]
-        discrete_state.get_mutable_value(self._held)[:] = self._qdot_d.Eval(context)
-        discrete_state.get_mutable_value(self._t_k)[0] = context.get_time()
+        x, n = discrete_state.get_mutable_value(self._x), self._n
+        x[:n] = self._state.Eval(context)[:n]  # q(t_k), reached with the previous qdot_d
+        x[n : 2 * n] = self._qdot_d.Eval(context)
+        x[2 * n] = context.get_time()
