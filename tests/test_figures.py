@@ -69,28 +69,6 @@ def test_figures_of_a_missing_or_foreign_file(tmp_path):
 
 def test_foxglove_layout_plots_only_what_the_log_has(short_log):
     """Every plot path of tools/foxglove_layout.json names a channel and field of a real log."""
-    import json
-    import re
-    from pathlib import Path
+    from layouts import CheckLayout
 
-    layout = json.loads((Path(__file__).resolve().parents[1] / "tools" / "foxglove_layout.json").read_text())
-    log = ReadLog(short_log)
-    panels = layout["configById"]
-    assert any(key.startswith("3D!") for key in panels)
-    assert panels["3D!sm_drake"]["topics"]["/scene"]["visible"]
-    checked = 0
-    for config in panels.values():
-        for path in config.get("paths", []):
-            match = re.fullmatch(r"(/\w+)\.(\w+)(?:\[(\d+)\])?", path["value"])
-            assert match, path["value"]
-            topic, field, index = match.groups()
-            values = log.channels[topic][field]
-            if index is not None:
-                assert int(index) < values.shape[1]
-            checked += 1
-    assert checked >= 20
-
-    def leaves(node):
-        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
-
-    assert sorted(leaves(layout["layout"])) == sorted(panels)
+    assert CheckLayout("foxglove_layout.json", ReadLog(short_log)) >= 20

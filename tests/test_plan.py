@@ -105,9 +105,15 @@ def test_hybrid_execution_on_a_perturbed_plant_completes_with_constraints_held(s
     # Measured: 2.5 mm from the plan at equal lambda after 1 s, 0.16 s slower.
     assert comparison.tcp_deviation < 0.005
     assert abs(comparison.task_time - comparison.plan_task_time) < 0.5
-    # The log holds the plan beside the execution, marked as a reference (not loadable as a plan).
+    # The log holds the plan beside the execution, marked as a reference (not loadable as a plan),
+    # and the plan layout for Foxglove plots both from it.
     with pytest.raises(PlanError, match="log of a plan's execution"):
         LoadPlan(log)
+    from layouts import CheckLayout
+
+    from sm_drake.figures import ReadLog
+
+    assert CheckLayout("foxglove_plan_layout.json", ReadLog(log)) >= 16
 
 
 def test_a_plan_for_another_scenario_or_robot_is_refused_before_anything_runs(default_plan, tmp_path):
