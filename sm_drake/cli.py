@@ -147,7 +147,12 @@ def _parser() -> argparse.ArgumentParser:
         ),
         epilog=f"packaged scenarios: {', '.join(available_scenarios())}",
     )
-    plan.add_argument("--scenario", default=DEFAULT_SCENARIO, metavar="NAME|PATH")
+    plan.add_argument(
+        "--scenario",
+        default=DEFAULT_SCENARIO,
+        metavar="NAME|PATH",
+        help="packaged scenario name or YAML file (default: %(default)s)",
+    )
     plan.add_argument(
         "--set",
         dest="overrides",
@@ -159,7 +164,7 @@ def _parser() -> argparse.ArgumentParser:
     plan.add_argument(
         "--out", metavar="FILE", help="the plan (default: logs/<scenario name>.plan.mcap); see docs/log.md"
     )
-    plan.add_argument("--csv", metavar="FILE", help="also write the plan as CSV (t, q_i, qdot_d_i)")
+    plan.add_argument("--csv", metavar="FILE", help="also write the plan as CSV (t, lambda, q_i, qdot_d_i)")
     plan.add_argument("--overwrite", action="store_true", help="replace the plan files if they exist")
     figures = commands.add_parser(
         "figures",
