@@ -170,3 +170,92 @@ def _kinematics() -> RobotKinematics:
         kinematics.set_positions(np.array([-0.316, 1.368, -3.821, -0.401, 0.923, 0.0]))
         _KINEMATICS.append(kinematics)
     return _KINEMATICS[0]
+
+
+def _synthetic_plan(folder):
+    """A small valid plan (made from arrays, not a run: the loaders are what is tested)."""
+    from sm_drake.plan import Plan, PlanCheck
+
+    t = np.arange(5) * 0.005
+    q = np.linspace(0.0, 0.1, 30).reshape(5, 6)
+    plan = Plan(
+        scenario=LoadScenario(),
+        t=t,
+        lam=t * 0.5,
+        q=q,
+        qdot_d=np.ones((5, 6)),
+        p=np.zeros((5, 3)),
+        period=0.005,
+        joints=tuple(f"joint{i + 1}" for i in range(6)),
+        task_time=None,
+        checks=[PlanCheck("task completed", 1.0, 0.0, "flag")],
+    )
+    return plan
+
+
+def _synthetic_plan_csv(folder):
+    from sm_drake.plan import WritePlanCsv
+
+    path = folder / "plan.csv"
+    WritePlanCsv(_synthetic_plan(folder), path)
+    return path
+
+
+def _synthetic_plan_mcap(folder):
+    import foxglove
+
+    from sm_drake.mcap_log import OpenMcapLog, WriteRunMetadata
+    from sm_drake.plan import _WritePlanChannel
+    from sm_drake.scenario import DumpScenario
+
+    plan, path, context = _synthetic_plan(folder), folder / "plan.mcap", foxglove.Context()
+    writer = OpenMcapLog(path, context, overwrite=True)  # hypothesis reuses the folder
+    WriteRunMetadata(writer, {}, DumpScenario(plan.scenario))
+    _WritePlanChannel(plan, context, writer, role="plan")
+    writer.close()
+    return path
+
+
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(cut=st.integers(min_value=0, max_value=100_000), flip=st.one_of(st.none(), st.integers(0, 100_000)))
+def test_a_torn_or_corrupted_plan_mcap_is_refused_in_one_line(tmp_path, cut, flip):
+    from sm_drake.plan import LoadPlan, PlanError
+
+    path = _synthetic_plan_mcap(tmp_path)
+    data = bytearray(path.read_bytes())
+    whole = len(data)
+    if flip is not None:
+        data[flip % whole] ^= 0xFF
+    path.write_bytes(bytes(data[: cut % (whole + 1)]))
+    try:
+        plan = LoadPlan(path)
+    except PlanError as error:
+        assert "\n" not in str(error)
+    else:  # only an intact file loads (or a flip the CRCs do not cover, in padding)
+        assert plan.q.shape == (5, 6)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    line=st.integers(min_value=0, max_value=200),
+    replacement=st.one_of(
+        st.text(max_size=60),
+        st.sampled_from(["# format: 1", "# joints: null", "t,lambda", "nan,nan", '# checks: "[]"', ""]),
+    ),
+    cut=st.one_of(st.none(), st.integers(min_value=0, max_value=20000)),
+)
+def test_a_damaged_plan_csv_loads_or_is_refused_in_one_line(tmp_path, line, replacement, cut):
+    from sm_drake.plan import LoadPlan, PlanError
+
+    path = _synthetic_plan_csv(tmp_path)
+    lines = path.read_text().splitlines(keepends=True)
+    lines[line % len(lines)] = replacement + "\n"
+    text = "".join(lines)
+    path.write_text(text if cut is None else text[:cut])
+    try:
+        plan = LoadPlan(path)
+    except PlanError as error:
+        assert "\n" not in str(error)
+    else:  # what loads is a whole plan
+        assert plan.q.shape == plan.qdot_d.shape == (len(plan.t), len(plan.joints))
+        assert np.isfinite(plan.q).all()
