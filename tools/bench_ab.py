@@ -1,0 +1,75 @@
+"""A/B timing: this checkout against another one, per simulated tick, side by side.
+
+Each measurement is a fresh process that simulates the paper's scenario for
+4 s (``--offline``: against the integrator robot) after a warm-up run and
+prints the CPU time of the run per tick (on this shared machine wall time
+also counts other tenants); the two checkouts alternate, so what noise is
+left hits both alike.
+How BENCHMARKS.md measured each change to the tick:
+
+    git worktree add /tmp/before <revision before the change>
+    .venv/bin/python tools/bench_ab.py /tmp/before [--offline] [--runs 3]
+    git worktree remove /tmp/before
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+ONE_RUN = """
+import sys, time, types, warnings
+warnings.simplefilter("ignore")
+import sm_drake.simulate as simulate
+from sm_drake.scenario import LoadScenario
+scenario = LoadScenario(overrides=["simulation.duration_max=4.0", "simulation.trap_time=0"])
+offline = sys.argv[1] == "offline"
+simulate.simulate(scenario, offline=offline)  # warm-up
+# The run's own timer reads CPU time instead of wall time: steal and other tenants count less.
+simulate.time = types.SimpleNamespace(perf_counter=time.process_time)
+result = simulate.simulate(scenario, offline=offline)
+print(simulate.__file__, result.wall_time / len(result.t) * 1e6)
+"""
+
+
+def PerTick(checkout: Path, offline: bool) -> float:
+    """CPU us per tick of one run of ``checkout``'s sm_drake (imported first through PYTHONPATH)."""
+    env = {**os.environ, "PYTHONPATH": str(checkout)}
+    mode = "offline" if offline else "online"
+    # In the checkout's folder: ``python -c`` puts the current folder first on sys.path.
+    out = subprocess.run(
+        [sys.executable, "-c", ONE_RUN, mode],
+        env=env,
+        cwd=checkout,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    where, per_tick = out.stdout.split()[-2:]
+    if not Path(where).resolve().is_relative_to(checkout.resolve()):
+        raise SystemExit(f"bench_ab: {checkout} ran sm_drake from {where}, not its own")
+    return float(per_tick)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("before", type=Path, help="the other checkout (e.g. a git worktree)")
+    parser.add_argument("--after", type=Path, default=ROOT, help="the checkout to compare (default: this)")
+    parser.add_argument("--offline", action="store_true", help="time the offline run (no plant)")
+    parser.add_argument("--runs", type=int, default=3)
+    args = parser.parse_args()
+    times = {"before": [], "after": []}
+    for _ in range(args.runs):
+        times["before"].append(PerTick(args.before, args.offline))
+        times["after"].append(PerTick(args.after, args.offline))
+    for name, values in times.items():
+        print(f"{name:7s} {statistics.median(values):7.1f} us CPU per tick  {[round(v) for v in values]}")
+
+
+if __name__ == "__main__":
+    main()
