@@ -37,6 +37,7 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 from sm_drake.constraints import EvaluateAll
 from sm_drake.diagram import (
     AddRobotLoop,
+    JointSpeedLimits,
     MakeConfigurationConstraints,
     MakeKinematics,
     MakeWorkspaceConstraints,
@@ -238,8 +239,7 @@ def MakeBaselineDiagram(scenario: Scenario, kind: str):
     loop = AddRobotLoop(builder, scenario)
     kinematics = MakeKinematics(scenario, loop.control_plant, loop.control_robot)
     nv = loop.plant.num_velocities(loop.robot)
-    qdot_max = np.broadcast_to(np.asarray(scenario.speed_auto_regulation.qdot_max, dtype=float), (nv,))
-    qdot_max = qdot_max[kinematics.task_velocity_indices]
+    qdot_max = JointSpeedLimits(scenario, nv)[kinematics.task_velocity_indices]
     K_p = scenario.kinematic_controller.K_p
     if kind == "qp":
         controller = QpResolvedRate(

@@ -24,7 +24,7 @@ import numpy as np
 from sm_drake import __version__
 from sm_drake.baselines import MakeBaselineDiagram, QpResolvedRate, SimulateBaseline
 from sm_drake.constraints import JointLimits, PointPlanes, ToolCone, WorkspacePlanes
-from sm_drake.diagram import MakeTrackingDiagram
+from sm_drake.diagram import JointSpeedLimits, MakeTrackingDiagram
 from sm_drake.kinematics import RobotKinematics
 from sm_drake.plan import MakePlan
 from sm_drake.redundancy_resolution import RedundancyResolution
@@ -167,7 +167,7 @@ def CycleTimeBound(result: SimulationResult, samples: int = 4000) -> dict:
     d_lam = np.diff(grid)
     dp = np.linalg.norm(np.diff(p, axis=0), axis=1) / d_lam
     dq = np.abs(np.diff(q, axis=0)) / d_lam[:, None]
-    qdot_max = np.broadcast_to(np.asarray(saa.qdot_max, dtype=float), (q.shape[1],))
+    qdot_max = JointSpeedLimits(result.scenario, q.shape[1])
     with np.errstate(divide="ignore"):
         limits = np.column_stack([np.full(len(d_lam), saa.lambda_dot_d), saa.p_dot_max / dp, qdot_max / dq])
     lambda_dot_max = limits.min(axis=1)

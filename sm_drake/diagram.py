@@ -214,11 +214,25 @@ def MakeConfigurationConstraints(scenario: Scenario) -> list:
     return out
 
 
+def JointSpeedLimits(scenario: Scenario, num_velocities: int) -> np.ndarray:
+    """``speed_auto_regulation.qdot_max`` for every velocity of the robot, rad/s.
+
+    Raises:
+        ValueError: neither one speed nor one per velocity.
+    """
+    qdot_max = np.asarray(scenario.speed_auto_regulation.qdot_max, dtype=float)
+    if qdot_max.ndim > 1 or qdot_max.size not in (1, num_velocities):
+        raise ValueError(
+            f"speed_auto_regulation.qdot_max = {scenario.speed_auto_regulation.qdot_max!r}: expected "
+            f"one speed, or {num_velocities}, one per velocity of the robot"
+        )
+    return np.broadcast_to(qdot_max.ravel(), (num_velocities,)).copy()
+
+
 def MakeSpeedConstraints(scenario: Scenario, num_velocities: int) -> list:
     """The SAA's constraint groups W and J from the scenario."""
     saa = scenario.speed_auto_regulation
-    qdot_max = np.broadcast_to(np.asarray(saa.qdot_max, dtype=float), (num_velocities,))
-    return [WorkspaceSpeed(saa.p_dot_max), JointSpeed(qdot_max)]
+    return [WorkspaceSpeed(saa.p_dot_max), JointSpeed(JointSpeedLimits(scenario, num_velocities))]
 
 
 @dataclass
@@ -427,7 +441,7 @@ def AddTrackingControl(
             phi_velocity=rrs.phi_velocity,
             singular_threshold=rrs.singular_threshold,
             max_damping=rrs.max_damping,
-            qdot_max=np.broadcast_to(np.asarray(saa.qdot_max, dtype=float), (nv,)) if saturate else None,
+            qdot_max=JointSpeedLimits(scenario, nv) if saturate else None,
             period=T,
         ),
     )

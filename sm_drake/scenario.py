@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
 
+import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
 from sm_drake.models import (
@@ -248,10 +249,7 @@ def LoadScenario(name_or_path: str = DEFAULT_SCENARIO, overrides: list[str] = ()
     if not path.is_file():
         known = ", ".join(available_scenarios())
         raise ScenarioError(f"no scenario {name_or_path!r}: not a file, nor one of: {known}")
-    try:
-        scenario = yaml_load_typed(schema=Scenario, filename=str(path), defaults=Scenario())
-    except (RuntimeError, ValueError, TypeError) as error:
-        raise ScenarioError(f"{path}: {_one_line(error)}") from None
+    scenario = _LoadTyped(str(path), schema=Scenario, filename=str(path), defaults=Scenario())
     for override in overrides:
         scenario = apply_override(scenario, override)
     return scenario
@@ -272,10 +270,9 @@ def apply_override(scenario: Scenario, override: str) -> Scenario:
     parent, name = chain[-1], parts[-1]
     if not is_dataclass(parent) or name not in {f.name for f in fields(parent)}:
         raise ScenarioError(f"override {key!r}: unknown field {name!r}{_known(parent)}")
-    try:
-        replaced = yaml_load_typed(schema=type(parent), data=f"{name}: {value}", defaults=parent)
-    except (RuntimeError, ValueError, TypeError) as error:
-        raise ScenarioError(f"override {key}={value}: {_one_line(error)}") from None
+    replaced = _LoadTyped(
+        f"override {key}={value}", schema=type(parent), data=f"{name}: {value}", defaults=parent
+    )
     # Put the new object back up the chain.
     for holder, part in zip(reversed(chain[:-1]), reversed(parts[:-1]), strict=True):
         if isinstance(holder, list):
@@ -320,9 +317,14 @@ def ParseScenario(text: str, where: str = "scenario") -> Scenario:
     Raises:
         ScenarioError: the text is not a scenario; the message starts with ``where``.
     """
+    return _LoadTyped(where, schema=Scenario, data=text, defaults=Scenario())
+
+
+def _LoadTyped(where: str, **kwargs):
+    """Drake's ``yaml_load_typed``; any error (YAML syntax, unknown field, wrong type) as one line."""
     try:
-        return yaml_load_typed(schema=Scenario, data=text, defaults=Scenario())
-    except (RuntimeError, ValueError, TypeError) as error:
+        return yaml_load_typed(**kwargs)
+    except (RuntimeError, ValueError, TypeError, yaml.YAMLError) as error:
         raise ScenarioError(f"{where}: {_one_line(error)}") from None
 
 

@@ -147,7 +147,7 @@ def simulate(
         )
     except ValueError as error:  # a block or constraint refused a scenario value
         raise ScenarioError(f"scenario {scenario.name!r}: {error}") from None
-    _CheckInitialState(scenario, handles)
+    _CheckAgainstModel(scenario, handles)
     if log_path is None:
         return _run(scenario, diagram, handles, progress)
     # The file is created only once the diagram is built.
@@ -258,7 +258,7 @@ class ScenarioWarning(UserWarning):
     """A scenario value that runs but is probably not what was meant."""
 
 
-def _CheckInitialState(scenario: Scenario, handles: TrackingHandles) -> None:
+def _CheckAgainstModel(scenario: Scenario, handles: TrackingHandles) -> None:
     """q0 and qdot0 against the model: their sizes (errors) and the joint limits (warnings)."""
     plant, robot = handles.plant, handles.robot
     nq, nv = plant.num_positions(robot), plant.num_velocities(robot)

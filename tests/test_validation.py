@@ -79,3 +79,30 @@ def test_the_command_line_exits_2_with_one_line_and_writes_nothing(tmp_path, ove
     assert result.stderr.startswith("sm-drake: error: ") and result.stderr.count("\n") == 1
     assert "Traceback" not in result.stderr
     assert not log.exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--set", "path.radius=[1,"], "sm-drake: error: override path.radius=[1,: while parsing a flow"),
+        (
+            ["--set", "speed_auto_regulation.qdot_max=[1, 1]"],
+            "speed_auto_regulation.qdot_max = [1.0, 1.0]: expected one speed, or 6, one per velocity",
+        ),
+        (["--scenario", "{bad_yaml}"], "bad.yaml: while parsing a flow node"),
+    ],
+)
+def test_yaml_syntax_and_size_errors_are_one_line_and_exit_2(tmp_path, args, message):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("path:\n  radius: [1,\n")
+    args = [arg.format(bad_yaml=bad) for arg in args]
+    log = tmp_path / "never.mcap"
+    result = subprocess.run(
+        [sys.executable, "-m", "sm_drake", "run", *args, "--out", str(log)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.count("\n") == 1 and message in result.stderr
+    assert not log.exists()
