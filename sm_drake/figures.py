@@ -18,13 +18,20 @@ matplotlib.use("Agg")  # files only, no display
 
 import matplotlib.pyplot as plt
 import numpy as np
-import orjson
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
-from pydrake.common.yaml import yaml_load_typed
 
-from sm_drake.mcap_log import LogReadError
-from sm_drake.scenario import Canvas, JointRange, Plane, PointPlane, Scenario, Walls
+from sm_drake.mcap_log import LogReadError, ReadJsonLog
+from sm_drake.scenario import (
+    Canvas,
+    JointRange,
+    ParseScenario,
+    Plane,
+    PointPlane,
+    Scenario,
+    ScenarioError,
+    Walls,
+)
 
 DPI = 110
 
@@ -47,25 +54,18 @@ def ReadLog(path: str | Path) -> Log:
         LogReadError: not a readable sm-drake log.
     """
     path = Path(path)
-    if not path.is_file():
-        raise LogReadError(f"no log {path}")
-    rows: dict[str, list] = {}
-    times: dict[str, list] = {}
+    log = ReadJsonLog(path)
+    metadata, rows, times = log.metadata, log.messages, log.times
     first_tf = None
     try:
         with open(path, "rb") as f:
             reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
-            metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-            for _, channel, message in reader.iter_messages():
-                if channel.message_encoding == "json":
-                    rows.setdefault(channel.topic, []).append(orjson.loads(message.data))
-                    times.setdefault(channel.topic, []).append(message.log_time)
             if "/tf" in {c.topic for c in reader.get_summary().channels.values()}:
                 for _, _, _, decoded in reader.iter_decoded_messages(topics=["/tf"]):
                     first_tf = decoded
                     break
-    except Exception as error:  # the mcap library raises many kinds; one line for the user
-        raise LogReadError(f"{path}: not a readable MCAP log ({type(error).__name__}: {error})") from None
+    except Exception as error:  # read once already: only the protobuf decoding can fail here
+        raise LogReadError(f"{path}: /tf does not decode ({type(error).__name__}: {error})") from None
     if "/plan_player" in rows:
         raise LogReadError(f"{path}: an open-loop replay's log has none of the scheme's signals to draw")
     if "constraints" not in metadata or "scenario" not in metadata or "/path_source" not in rows:
@@ -73,7 +73,10 @@ def ReadLog(path: str | Path) -> Log:
     channels = {}
     for topic, messages in rows.items():
         channels[topic] = {name: np.array([m[name] for m in messages], dtype=float) for name in messages[0]}
-    scenario = yaml_load_typed(schema=Scenario, data=metadata["scenario"]["yaml"], defaults=Scenario())
+    try:
+        scenario = ParseScenario(metadata["scenario"]["yaml"], f"{path}: its scenario")
+    except ScenarioError as error:  # a log of another version, or edited by hand
+        raise LogReadError(str(error)) from None
     constraints = {
         block: names.split(",") if names else [] for block, names in metadata["constraints"].items()
     }

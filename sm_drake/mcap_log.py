@@ -25,6 +25,7 @@ from pathlib import Path
 import foxglove
 import numpy as np
 import orjson
+from mcap.reader import make_reader
 from mcap.records import Channel, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import Writer
@@ -182,16 +183,45 @@ def robot_layout(num_positions: int, num_velocities: int) -> SignalLayout:
     return SignalLayout([("q", num_positions), ("qdot", num_velocities)])
 
 
-def unpack_message(layout: SignalLayout, message: dict) -> np.ndarray:
-    """The flat signal vector of one decoded JSON message (the inverse of publishing)."""
-    out = np.empty(layout.size)
-    for name in layout.names:
-        out[layout.slices[name]] = message[name]
-    return out
-
-
 class LogReadError(RuntimeError):
     """A log cannot be read as an sm-drake log."""
+
+
+@dataclass
+class JsonLog:
+    """The metadata records and the JSON channels of an MCAP log."""
+
+    metadata: dict[str, dict[str, str]]  # record name -> its keys and values
+    times: dict[str, list[int]]  # topic -> log times, ns
+    messages: dict[str, list[dict]]  # topic -> decoded messages
+
+
+def ReadJsonLog(path: str | Path, topics: list[str] | None = None) -> JsonLog:
+    """Reads the metadata and the JSON messages (of ``topics``, or all) of an MCAP log, CRCs checked.
+
+    Raises:
+        LogReadError: no such file, or not a whole MCAP file (one line; a log whose run was
+            killed reads after ``sm-drake repair``).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise LogReadError(f"no log {path}")
+    times: dict[str, list[int]] = {}
+    messages: dict[str, list[dict]] = {}
+    try:
+        with open(path, "rb") as f:
+            reader = make_reader(f, validate_crcs=True)
+            metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+            for _, channel, message in reader.iter_messages(topics=topics):
+                if channel.message_encoding == "json":
+                    messages.setdefault(channel.topic, []).append(orjson.loads(message.data))
+                    times.setdefault(channel.topic, []).append(message.log_time)
+    except Exception as error:  # the mcap library raises many kinds; one line for the user
+        raise LogReadError(
+            f"{path}: not a readable MCAP log ({type(error).__name__}: {error}); "
+            f"if its run was killed, try sm-drake repair {path}"
+        ) from None
+    return JsonLog(metadata, times, messages)
 
 
 class RepairError(RuntimeError):

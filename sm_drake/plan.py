@@ -35,13 +35,20 @@ from pathlib import Path
 import foxglove
 import numpy as np
 import orjson
-from mcap.reader import make_reader
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from sm_drake.diagram import AddPlantAndJointController, MakeKinematics
-from sm_drake.mcap_log import CheckLogPath, McapLogger, OpenMcapLog, WriteRunMetadata, robot_layout
+from sm_drake.mcap_log import (
+    CheckLogPath,
+    LogReadError,
+    McapLogger,
+    OpenMcapLog,
+    ReadJsonLog,
+    WriteRunMetadata,
+    robot_layout,
+)
 from sm_drake.plan_player import PlanPlayer
 from sm_drake.scenario import DumpScenario, ParseScenario, Scenario
 from sm_drake.sensor_hold import ticks_per_sample
@@ -384,21 +391,19 @@ def _PlanFromParts(meta: dict[str, str], scenario: Scenario, t, lam, q, qdot_d, 
 
 
 def _LoadMcap(path: Path) -> Plan:
-    with open(path, "rb") as f:
-        reader = make_reader(f, validate_crcs=True)
-        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-        if "plan" not in metadata or "scenario" not in metadata:
-            raise PlanError(
-                f"{path}: not a plan (no 'plan' metadata; an offline run that stopped early writes none)"
-            )
-        t, lam, q, qdot_d, p = [], [], [], [], []
-        for _, _, message in reader.iter_messages(topics=[PLAN_TOPIC]):
-            sample = orjson.loads(message.data)
-            t.append(sample["t"])
-            lam.append(sample["lambda"])
-            q.append(sample["q"])
-            qdot_d.append(sample["qdot_d"])
-            p.append(sample["p"])
+    try:
+        log = ReadJsonLog(path, topics=[PLAN_TOPIC])
+    except LogReadError as error:
+        raise PlanError(str(error)) from None
+    metadata = log.metadata
+    if "plan" not in metadata or "scenario" not in metadata:
+        raise PlanError(
+            f"{path}: not a plan (no 'plan' metadata; an offline run that stopped early writes none)"
+        )
+    samples = log.messages.get(PLAN_TOPIC, [])
+    t, lam, q, qdot_d, p = (
+        [sample[key] for sample in samples] for key in ("t", "lambda", "q", "qdot_d", "p")
+    )
     scenario = ParseScenario(metadata["scenario"]["yaml"], f"{path}: scenario")
     plan = _PlanFromParts(metadata["plan"], scenario, t, lam, q, qdot_d, str(path))
     plan.p = np.asarray(p, dtype=float).reshape(len(plan.t), 3)

@@ -139,7 +139,7 @@ def test_a_field_that_does_not_shape_the_plan_may_differ(default_plan):
     [
         (b"", "not a plan"),
         (b"t,q\n1,2\n", "not a plan"),
-        (b"\x89MCAP0\r\n\x00\x01", "not a readable plan"),
+        (b"\x89MCAP0\r\n\x00\x01", "not a readable MCAP log"),
     ],
 )
 def test_damaged_or_foreign_files_are_refused_in_one_line(tmp_path, content, message):
