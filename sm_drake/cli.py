@@ -7,7 +7,6 @@ functions that tests and tools call directly.
 from __future__ import annotations
 
 import argparse
-import copy
 import signal
 import sys
 import time
@@ -247,6 +246,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ModelError, ScenarioError, LogExistsError, RepairError, LogReadError, PlanError) as error:
         print(f"sm-drake: error: {error}", file=sys.stderr)
         return EXIT_USAGE
+    except OSError as error:  # an output folder that cannot be made, a full disk, no permission
+        print(
+            f"sm-drake: error: {error.strerror or error}: {error.filename or ''}".rstrip(": "),
+            file=sys.stderr,
+        )
+        return EXIT_USAGE
     except TrappedError as error:
         print(f"sm-drake: {error}; the log is valid up to there", file=sys.stderr)
         return EXIT_TRAPPED
@@ -349,7 +354,7 @@ def _repair(args) -> int:
 
 
 def _plan(args) -> int:
-    from sm_drake.plan import MakePlan, RemedyHint
+    from sm_drake.plan import MakePlan, PartialPath, RemedyHint
     from sm_drake.summary import summarize
 
     scenario = LoadScenario(args.scenario, args.overrides)
@@ -365,6 +370,9 @@ def _plan(args) -> int:
             plan, result = MakePlan(
                 scenario, out=out, csv_path=args.csv, overwrite=args.overwrite, progress=report
             )
+        except (TrappedError, NonFiniteError, _StopRequestedError, KeyboardInterrupt):
+            print(f"\nsm-drake: no plan written; the offline run's log: {PartialPath(out)}", file=sys.stderr)
+            raise
         finally:
             progress.close()
     print(summarize(result).format("sm-drake plan (offline)"))
@@ -381,11 +389,13 @@ def _open_loop(args, scenario, plan, log_path) -> int:
     """run --plan FILE --open-loop: the plan's qdot_d to the joint controller, no scheme."""
     from sm_drake.plan import ReplayOpenLoop
 
-    progress = _Progress(0.0, float(plan.t[-1]))
+    progress = None
     with _StopOnSignal() as stop:
 
         def report(t, end):
+            nonlocal progress
             stop.check()
+            progress = progress or _Progress(0.0, end, label="t of the plan")
             progress(t, t)
 
         try:
@@ -393,7 +403,8 @@ def _open_loop(args, scenario, plan, log_path) -> int:
                 plan, scenario, log_path=log_path, overwrite=args.overwrite, progress=report
             )
         finally:
-            progress.close()
+            if progress is not None:
+                progress.close()
     print(f"sm-drake run --open-loop: {scenario.name}, plan {plan.source}")
     print(replay.comparison.format())
     print(f"  wall time {replay.wall_time:.2f} s")
@@ -409,7 +420,7 @@ def _run(args) -> int:
 
     plan = LoadPlan(args.plan) if args.plan else None
     if plan is not None and args.scenario is None:  # the plan's own scenario, --set on top
-        scenario = copy.deepcopy(plan.scenario)  # overrides change it in place; the plan keeps its own
+        scenario = plan.scenario
         for override in args.overrides:
             scenario = apply_override(scenario, override)
     else:
@@ -443,19 +454,20 @@ def _run(args) -> int:
             progress(t, lam)
 
         options = dict(progress=report, log_path=log_path, overwrite=args.overwrite, meshcat=meshcat)
-        result = None
         try:
             if plan is None:
                 result = simulate(scenario, **options)
             else:
                 result, comparison = ExecuteHybrid(plan, scenario, **options)
+        except (TrappedError, NonFiniteError, _StopRequestedError, KeyboardInterrupt):
+            if html is not None:  # the run began and was stopped: its replay up to there
+                _WritePage(html, meshcat)
+                print(f"sm-drake: replay page up to the stop: {html}", file=sys.stderr)
+            raise
         finally:
             progress.close()
-            if html is not None:  # also when a fault, a trap or a signal stopped the run
-                html.parent.mkdir(parents=True, exist_ok=True)
-                html.write_text(meshcat.StaticHtml())
-                if result is None:
-                    print(f"sm-drake: replay page up to the stop: {html}", file=sys.stderr)
+    if html is not None:
+        _WritePage(html, meshcat)
     print(summarize(result).format("sm-drake run" if plan is None else "sm-drake run --plan (hybrid)"))
     if comparison is not None:
         print(comparison.format())
@@ -469,24 +481,34 @@ def _run(args) -> int:
     return 0 if result.completed else EXIT_INCOMPLETE
 
 
+def _WritePage(html: Path, meshcat) -> None:
+    """Meshcat's self-contained replay page, written whole (through a temporary name)."""
+    html.parent.mkdir(parents=True, exist_ok=True)
+    partial = html.with_name(html.name + ".partial")
+    partial.write_text(meshcat.StaticHtml())
+    partial.replace(html)
+
+
 class _Progress:
-    """A progress bar on simulated time and lambda, on stderr.
+    """A progress bar on simulated time and a quantity (lambda, or time), on stderr.
 
     On a terminal it redraws one line; otherwise (a log, CI) it prints a line
-    at every tenth of the path.
+    at every tenth of the way.
     """
 
-    def __init__(self, lambda_start: float, lambda_end: float, stream=None):
-        self._start, self._end = lambda_start, lambda_end
+    def __init__(self, lambda_start: float, lambda_end: float, stream=None, label: str = "lambda"):
+        self._start, self._end, self._label = lambda_start, lambda_end, label
         self._stream = stream or sys.stderr
         self._live = self._stream.isatty()
         self._next = 0.1
         self._wall = time.perf_counter()
 
     def __call__(self, t: float, lam: float) -> None:
-        fraction = min(1.0, max(0.0, (lam - self._start) / (self._end - self._start)))
+        span = self._end - self._start
+        fraction = min(1.0, max(0.0, (lam - self._start) / span)) if span > 0 else 1.0
         wall = time.perf_counter() - self._wall
-        text = f"t = {t:6.2f} s  lambda = {lam:5.3f} / {self._end:.3f}  ({fraction:4.0%})  wall {wall:5.1f} s"
+        where = f"{self._label} = {lam:5.3f} / {self._end:.3f}"
+        text = f"t = {t:6.2f} s  {where}  ({fraction:4.0%})  wall {wall:5.1f} s"
         if self._live:
             filled = int(30 * fraction)
             print(f"\r  [{'#' * filled}{'.' * (30 - filled)}] {text}", end="", file=self._stream, flush=True)

@@ -163,6 +163,42 @@ def OpenMcapLog(path: str | Path, context: foxglove.Context, *, overwrite: bool 
     return foxglove.open_mcap(path, allow_overwrite=overwrite, context=context, writer_options=options)
 
 
+class RunLog:
+    """An open run log: the MCAP writer and the sink that batches the blocks' rows.
+
+    Use as a context manager around the run (``with RunLog(...) as log``):
+    it writes the metadata on entry, :meth:`Flush` writes the pending rows and
+    flushes the file (``simulate`` calls it every 0.5 s of simulated time), and
+    on exit, whatever ended the run, the pending rows are written and the file
+    is closed.
+    """
+
+    def __init__(
+        self, path, context, sink: McapLogger, constraint_names, scenario_yaml: str, *, overwrite=False
+    ):
+        self.context, self.sink = context, sink
+        self.writer = OpenMcapLog(path, context, overwrite=overwrite)
+        try:
+            WriteRunMetadata(self.writer, constraint_names, scenario_yaml)
+        except BaseException:
+            self.writer.close()
+            raise
+
+    def Flush(self) -> None:
+        self.sink.WritePending()
+        self.writer.flush()
+
+    def __enter__(self) -> RunLog:
+        return self
+
+    def __exit__(self, *exc) -> bool:
+        try:
+            self.sink.WritePending()
+        finally:  # closed even if the last rows cannot be written
+            self.writer.close()
+        return False
+
+
 def WriteRunMetadata(writer, constraint_names: dict[str, tuple[str, ...]], scenario_yaml: str) -> None:
     """The metadata records that make a log explain itself."""
     writer.write_metadata(

@@ -28,14 +28,12 @@ import dataclasses
 import io
 import json
 import math
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import foxglove
 import numpy as np
 import orjson
-from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
@@ -44,15 +42,15 @@ from sm_drake.mcap_log import (
     CheckLogPath,
     LogReadError,
     McapLogger,
-    OpenMcapLog,
     ReadJsonLog,
-    WriteRunMetadata,
+    RunLog,
     robot_layout,
 )
+from sm_drake.models import MakePlant
 from sm_drake.plan_player import PlanPlayer
-from sm_drake.scenario import DumpScenario, ParseScenario, Scenario
+from sm_drake.scenario import DumpScenario, ParseScenario, Scenario, ScenarioError, ValidateScenario
 from sm_drake.sensor_hold import ticks_per_sample
-from sm_drake.simulate import SimulationResult, simulate
+from sm_drake.simulate import FLUSH_INTERVAL_S, RunDiagram, SimulationResult, simulate
 from sm_drake.summary import summarize
 
 PLAN_FORMAT = "sm-drake plan 1"
@@ -245,26 +243,40 @@ def MakePlan(
     """Runs ``scenario`` offline and writes the plan to ``out`` (MCAP) and ``csv_path``.
 
     Neither file is touched if either exists and ``overwrite`` is False
-    (:class:`~sm_drake.mcap_log.LogExistsError`). The plan is written whether
-    or not it passes its check; a trapped or non-finite run raises as
-    :func:`~sm_drake.simulate.simulate` does, leaving a log without ``/plan``.
+    (:class:`~sm_drake.mcap_log.LogExistsError`), nor if the run does not end
+    normally: the offline run records to ``out`` + ``.partial``, renamed to
+    ``out`` once its plan is written. The plan is written whether or not it
+    passes its check; a trapped or non-finite run raises as
+    :func:`~sm_drake.simulate.simulate` does and leaves the partial log (valid
+    up to the stop, without ``/plan``) for a look, and any earlier plan as it was.
     """
+    out = Path(out)
+    CheckLogPath(out, overwrite=overwrite)
     if csv_path is not None:
         CheckLogPath(csv_path, overwrite=overwrite)
+        Path(csv_path).parent.mkdir(parents=True, exist_ok=True)  # fails now, not after the run
     made = {}
 
     def add_plan(result, context, writer):
         plan = made["plan"] = PlanFromRun(result)
+        plan.source = str(out)
         _WritePlanChannel(plan, context, writer, role="plan")
 
+    partial = PartialPath(out)
     result = simulate(
-        scenario, progress=progress, log_path=out, overwrite=overwrite, offline=True, log_extras=add_plan
+        scenario, progress=progress, log_path=partial, overwrite=True, offline=True, log_extras=add_plan
     )
+    partial.replace(out)
     plan = made["plan"]
-    plan.source = str(out)
     if csv_path is not None:
         WritePlanCsv(plan, csv_path)
     return plan, result
+
+
+def PartialPath(out: str | Path) -> Path:
+    """Where ``sm-drake plan`` records its offline run before the plan is whole: ``out`` + ``.partial``."""
+    out = Path(out)
+    return out.with_name(out.name + ".partial")
 
 
 def _plan_metadata(plan: Plan, role: str) -> dict[str, str]:
@@ -333,7 +345,7 @@ def WritePlanCsv(plan: Plan, path: str | Path) -> None:
         writer.writerow(
             [repr(float(t)), repr(float(lam)), *map(repr, q.tolist()), *map(repr, qdot_d.tolist())]
         )
-    partial = path.with_name(path.name + ".partial")
+    partial = PartialPath(path)
     partial.write_text(buffer.getvalue())
     partial.replace(path)
 
@@ -372,8 +384,17 @@ def _PlanFromParts(meta: dict[str, str], scenario: Scenario, t, lam, q, qdot_d, 
     if not all(np.isfinite(a).all() for a in (t, lam, q, qdot_d)):
         raise PlanError(f"{where}: the plan holds non-finite numbers")
     period = float(meta["period_s"])
-    if not np.allclose(np.diff(t), period, rtol=0, atol=1e-9):
-        raise PlanError(f"{where}: the samples are not {period} s apart")
+    if not np.allclose(np.diff(t), period, rtol=0, atol=1e-9) or abs(t[0]) > 1e-9:
+        raise PlanError(f"{where}: the samples are not {period} s apart from t = 0")
+    if period != scenario.joint_controller.period:
+        raise PlanError(
+            f"{where}: samples {period} s apart, but its scenario's joint_controller.period is "
+            f"{scenario.joint_controller.period} s"
+        )
+    if "samples" in meta and int(meta["samples"]) != len(t):
+        raise PlanError(
+            f"{where}: {len(t)} samples of the {meta['samples']} it was written with (cut short?)"
+        )
     checks = [PlanCheck(**check) for check in json.loads(meta.get("checks", "[]"))]
     task = meta.get("task_time_s", "")
     return Plan(
@@ -428,7 +449,10 @@ def _LoadCsv(path: Path) -> Plan:
     n = (len(header) - 2) // 2
     scenario = ParseScenario(meta["scenario_yaml"], f"{path}: scenario")
     q, qdot_d = data[:, 2 : 2 + n], data[:, 2 + n :]
-    return _PlanFromParts(meta, scenario, data[:, 0], data[:, 1], q, qdot_d, str(path))
+    plan = _PlanFromParts(meta, scenario, data[:, 0], data[:, 1], q, qdot_d, str(path))
+    # The CSV holds no tcp positions: computed once, from the plan's own robot model.
+    plan.p = _tcp_positions(MakeKinematics(scenario, *MakePlant(scenario.robot.model)), plan.q)
+    return plan
 
 
 def _flatten(value, prefix: str = ""):
@@ -561,13 +585,14 @@ def ComparePlan(
         w = np.where(span > 0, (plan.lam[reached] - lam[before]) / np.where(span > 0, span, 1.0), 1.0)
         w = np.clip(w, 0.0, 1.0)[:, None]
         executed_q = (1 - w) * q[before] + w * q[upper]
+    if not reached.any():
+        raise PlanError(
+            f"the execution reached none of the plan's samples after {after:g} s: nothing to compare"
+        )
     planned_q = plan.q[reached]
     dq = np.abs(executed_q - planned_q)
     k, j = np.unravel_index(int(np.argmax(dq)), dq.shape)
-    planned_p = plan.p[reached]
-    if not np.isfinite(planned_p).all():
-        planned_p = _tcp_positions(kinematics, planned_q)
-    dp = np.linalg.norm(_tcp_positions(kinematics, executed_q) - planned_p, axis=1)
+    dp = np.linalg.norm(_tcp_positions(kinematics, executed_q) - plan.p[reached], axis=1)
     worst = int(np.argmax(dp))
     times = plan.t[reached]
     return PlanComparison(
@@ -608,10 +633,13 @@ def ExecuteHybrid(
     """
     RequireMatchingScenario(plan, scenario)
     RequirePassed(plan)
+    transient = scenario.simulation.transient
+    if plan.t[-1] <= transient:
+        raise PlanError(
+            f"plan {plan.source} ends at {plan.t[-1]:.3f} s, within the {transient:g} s transient"
+        )
 
     def add_plan(result, context, writer):
-        if not np.isfinite(plan.p).all():
-            plan.p = _tcp_positions(result.handles.kinematics, plan.q)
         _WritePlanChannel(plan, context, writer, role="reference")
 
     result = simulate(
@@ -652,73 +680,82 @@ def ReplayOpenLoop(
 
     The plant and joint controller are the online run's (``scenario.perturbation``
     included). With ``log_path``, the MCAP log has ``/plan_player``,
-    ``/joint_controller``, ``/robot`` (every T_R) and ``/plan``.
+    ``/joint_controller``, ``/robot`` (every T_R) and ``/plan``. ``progress(t, t_end)``
+    is called every 0.1 s of simulated time.
 
     Raises:
+        ScenarioError: a bad scenario value (nothing is run or written).
         PlanError: the plan is for another scenario (nothing is run or written).
+        NonFiniteError: the robot's state stopped being finite.
     """
+    ValidateScenario(scenario)
     RequireMatchingScenario(plan, scenario)
     if log_path is not None:
         CheckLogPath(log_path, overwrite=overwrite)
     builder = DiagramBuilder()
-    plant, robot, _, joints = AddPlantAndJointController(builder, scenario)
+    try:
+        plant, robot, _, joints = AddPlantAndJointController(builder, scenario)
+    except ValueError as error:  # the joint controller refused a scenario value
+        raise ScenarioError(f"scenario {scenario.name!r}: {error}") from None
     player = builder.AddNamedSystem("plan_player", PlanPlayer(plan.q, plan.qdot_d, period=plan.period))
     builder.Connect(player.GetOutputPort("qdot_d"), joints.GetInputPort("qdot_d"))
     state = plant.get_state_output_port(robot)
+    nq, nv = plant.num_positions(robot), plant.num_velocities(robot)
     context_foxglove = foxglove.Context() if log_path is not None else None
     if log_path is None:
         log = LogVectorOutput(state, builder, publish_period=plan.period)
     else:
+        layouts = {"plan_player": player.signal_layout, "joint_controller": joints.signal_layout}
         mcap = builder.AddNamedSystem(
-            "mcap_log",
-            McapLogger(
-                context_foxglove,
-                {"plan_player": player.signal_layout, "joint_controller": joints.signal_layout},
-                robot_layout(plant.num_positions(robot), plant.num_velocities(robot)),
-                period=plan.period,
-            ),
+            "mcap_log", McapLogger(context_foxglove, layouts, robot_layout(nq, nv), period=plan.period)
         )
         builder.Connect(player.GetOutputPort("signals"), mcap.GetInputPort("plan_player"))
         builder.Connect(joints.GetOutputPort("signals"), mcap.GetInputPort("joint_controller"))
         builder.Connect(state, mcap.GetInputPort("robot"))
     diagram = builder.Build()
-    simulator = Simulator(diagram)
-    context = simulator.get_mutable_context()
-    plant_context = plant.GetMyMutableContextFromRoot(context)
-    plant.SetPositions(plant_context, robot, plan.q[0])
-    plant.SetVelocities(plant_context, robot, np.asarray(scenario.robot.qdot0, dtype=float))
-    simulator.get_mutable_integrator().set_target_accuracy(scenario.simulation.integrator_accuracy)
     kinematics = MakeKinematics(scenario, joints.plant, joints.instance)
-    writer = None
-    if log_path is not None:
-        writer = OpenMcapLog(log_path, context_foxglove, overwrite=overwrite)
-    try:
-        if writer is not None:
-            WriteRunMetadata(writer, {}, DumpScenario(scenario))
-        start = time.perf_counter()
-        simulator.Initialize()
-        end = float(plan.t[-1]) + 0.5 * plan.period  # past the last sample, so it is recorded
-        while context.get_time() < end - 1e-12:
-            simulator.AdvanceTo(min(end, context.get_time() + 0.1))
-            if writer is not None:
-                mcap.WritePending()
-                writer.flush()
+    end = float(plan.t[-1]) + 0.5 * plan.period  # past the last sample, so it is recorded
+
+    def set_state(root_context):
+        plant_context = plant.GetMyMutableContextFromRoot(root_context)
+        plant.SetPositions(plant_context, robot, plan.q[0])
+        plant.SetVelocities(plant_context, robot, np.asarray(scenario.robot.qdot0, dtype=float))
+
+    def run(on_chunk=None):
+        def report(t, value, context):
+            if on_chunk is not None:
+                on_chunk(t)
             if progress is not None:
-                progress(context.get_time(), end)
-        wall = time.perf_counter() - start
-        if writer is not None:
+                progress(t, end)
+
+        return RunDiagram(
+            diagram,
+            state,
+            scenario,
+            set_state=set_state,
+            end=end,
+            value=lambda c: c.get_time(),
+            on_chunk=report,
+        )
+
+    if log_path is None:
+        context, wall = run()
+        found = log.FindLog(context)
+        t, x = found.sample_times().copy(), found.data().T.copy()
+    else:
+        with RunLog(
+            log_path, context_foxglove, mcap, {}, DumpScenario(scenario), overwrite=overwrite
+        ) as run_log:
+            flushed = [0.0]
+
+            def flush(t):
+                if t >= flushed[0] + FLUSH_INTERVAL_S - 1e-9:
+                    run_log.Flush()  # a killed replay loses at most FLUSH_INTERVAL_S
+                    flushed[0] = t
+
+            context, wall = run(flush)
             t, rows = mcap.Recorded()
             x = rows["robot"]
-            if not np.isfinite(plan.p).all():
-                plan.p = _tcp_positions(kinematics, plan.q)
-            _WritePlanChannel(plan, context_foxglove, writer, role="reference")
-        else:
-            found = log.FindLog(context)
-            t, x = found.sample_times().copy(), found.data().T.copy()
-    finally:
-        if writer is not None:
-            mcap.WritePending()
-            writer.close()
-    nq = plant.num_positions(robot)
+            _WritePlanChannel(plan, context_foxglove, run_log.writer, role="reference")
     comparison = ComparePlan(plan, t, x[:, :nq], kinematics)
     return ReplayResult(t=t, q=x[:, :nq], qdot=x[:, nq:], comparison=comparison, wall_time=wall)

@@ -9,6 +9,7 @@ tagged entries (``!Canvas``, ``!Walls``, ...), one per constraint type.
 Units are in the comments: m, rad, s, m/s, rad/s, 1/s.
 """
 
+import copy
 import math
 from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
@@ -256,7 +257,8 @@ def LoadScenario(name_or_path: str = DEFAULT_SCENARIO, overrides: list[str] = ()
 
 
 def apply_override(scenario: Scenario, override: str) -> Scenario:
-    """``scenario`` with one ``dotted.key=value`` override applied (value parsed as YAML)."""
+    """A copy of ``scenario`` with one ``dotted.key=value`` override applied (value parsed as YAML)."""
+    scenario = copy.deepcopy(scenario)  # the caller's scenario stays as it was
     key, sep, value = override.partition("=")
     if not sep or not key.strip():
         raise ScenarioError(

@@ -20,7 +20,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import EventStatus
 
 from sm_drake.diagram import MakeConfigurationConstraints, MakeTrackingDiagram, TrackingHandles
-from sm_drake.mcap_log import CheckLogPath, OpenMcapLog, WriteRunMetadata
+from sm_drake.mcap_log import CheckLogPath, RunLog
 from sm_drake.scenario import DumpScenario, Scenario, ScenarioError, ValidateScenario
 
 
@@ -151,42 +151,60 @@ def simulate(
     if log_path is None:
         return _run(scenario, diagram, handles, progress)
     # The file is created only once the diagram is built.
-    writer = OpenMcapLog(log_path, mcap_context, overwrite=overwrite)
-    try:
-        WriteRunMetadata(writer, handles.constraint_names(), DumpScenario(scenario))
-        result = _run(scenario, diagram, handles, progress, writer)
+    names, text = handles.constraint_names(), DumpScenario(scenario)
+    with RunLog(log_path, mcap_context, handles.mcap, names, text, overwrite=overwrite) as log:
+        result = _run(scenario, diagram, handles, progress, log)
         if log_extras is not None:
-            log_extras(result, mcap_context, writer)
+            log_extras(result, mcap_context, log.writer)
         return result
-    finally:
-        handles.mcap.WritePending()
-        writer.close()
 
 
 def RunToLambdaEnd(diagram, loop, scenario: Scenario, on_chunk=None, diagnose=None):
     """Simulates ``diagram`` from the scenario's q0 until lambda reaches its end or duration_max.
 
     ``loop`` is the diagram's :class:`~sm_drake.diagram.RobotLoop` (or the
-    :class:`~sm_drake.diagram.TrackingHandles`, which hold one).
+    :class:`~sm_drake.diagram.TrackingHandles`, which hold one);
+    ``on_chunk(t, lambda, context)`` is called every 0.1 s of simulated time.
+    Returns (the simulator's root context, wall time in s); raises as :func:`RunDiagram`.
+    """
+    loop = getattr(loop, "loop", loop)
+    path_source = loop.path_source
 
-    ``on_chunk(t, lambda, context)`` is called every 0.1 s of simulated time. Returns
-    (the simulator's root context, wall time in s).
+    def lambda_now(context) -> float:
+        return float(path_source.GetMyContextFromRoot(context).get_discrete_state(0).value()[0])
+
+    return RunDiagram(
+        diagram,
+        loop.state_port(),
+        scenario,
+        set_state=lambda context: loop.SetInitialState(context, scenario.robot.q0, scenario.robot.qdot0),
+        end=scenario.simulation.duration_max,
+        value=lambda_now,
+        on_chunk=on_chunk,
+        diagnose=diagnose,
+    )
+
+
+def RunDiagram(
+    diagram, state_port, scenario: Scenario, *, set_state, end, value, on_chunk=None, diagnose=None
+):
+    """Simulates ``diagram`` to ``end`` s, or until a system's event ends it (the path source's).
+
+    ``set_state(root_context)`` sets the initial state; ``state_port`` is the
+    robot's state, watched every step. ``on_chunk(t, value(context), context)``
+    is called every 0.1 s of simulated time (it may raise to stop the run).
+    Returns (the simulator's root context, wall time in s).
 
     Raises:
         NonFiniteError: the robot's state stopped being finite (a NaN or an
             infinity from anywhere upstream reaches it within one 5 ms
             sample); ``diagnose(context)`` names where it came from.
     """
-    loop = getattr(loop, "loop", loop)
-    path_source = loop.path_source
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
-    loop.SetInitialState(context, scenario.robot.q0, scenario.robot.qdot0)
+    set_state(context)
     simulator.get_mutable_integrator().set_target_accuracy(scenario.simulation.integrator_accuracy)
-    path_context = path_source.GetMyContextFromRoot(context)
-    state_port = loop.state_port()
     state_context = state_port.get_system().GetMyContextFromRoot(context)
-
     fault = []
     did_nothing = EventStatus.DidNothing()
 
@@ -201,10 +219,10 @@ def RunToLambdaEnd(diagram, loop, scenario: Scenario, on_chunk=None, diagnose=No
     simulator.set_monitor(monitor)
     start = time.perf_counter()
     simulator.Initialize()
-    duration = scenario.simulation.duration_max
-    while context.get_time() < duration:
+    where = None
+    while context.get_time() < end:
         try:
-            status = simulator.AdvanceTo(min(duration, context.get_time() + PROGRESS_INTERVAL_S))
+            status = simulator.AdvanceTo(min(end, context.get_time() + PROGRESS_INTERVAL_S))
         except RuntimeError as error:
             # Drake refuses non-finite inputs (NaN torques, say): a fault upstream if a block's
             # signals say so (or, with no diagnosis at hand, if Drake's message does).
@@ -214,18 +232,20 @@ def RunToLambdaEnd(diagram, loop, scenario: Scenario, on_chunk=None, diagnose=No
             fault.append(context.get_time())
             break
         if on_chunk is not None:
-            on_chunk(context.get_time(), float(path_context.get_discrete_state(0).value()[0]), context)
+            on_chunk(context.get_time(), value(context), context)
         if status.reason() == status.ReturnReason.kReachedTerminationCondition:
             break
     if fault:
-        where = (diagnose(context) if diagnose is not None else None) or "the robot's state"
+        if where is None and diagnose is not None:
+            where = diagnose(context)
+        where = where or "the robot's state"
         raise NonFiniteError(
             f"non-finite value at t = {fault[0]:.4f} s, first in {where}; the run was stopped"
         )
     return context, time.perf_counter() - start
 
 
-def _run(scenario, diagram, handles, progress, writer=None) -> SimulationResult:
+def _run(scenario, diagram, handles, progress, log: RunLog | None = None) -> SimulationResult:
     next_flush = [FLUSH_INTERVAL_S]
     history = [(0.0, scenario.path.lambda_start)]  # (t, lambda) at every progress report
     trap_time = scenario.simulation.trap_time
@@ -236,9 +256,8 @@ def _run(scenario, diagram, handles, progress, writer=None) -> SimulationResult:
             earlier = next(value for time_, value in reversed(history) if time_ <= t - trap_time + 1e-9)
             if lam - earlier <= TRAP_PROGRESS:
                 raise TrappedError(_TrapReport(handles, context, t, lam, trap_time))
-        if writer is not None and t >= next_flush[0] - 1e-9:
-            handles.mcap.WritePending()
-            writer.flush()  # a killed run loses at most FLUSH_INTERVAL_S
+        if log is not None and t >= next_flush[0] - 1e-9:
+            log.Flush()  # a killed run loses at most FLUSH_INTERVAL_S
             next_flush[0] += FLUSH_INTERVAL_S
         if progress is not None:
             progress(t, lam)

@@ -61,3 +61,12 @@ def test_unknown_command_exits_2():
     result = _run("fly")
     assert result.returncode == 2
     assert "invalid choice: 'fly'" in result.stderr
+
+
+def test_an_output_path_that_cannot_be_made_is_one_line_and_exit_2(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    result = _run("run", "--out", str(blocker / "run.mcap"), "--set", "simulation.duration_max=0.01")
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.startswith("sm-drake: error: ") and result.stderr.count("\n") == 1
+    assert "Traceback" not in result.stderr

@@ -8,6 +8,7 @@ import subprocess
 import sys
 
 import pytest
+from cases import UNREACHABLE
 from mcap.exceptions import RecordLengthLimitExceeded
 from mcap.reader import make_reader
 
@@ -128,16 +129,6 @@ def test_a_non_finite_value_stops_the_run_and_names_its_origin(tmp_path, monkeyp
         simulate(LoadScenario(overrides=["simulation.duration_max=5.0"]), log_path=log)
     summary = _summary(log)
     assert 0.1 < summary.statistics.message_end_time / 1e9 < 2.0
-
-
-UNREACHABLE = [  # a flower 1 cm beyond the 4-joint arm's reach: it stretches out and stops
-    "path.centre=[0.86, 0.0, 0.30]",
-    "path.radius=0.1",
-    "path_conditioning.constraints.0.y_a=0.5",
-    "path_conditioning.constraints.0.y_b=-0.5",
-    "path_conditioning.constraints.0.z_c=0.8",
-    "path_conditioning.constraints.0.z_d=-0.2",
-]
 
 
 def test_a_trapped_run_stops_with_a_report_exit_4_and_a_valid_log(tmp_path):

@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 import pytest
+from cases import UNREACHABLE
 
 from sm_drake.plan import (
     CONSTRAINT_TOLERANCE,
@@ -18,7 +19,7 @@ from sm_drake.plan import (
     ReplayOpenLoop,
     RequireMatchingScenario,
 )
-from sm_drake.scenario import LoadScenario
+from sm_drake.scenario import LoadScenario, ScenarioError
 from sm_drake.summary import summarize
 
 SATURATED = ["speed_auto_regulation.saturate_commands=true"]
@@ -189,6 +190,9 @@ def test_cli_refuses_without_losing_anything(default_plan, tmp_path):
     assert existing.read_bytes() == b"keep me"
     result = _cli("run", "--plan", str(tmp_path / "missing.csv"))
     assert result.returncode == 2 and "no plan" in result.stderr
+    page = tmp_path / "page.html"  # refused before anything ran: no replay page either
+    result = _cli("run", "--plan", plan_csv, "--html", str(page), "--out", str(tmp_path / "x.mcap"))
+    assert result.returncode == 2 and "failed its check" in result.stderr and not page.exists()
 
 
 def test_a_plan_opens_like_a_log_with_its_3d_scene_and_figures(default_plan, tmp_path):
@@ -215,3 +219,37 @@ def test_run_with_a_plan_runs_the_plan_scenario_with_overrides_on_top(saturated_
     assert result.returncode == 0, result.stderr
     assert "saturate_commands: true" in result.stdout  # from the plan, not the packaged default
     assert "error_threshold: 0.02" in result.stdout
+
+
+def test_a_csv_plan_cut_at_a_line_is_refused(default_plan, tmp_path):
+    _, _, folder = default_plan
+    lines = (folder / "plan.csv").read_text().splitlines(keepends=True)
+    cut = tmp_path / "cut.csv"
+    cut.write_text("".join(lines[:-100]))  # whole lines: only the sample count tells
+    with pytest.raises(PlanError, match=r"samples of the \d+ it was written with"):
+        LoadPlan(cut)
+
+
+def test_bad_input_to_a_replay_or_a_hybrid_run_stops_before_anything_runs(saturated_plan, tmp_path):
+    log = tmp_path / "never.mcap"
+    scenario = LoadScenario(overrides=[*SATURATED, "simulation.integrator_accuracy=-1"])
+    with pytest.raises(ScenarioError, match=r"simulation\.integrator_accuracy"):
+        ReplayOpenLoop(saturated_plan, scenario, log_path=log)
+    with pytest.raises(PlanError, match="within the 20 s transient"):
+        ExecuteHybrid(
+            saturated_plan, LoadScenario(overrides=[*SATURATED, "simulation.transient=20"]), log_path=log
+        )
+    assert not log.exists()
+
+
+def test_a_plan_run_that_stops_keeps_the_earlier_plan(tmp_path):
+    out = tmp_path / "arm.plan.mcap"
+    out.write_bytes(b"the earlier plan")
+    args = ["plan", "--scenario", "arm4r_flower", "--out", str(out), "--overwrite"]
+    for override in UNREACHABLE:
+        args += ["--set", override]
+    result = _cli(*args)
+    assert result.returncode == 4, result.stderr
+    assert out.read_bytes() == b"the earlier plan"
+    partial = tmp_path / "arm.plan.mcap.partial"
+    assert f"the offline run's log: {partial}" in result.stderr and partial.stat().st_size > 0

@@ -1,0 +1,11 @@
+"""Scenario overrides more than one test module uses."""
+
+# The 4-joint arm asked for a flower 1 cm beyond its reach: it stretches out and stops (trapped).
+UNREACHABLE = [
+    "path.centre=[0.86, 0.0, 0.30]",
+    "path.radius=0.1",
+    "path_conditioning.constraints.0.y_a=0.5",
+    "path_conditioning.constraints.0.y_b=-0.5",
+    "path_conditioning.constraints.0.z_c=0.8",
+    "path_conditioning.constraints.0.z_d=-0.2",
+]
