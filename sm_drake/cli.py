@@ -247,10 +247,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"sm-drake: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as error:  # an output folder that cannot be made, a full disk, no permission
-        print(
-            f"sm-drake: error: {error.strerror or error}: {error.filename or ''}".rstrip(": "),
-            file=sys.stderr,
-        )
+        where = f": {error.filename}" if error.filename else ""
+        print(f"sm-drake: error: cannot write an output: {error.strerror or error}{where}", file=sys.stderr)
         return EXIT_USAGE
     except TrappedError as error:
         print(f"sm-drake: {error}; the log is valid up to there", file=sys.stderr)
