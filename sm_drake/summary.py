@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sm_drake.diagram import JointSpeedLimits
 from sm_drake.simulate import SimulationResult
 
 
@@ -50,9 +51,9 @@ class RunSummary:
     error_rms: float  # RMS |e_p| after the transient, m
     speed_max: float  # max |p_dot| of the true tcp after the transient, m/s
     speed_limit: float  # m/s
-    joint_speed_max: float  # max |qdot_i| of the true robot after the transient, rad/s
+    joint_speed_max: float  # max |qdot_i| after the transient, of the joint nearest its own limit, rad/s
     joint_speed_joint: int  # which joint, 1-based
-    joint_speed_limit: float  # rad/s
+    joint_speed_limit: float  # that joint's limit, rad/s
     constraints: list[ConstraintSummary]
     amplitudes: list[AmplitudeSummary]
     torques: TorqueSummary | None  # None offline: the integrator robot has no torques
@@ -143,7 +144,8 @@ def summarize(result: SimulationResult) -> RunSummary:
     e = np.linalg.norm(result.signals["kinematic_controller"]["e_p"], axis=1)
     speed = np.linalg.norm(result.tcp_velocity(), axis=1)
     joint_speed = np.abs(result.qdot[after])
-    joint = int(np.argmax(joint_speed.max(axis=0)))
+    joint_limits = JointSpeedLimits(scenario, joint_speed.shape[1])
+    joint = int(np.argmax(joint_speed.max(axis=0) / joint_limits))  # the nearest to (or past) its own limit
     handles = result.handles
     rows: list[ConstraintSummary] = []
 
@@ -169,7 +171,7 @@ def summarize(result: SimulationResult) -> RunSummary:
                 name,
                 units[i],
                 float(sigma[after, i].max()),
-                rrs["active"][:, i].sum() * T,
+                rrs["active"][after, i].sum() * T,
             )
         )
     saa = result.signals["speed_auto_regulation"]
@@ -213,7 +215,7 @@ def summarize(result: SimulationResult) -> RunSummary:
         speed_limit=saa_config.p_dot_max,
         joint_speed_max=float(joint_speed[:, joint].max()),
         joint_speed_joint=joint + 1,
-        joint_speed_limit=float(np.max(saa_config.qdot_max)),
+        joint_speed_limit=float(joint_limits[joint]),
         constraints=rows,
         amplitudes=amplitudes,
         torques=torques,

@@ -144,3 +144,18 @@ def test_the_gun_is_off_at_the_start_and_on_once_the_error_is_small(default_run)
     assert summary.gun_off_time == pytest.approx((gun["on"] == 0).sum() * 0.0005)
     assert 3.0 < summary.painted_length < 5.0  # the flower inside the canvas, m
     assert "spray gun: painted" in summary.format()
+
+
+def test_the_joint_speed_summary_weighs_each_joint_against_its_own_limit(short_run):
+    import dataclasses
+
+    limits = [3.0, 3.0, 3.0, 0.5, 3.0, 3.0]
+    scenario = LoadScenario(
+        overrides=[f"speed_auto_regulation.qdot_max={limits}", "simulation.duration_max=3.0"]
+    )
+    summary = summarize(dataclasses.replace(short_run, scenario=scenario))
+    speeds = np.abs(short_run.qdot[short_run.t > scenario.simulation.transient]).max(axis=0)
+    worst = int(np.argmax(speeds / limits))
+    assert summary.joint_speed_joint == worst + 1
+    assert summary.joint_speed_limit == limits[worst]
+    assert summary.joint_speed_max == pytest.approx(speeds[worst])
