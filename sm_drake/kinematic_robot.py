@@ -32,7 +32,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import BodyIndex, ModelInstanceIndex
+from pydrake.multibody.tree import ModelInstanceIndex
 
 from sm_drake.joint_controller import ROBOT_PERIOD_S
 from sm_drake.signals import SignalLayout, TickSystem
@@ -64,7 +64,6 @@ class KinematicRobot(TickSystem):
             raise ValueError("KinematicRobot: the model must hold only the robot, one position per velocity")
         self._plant, self._instance = plant, instance
         self._plant_context = plant.CreateDefaultContext()
-        self._bodies = [plant.get_body(BodyIndex(i)) for i in range(plant.num_bodies())]
         self._n = nq
         self.period = float(period)
         q0 = np.zeros(nq) if q0 is None else np.asarray(q0, dtype=float)
@@ -79,7 +78,7 @@ class KinematicRobot(TickSystem):
         )
         self.DeclareAbstractOutputPort(
             "body_poses",
-            lambda: AbstractValue.Make([RigidTransform()] * len(self._bodies)),
+            lambda: AbstractValue.Make([RigidTransform()] * plant.num_bodies()),
             self._CalcBodyPoses,
             prerequisites_of_calc={self.time_ticket(), self.xd_ticket()},
         )
@@ -102,9 +101,7 @@ class KinematicRobot(TickSystem):
 
     def _CalcBodyPoses(self, context, output):
         self._plant.SetPositions(self._plant_context, self._state.Eval(context)[: self._n])
-        output.set_value(
-            [self._plant.EvalBodyPoseInWorld(self._plant_context, body) for body in self._bodies]
-        )
+        output.set_value(self._plant.get_body_poses_output_port().Eval(self._plant_context))
 
     def _Update(self, context, discrete_state):
         x, n = discrete_state.get_mutable_value(self._x), self._n

@@ -232,4 +232,4 @@ class RedundancyResolution(TickSystem):
         state = discrete_state.get_mutable_value(self._state)
         n = self._kinematics.n
         state[:n] = s[self._at["f_rr"]]
-        state[n:] = s[self._at["qdot_d"]][self._task]
+        state[n:] = s[self._at["qdot_d_sat"]][self._task]  # what the robot was sent (= qdot_d unsaturated)

@@ -325,6 +325,23 @@ def test_rrs_phi_uses_the_chosen_velocity(poses):
     assert phi_m == pytest.approx(sigma3 + 0.1 * 0.2 / (4.521 / 2))
 
 
+def test_rrs_keeps_the_command_the_robot_was_sent_for_the_commanded_phi(poses):
+    """With saturation, the 'commanded' velocity of the next tick is the saturated qdot_d."""
+    limits = JointLimits([0, np.pi / 2, -np.pi / 2, np.pi / 6, 0], [5.55, 4.643, 4.521, 4.887, 3.491], K=0.1)
+    block, context = _rrs(
+        [limits],
+        poses["q0"],
+        np.zeros(6),
+        np.array([2.0, 0.0, 0.0]),
+        phi_velocity="commanded",
+        qdot_max=np.ones(6),
+    )
+    s = block.signal_layout.unpack(block.signals(context))
+    assert np.abs(s["qdot_d"]).max() > 1.5  # the command asks more than the limit
+    state = block.EvalUniquePeriodicDiscreteUpdate(context).get_vector(0).value()
+    np.testing.assert_allclose(state[5:], s["qdot_d_sat"][:5])
+
+
 def test_rrs_filter_projects_the_previous_state(poses):
     """g_k = N_k (a g_{k-1}) + (1 - a) u: a state outside the null space is projected."""
     q = poses["q0"]
