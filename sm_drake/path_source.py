@@ -4,9 +4,12 @@ Main Loop lines 3-4 of the appendix, eqs. (3) and (40):
 
     lambda_k = lambda_{k-1} + T lambda_dot_{k-1},    p_ref,k = v(lambda_k),
 
-where lambda_dot_{k-1} is the SAA's output of the previous tick. lambda is
-clamped to [lambda_start, lambda_end]; the run ends when it reaches
-lambda_end.
+where lambda_dot_{k-1} is the SAA's output of the previous tick. lambda
+stops at lambda_end (the SAA never makes lambda_dot negative); the step
+that reaches it reports the rate it actually took, (lambda_end -
+lambda_{k-1}) / T, and every tick after it a rate of 0, so p_ref_dot and
+p_ref_ddot say the reference has stopped. A tracking diagram ends the run
+at that tick (``terminate_at_end``).
 
 =================  ====  =====  ================================================
 port               size  units  meaning
@@ -131,7 +134,9 @@ class PathSource(TickSystem):
         # The layout above, by index: lambda, lambda_dot, lambda_ddot, p_ref, p_ref_dot, p_ref_ddot.
         lambda_prev, lambda_dot_prev = context.get_discrete_state(self._state).value().tolist()
         lambda_dot = float(self._lambda_dot.Eval(context)[0])
-        lam = min(lambda_prev + self.period * lambda_dot, self.lambda_end)
+        lam = lambda_prev + self.period * lambda_dot
+        if lam > self.lambda_end:  # the last step: the rate it took; after it, none
+            lam, lambda_dot = self.lambda_end, (self.lambda_end - lambda_prev) / self.period
         lambda_ddot = (lambda_dot - lambda_dot_prev) / self.period
         v, dv, ddv = self.path.evaluate(lam)
         s[0] = lam

@@ -453,3 +453,14 @@ def test_min_eigenvalue_closed_forms():
             X = rng.normal(size=(n, n))
             M = X @ X.T
             assert min_eigenvalue(M) == pytest.approx(np.linalg.eigvalsh(M)[0], abs=1e-12)
+
+
+def test_path_source_reports_no_motion_once_lambda_has_stopped():
+    source = PathSource(FlowerPath(), lambda_start=0.0, lambda_end=0.01, period=T)
+    context = source.CreateDefaultContext()
+    source.GetInputPort("lambda_dot").FixValue(context, [1.0])
+    for _ in range(30):  # 10 ticks reach the end at 1 rad/s; 20 more stand still
+        context.SetDiscreteState(source.EvalUniquePeriodicDiscreteUpdate(context))
+    s = source.signal_layout.unpack(source.signals(context))
+    assert s["lambda"] == 0.01 and s["lambda_dot"] == 0.0
+    np.testing.assert_array_equal(s["p_ref_dot"], 0.0)
