@@ -34,7 +34,7 @@ from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
-from sm_drake.constraints import EvaluateAll
+from sm_drake.constraints import EvaluateAll, SigmaAlong
 from sm_drake.diagram import (
     AddRobotLoop,
     JointSpeedLimits,
@@ -293,12 +293,10 @@ def SimulateBaseline(scenario: Scenario, kind: str) -> BaselineResult:
     state = logs["robot"].data().T
     nq = loop.plant.num_positions(loop.robot)
     reached = np.flatnonzero(lam >= loop.path_source.lambda_end)
-    rrs, pcs = MakeConfigurationConstraints(scenario), MakeWorkspaceConstraints(scenario)
-    sigma_rr, sigma_pc = [], []
-    for q in state[:, :nq]:
-        kinematics.set_positions(q)
-        sigma_rr.append(np.concatenate([c.evaluate(kinematics)[0] for c in rrs]))
-        sigma_pc.append(np.concatenate([c.evaluate(kinematics.tcp_position())[0] for c in pcs]))
+    q = state[:, :nq]
+    rrs = MakeConfigurationConstraints(scenario)
+    sigma_rr = SigmaAlong(rrs, kinematics, q)
+    sigma_pc = SigmaAlong(MakeWorkspaceConstraints(scenario), kinematics, q, workspace=True)
     return BaselineResult(
         kind=kind,
         t=t,
@@ -309,6 +307,6 @@ def SimulateBaseline(scenario: Scenario, kind: str) -> BaselineResult:
         task_time=float(t[reached[0]]) if len(reached) else None,
         wall_time=wall_time,
         names=tuple(n for c in rrs for n in c.names),
-        configuration_sigma=np.array(sigma_rr),
-        workspace_sigma=np.array(sigma_pc),
+        configuration_sigma=sigma_rr,
+        workspace_sigma=sigma_pc,
     )

@@ -190,8 +190,8 @@ def BaselineRow(result, qdot_max: float) -> dict:
         "solve_median_us": float(np.median(result.signals["solve_time"]) * 1e6),
         "solve_p99_us": float(np.percentile(result.signals["solve_time"], 99) * 1e6),
         "task_time_s": result.task_time,
-        "pca_violation_m": float(max(0.0, result.workspace_sigma[after].max())),
-        "rrs_violation": float(max(0.0, result.configuration_sigma[after].max())),
+        "pca_violation_m": float(max(0.0, result.workspace_sigma[after].max(initial=0.0))),
+        "rrs_violation": float(max(0.0, result.configuration_sigma[after].max(initial=0.0))),
         "joint_speed_violation_rad_s": float(max(0.0, np.abs(result.qdot[after]).max() - qdot_max)),
         "tracking_error_max_m": float(e[after].max()),
         "tracking_error_rms_m": float(math.sqrt(np.mean(e[after] ** 2))),
@@ -206,8 +206,8 @@ def SmRow(result: SimulationResult) -> dict:
     qdot_max = np.max(result.scenario.speed_auto_regulation.qdot_max)
     return {
         "task_time_s": result.task_time,
-        "pca_violation_m": float(max(0.0, pca[after].max())),
-        "rrs_violation": float(max(0.0, result.configuration_sigma()[after].max())),
+        "pca_violation_m": float(max(0.0, pca[after].max(initial=0.0))),
+        "rrs_violation": float(max(0.0, result.configuration_sigma()[after].max(initial=0.0))),
         "joint_speed_violation_rad_s": float(max(0.0, np.abs(result.qdot[after]).max() - qdot_max)),
         "tracking_error_max_m": float(e[after].max()),
         "tracking_error_rms_m": float(math.sqrt(np.mean(e[after] ** 2))),

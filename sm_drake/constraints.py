@@ -88,6 +88,25 @@ def EvaluateAll(constraints: Sequence, at, empty: tuple[np.ndarray, ...]) -> tup
     return tuple(np.concatenate(x) for x in zip(*parts, strict=True))
 
 
+def SigmaAlong(
+    constraints: Sequence, kinematics, q_rows: np.ndarray, *, workspace: bool = False
+) -> np.ndarray:
+    """sigma of every constraint at each configuration of ``q_rows``, (rows, h); h may be 0.
+
+    Configuration constraints are evaluated at the kinematics, workspace
+    constraints (``workspace=True``) at its tracked point.
+    """
+    h = sum(len(c.names) for c in constraints)
+    out = np.empty((len(q_rows), h))
+    if h == 0:
+        return out
+    for i, q in enumerate(q_rows):
+        kinematics.set_positions(q)
+        at = kinematics.tcp_position() if workspace else kinematics
+        out[i] = np.concatenate([c.evaluate(at)[0] for c in constraints])
+    return out
+
+
 def min_eigenvalue(M: np.ndarray) -> float:
     """The smallest eigenvalue of a small symmetric matrix (closed forms up to 2 x 2)."""
     n = len(M)

@@ -47,6 +47,12 @@ class Log:
     robot_points_t0: dict[str, np.ndarray]  # frame -> world position at t = 0 (from /tf)
 
 
+def _legend(ax, **options) -> None:
+    """A legend, when the axes have labelled lines (a scenario may have no constraints to draw)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**options)
+
+
 def ReadLog(path: str | Path) -> Log:
     """Reads an sm-drake MCAP log (CRCs checked).
 
@@ -160,7 +166,7 @@ def Figure5(log: Log, out: Path) -> Path:
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
     ax.set_box_aspect((1, 1, 1))
-    ax.legend(loc="upper left", fontsize=8)
+    _legend(ax, loc="upper left", fontsize=8)
     ax.set_title("Fig. 5: paths and the robot at t = 0")
     return _save(fig, out, "fig05_paths_3d")
 
@@ -176,7 +182,7 @@ def Figure6(log: Log, out: Path) -> Path | None:
             if j < tau.shape[1]:
                 ax.plot(t, tau[:, j], style, lw=1, label=f"tau{j + 1}")
         ax.set_ylabel("torque [N m]")
-        ax.legend(fontsize=8, ncol=3)
+        _legend(ax, fontsize=8, ncol=3)
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time [s]")
     axes[0].set_title("Fig. 6: joint torques")
@@ -189,14 +195,14 @@ def Figure7(log: Log, out: Path) -> Path:
     names = log.constraints["path_conditioning"]
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
     _active_plot(axes[0], t, pc["active"], names, "(a) active workspace constraints")
-    axes[1].plot(t, pc["phi"].max(axis=1), lw=0.8)
+    axes[1].plot(t, pc["phi"].max(axis=1, initial=-np.inf), lw=0.8)  # no line with no constraints
     axes[1].axhline(0, color="k", lw=0.5)
     axes[1].set_ylabel("max phi_PC [m]")
     axes[1].set_title("(b) largest PCA constraint function: the switch's argument, eq. (20)")
     for i, axis in enumerate("xyz"):
         axes[2].plot(t, pc["f_pc"][:, i], lw=1, label=f"f_PC,{axis}")
     axes[2].set_ylabel("f_PC [m]")
-    axes[2].legend(fontsize=8, ncol=3)
+    _legend(axes[2], fontsize=8, ncol=3)
     axes[2].set_title("(c) correction of the reference")
     axes[2].set_xlabel("time [s]")
     fig.suptitle("Fig. 7: path conditioning")
@@ -240,7 +246,7 @@ def Figure8(log: Log, out: Path) -> Path:
     ax.set_aspect("equal")
     ax.set_xlabel("y [m]")
     ax.set_ylabel("z [m]")
-    ax.legend(fontsize=8, loc="upper right")
+    _legend(ax, fontsize=8, loc="upper right")
     ax.set_title("Fig. 8: front view, workspace limits dashed")
     return _save(fig, out, "fig08_front_view")
 
@@ -251,14 +257,14 @@ def Figure9(log: Log, out: Path) -> Path:
     names = log.constraints["redundancy_resolution"]
     fig, axes = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
     _active_plot(axes[0], t, rr["active"], names, "(a) active C-space constraints")
-    axes[1].plot(t, rr["phi"].max(axis=1), lw=0.8)
+    axes[1].plot(t, rr["phi"].max(axis=1, initial=-np.inf), lw=0.8)
     axes[1].axhline(0, color="k", lw=0.5)
     axes[1].set_ylabel("max phi_RR [m, 1, rad]")
     axes[1].set_title("(b) largest RRS constraint function: the switch's argument, eq. (28)")
     for i in range(rr["f_rr"].shape[1]):
         axes[2].plot(t, rr["f_rr"][:, i], lw=0.8, label=f"joint {i + 1}")
     axes[2].set_ylabel("B f_RR [rad/s]")
-    axes[2].legend(fontsize=8, ncol=5)
+    _legend(axes[2], fontsize=8, ncol=5)
     axes[2].set_title("(c) correction in the null space")
     axes[2].set_xlabel("time [s]")
     fig.suptitle("Fig. 9: redundancy resolution")
@@ -287,7 +293,7 @@ def Figure10(log: Log, out: Path) -> Path:
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal", adjustable="box")
-    ax.legend(fontsize=8)
+    _legend(ax, fontsize=8)
     ax.set_title("(a) top view; wall planes dashed")
     ax = fig.add_subplot(2, 2, 2)
     q = log.channels["/robot"]["q"]
@@ -300,7 +306,7 @@ def Figure10(log: Log, out: Path) -> Path:
             ax.axhline(1, color="k", ls="--", lw=0.7)
             ax.axhline(-1, color="k", ls="--", lw=0.7)
     ax.set_ylabel("q_norm [1]")
-    ax.legend(fontsize=7, ncol=5)
+    _legend(ax, fontsize=7, ncol=5)
     ax.set_title("(b) normalized joint positions")
     ax = fig.add_subplot(2, 2, 4)
     if "or" in names:
@@ -344,7 +350,7 @@ def Figure12(log: Log, out: Path) -> Path:
     for i, axis in enumerate("xyz"):
         axes[0].plot(t, kc["e_p"][:, i] * 1e3, lw=1, label=f"e_{axis}")
     axes[0].set_ylabel("e_p [mm]")
-    axes[0].legend(fontsize=8, ncol=3)
+    _legend(axes[0], fontsize=8, ncol=3)
     axes[0].set_title("(a) workspace position errors")
     # The tracked point's speed from its sampled positions (the sensors update every T_R).
     period = log.scenario.joint_controller.period
@@ -362,7 +368,7 @@ def Figure12(log: Log, out: Path) -> Path:
     axes[2].axhline(limit, color="k", ls="--", lw=0.7)
     axes[2].axhline(-limit, color="k", ls="--", lw=0.7)
     axes[2].set_ylabel("qdot [rad/s]")
-    axes[2].legend(fontsize=7, ncol=6)
+    _legend(axes[2], fontsize=7, ncol=6)
     axes[2].set_title("(c) joint velocities")
     axes[2].set_xlabel("time [s]")
     fig.suptitle("Fig. 12: SAA constraints after the initial error correction")

@@ -75,8 +75,8 @@ def RunOne(scenario: Scenario) -> dict:
     row.update(
         outcome="completed" if result.completed else "incomplete",
         task_time=result.task_time,
-        pca_violation=float(max(0.0, pca[after].max())),
-        rrs_violation=float(max(0.0, result.configuration_sigma()[after].max())),
+        pca_violation=float(max(0.0, pca[after].max(initial=0.0))),
+        rrs_violation=float(max(0.0, result.configuration_sigma()[after].max(initial=0.0))),
         error_max=float(e[after].max()),
         error_rms=float(math.sqrt(np.mean(e[after] ** 2))),
         wall_time=result.wall_time,

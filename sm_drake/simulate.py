@@ -19,7 +19,8 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import EventStatus
 
-from sm_drake.diagram import MakeConfigurationConstraints, MakeTrackingDiagram, TrackingHandles
+from sm_drake.constraints import SigmaAlong
+from sm_drake.diagram import MakeTrackingDiagram, TrackingHandles
 from sm_drake.mcap_log import CheckLogPath, RunLog
 from sm_drake.scenario import DumpScenario, Scenario, ScenarioError, ValidateScenario
 
@@ -82,13 +83,8 @@ class SimulationResult:
         return self._cache["p_dot"]
 
     def _configuration_sigma(self) -> np.ndarray:
-        kinematics = self.handles.kinematics
-        constraints = MakeConfigurationConstraints(self.scenario)
-        out = np.empty((len(self.t), len(self.constraint_names["redundancy_resolution"])))
-        for i, q in enumerate(self.q):
-            kinematics.set_positions(q)
-            out[i] = np.concatenate([c.evaluate(kinematics)[0] for c in constraints])
-        return out
+        # The constraint objects the RRS ran with, at the robot's true q.
+        return SigmaAlong(self.handles.redundancy_resolution.constraints, self.handles.kinematics, self.q)
 
     def _tcp_velocity(self) -> np.ndarray:
         kinematics = self.handles.kinematics

@@ -159,3 +159,15 @@ def test_trap_detection_can_be_switched_off():
     scenario.simulation.trap_time = 0.0
     result = simulate(scenario)  # runs to duration_max instead
     assert not result.completed and result.simulated_time == pytest.approx(4.0)
+
+
+def test_a_scenario_with_no_constraints_runs_summarises_and_draws(tmp_path):
+    from sm_drake.figures import DrawFigures
+    from sm_drake.summary import summarize
+
+    log = tmp_path / "free.mcap"
+    overrides = ["path_conditioning.constraints=[]", "redundancy_resolution.constraints=[]"]
+    result = simulate(LoadScenario(overrides=[*overrides, "simulation.duration_max=0.3"]), log_path=log)
+    summary = summarize(result)
+    assert [row.block for row in summary.constraints] == ["speed_auto_regulation"] * 2
+    assert len(DrawFigures(log, tmp_path / "figures")) == 8 + 1
