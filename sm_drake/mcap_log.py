@@ -295,14 +295,22 @@ def RepairMcapLog(damaged: str | Path, repaired: str | Path) -> RepairReport:
     channels: dict[int, int] = {}
     count, last, complete = 0, None, False
     partial = repaired.with_name(repaired.name + ".partial")
-    with open(damaged, "rb") as source, open(partial, "wb") as target:
-        writer = Writer(target)
-        writer.start(profile="", library="sm-drake repair")
-        try:
-            for record in StreamReader(source, validate_crcs=True).records:
-                if isinstance(record, Schema):
+    try:
+        with open(damaged, "rb") as source, open(partial, "wb") as target:
+            writer = Writer(target)
+            writer.start(profile="", library="sm-drake repair")
+            records = iter(StreamReader(source, validate_crcs=True).records)
+            while True:
+                try:
+                    record = next(records)
+                except StopIteration:
+                    break
+                except Exception:  # the break: a torn record, a bad CRC, the end of the bytes
+                    break
+                # A complete log repeats its schemas and channels in its summary: written once.
+                if isinstance(record, Schema) and record.id not in schemas:
                     schemas[record.id] = writer.register_schema(record.name, record.encoding, record.data)
-                elif isinstance(record, Channel):
+                elif isinstance(record, Channel) and record.id not in channels:
                     channels[record.id] = writer.register_channel(
                         record.topic,
                         record.message_encoding,
@@ -323,8 +331,9 @@ def RepairMcapLog(damaged: str | Path, repaired: str | Path) -> RepairReport:
                     writer.add_metadata(record.name, record.metadata)
                 elif isinstance(record, Footer):
                     complete = True
-        except Exception:  # the break: a torn record, a bad CRC, the end of the bytes
-            pass
-        writer.finish()
+            writer.finish()
+    except BaseException:  # a write that failed (a full disk, Ctrl-C): no half-written copy is left
+        partial.unlink(missing_ok=True)
+        raise
     partial.replace(repaired)
     return RepairReport(messages=count, last_log_time=last, complete=complete)

@@ -171,3 +171,14 @@ def test_a_scenario_with_no_constraints_runs_summarises_and_draws(tmp_path):
     summary = summarize(result)
     assert [row.block for row in summary.constraints] == ["speed_auto_regulation"] * 2
     assert len(DrawFigures(log, tmp_path / "figures")) == 8 + 1
+
+
+def test_repairing_a_complete_log_copies_each_channel_once(tmp_path):
+    log, copy = tmp_path / "whole.mcap", tmp_path / "copy.mcap"
+    simulate(LoadScenario(overrides=["simulation.duration_max=0.05"]), log_path=log)
+    report = RepairMcapLog(log, copy)
+    assert report.complete
+    original, repaired = _summary(log), _summary(copy)
+    topics = sorted(c.topic for c in repaired.channels.values())
+    assert topics == sorted(c.topic for c in original.channels.values()) and len(set(topics)) == len(topics)
+    assert repaired.statistics.message_count == original.statistics.message_count == report.messages
