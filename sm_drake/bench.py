@@ -9,6 +9,7 @@ numbers are for the test suite, not for the docs.
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import platform
@@ -29,7 +30,7 @@ from sm_drake.kinematics import RobotKinematics
 from sm_drake.plan import MakePlan
 from sm_drake.redundancy_resolution import RedundancyResolution
 from sm_drake.scenario import LoadScenario, Scenario
-from sm_drake.simulate import SimulationResult, simulate
+from sm_drake.simulate import RunToLambdaEnd, SimulationResult, simulate
 
 PAPER_US = {"speed_auto_regulation": 0.03, "path_conditioning": 0.6, "redundancy_resolution": 0.95}
 
@@ -49,14 +50,12 @@ def _times(call, repeat: int, setup=None) -> dict:
     return {"median_us": float(np.median(samples) / 1e3), "p99_us": float(np.percentile(samples, 99) / 1e3)}
 
 
-def _advance(diagram, plant, robot, scenario: Scenario, t: float):
-    from pydrake.systems.analysis import Simulator
-
-    simulator = Simulator(diagram)
-    context = simulator.get_mutable_context()
-    plant.SetPositions(plant.GetMyMutableContextFromRoot(context), robot, np.asarray(scenario.robot.q0))
-    simulator.AdvanceTo(t)
-    return simulator, context
+def _advance(diagram, loop, scenario: Scenario, t: float):
+    """The root context of ``diagram`` run as the scenario runs (same start, same integrator) to t s."""
+    short = copy.deepcopy(scenario)
+    short.simulation.duration_max = t
+    context, _ = RunToLambdaEnd(diagram, loop, short)
+    return context
 
 
 def _standalone(block, run_context):
@@ -80,7 +79,7 @@ def AlgorithmCosts(scenario: Scenario, repeat: int) -> dict:
     ``new_sample`` one that recomputes J+, N and the constraints (1 in 10).
     """
     diagram, handles = MakeTrackingDiagram(scenario)
-    _, run_context = _advance(diagram, handles.plant, handles.robot, scenario, 1.5)
+    run_context = _advance(diagram, handles, scenario, 1.5)
     out = {}
     for name in PAPER_US:
         block = handles.blocks()[name]
@@ -308,7 +307,7 @@ def RunBenchmarks(quick: bool = False) -> dict:
 
     # One control tick (every block but the plant), SM against QP, same method.
     diagram, handles = MakeTrackingDiagram(scenario)
-    _, context = _advance(diagram, handles.plant, handles.robot, scenario, 1.0)
+    context = _advance(diagram, handles, scenario, 1.0)
     blocks = handles.blocks()
     fast = [b for name, b in blocks.items() if name not in ("joint_controller", "kinematic_controller")]
     sm_tick = ControlTick(
@@ -319,7 +318,7 @@ def RunBenchmarks(quick: bool = False) -> dict:
         repeat,
     )
     qp_diagram, loop, qp, _, _ = MakeBaselineDiagram(scenario, "qp")
-    _, qp_context = _advance(qp_diagram, loop.plant, loop.robot, scenario, 1.0)
+    qp_context = _advance(qp_diagram, loop, scenario, 1.0)
     qp_tick = ControlTick(
         qp_context,
         [loop.path_source, loop.sensor_hold],
