@@ -1,10 +1,11 @@
 """``sm-drake montecarlo``: the scheme under the perturbations a real cell has, on Dask.
 
-Each run is the scenario with seeded random perturbations (its
-``perturbation`` section): each body's mass and inertia in the controller's
+Each run is the scenario with its ``perturbation`` section replaced by
+seeded random values: each body's mass and inertia in the controller's
 dynamics model off by up to +/-20 % (independently), Gaussian sensor noise
 on q and qdot, a joint-controller gain error, and, in half the runs, one
-more tick of latency. Runs are independent
+tick of sensor latency (none in the others). A run that fails in any other
+way is reported as an error, with the others kept. Runs are independent
 simulations submitted to a Dask distributed cluster: a local one using all
 cores by default, or the scheduler at ``address`` (``tcp://host:8786``) to
 scale out to many machines. The same seed gives the same study.
@@ -67,6 +68,8 @@ def RunOne(scenario: Scenario) -> dict:
         return {**row, "outcome": "trapped"}
     except NonFiniteError:
         return {**row, "outcome": "non-finite"}
+    except Exception as error:  # one run's failure, reported, not the study's end
+        return {**row, "outcome": f"error: {type(error).__name__}: {' '.join(str(error).split())}"}
     after = result.t > scenario.simulation.transient
     if not after.any():  # a run shorter than the transient: report all of it
         after = np.ones_like(result.t, dtype=bool)
@@ -101,6 +104,11 @@ class Study:
                 if any(r["outcome"] == outcome for r in self.rows)
             ),
         ]
+        errors = [r for r in self.rows if r["outcome"].startswith("error")]
+        if errors:
+            lines.append(
+                f"  failed {len(errors)}: " + "; ".join(f"{r['name']}: {r['outcome']}" for r in errors)
+            )
         for key, unit, scale in (
             ("task_time", "s", 1),
             ("error_max", "mm", 1e3),
@@ -124,21 +132,20 @@ def RunStudy(
     """Runs the study on a Dask cluster: the scheduler at ``address``, or a local one."""
     from dask.distributed import Client, LocalCluster
 
-    if address is None:
-        n = workers or os.cpu_count() or 1
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
-        client = Client(cluster)
-        scheduler = "local cluster"
-    else:
-        cluster = None
-        client = Client(address)
-        scheduler = address
+    cluster = client = None
     try:
+        if address is None:
+            n = workers or os.cpu_count() or 1
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+            client, scheduler = Client(cluster), "local cluster"
+        else:
+            client, scheduler = Client(address), address
         count = len(client.scheduler_info()["workers"])
         futures = client.map(RunOne, SampleScenarios(base, runs, seed), pure=False)
         rows = client.gather(futures)
-    finally:
-        client.close()
+    finally:  # no worker processes left behind, whatever failed
+        if client is not None:
+            client.close()
         if cluster is not None:
             cluster.close()
     return Study(rows=list(rows), workers=count, scheduler=scheduler)

@@ -90,3 +90,13 @@ def test_bad_perturbations_are_refused(override):
 
     with pytest.raises(ScenarioError, match="perturbation"):
         ValidateScenario(LoadScenario(overrides=[override]))
+
+
+def test_a_run_that_fails_otherwise_is_reported_and_the_study_goes_on():
+    from sm_drake.montecarlo import RunOne, Study
+
+    broken = LoadScenario(overrides=["robot.model=missing.urdf"])
+    row = RunOne(broken)
+    assert row["outcome"].startswith("error: ") and "missing.urdf" in row["outcome"]
+    text = Study(rows=[row], workers=1, scheduler="here").format()
+    assert "completed 0 of 1" in text and "failed 1: " in text
