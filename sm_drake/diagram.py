@@ -4,9 +4,9 @@
 MultibodyPlant with its SceneGraph) and every block of Fig. 1 to a builder
 and wires them; it returns the handles, so a user can add sinks, visualizers
 or more systems before building. ``MakeTrackingDiagram(scenario)`` builds the
-whole thing with Drake's ``VectorLogSink`` on every block's ``signals`` port
-and on the plant's state, logging every tick, and optionally the MCAP sinks
-(signals, /tf, /scene) and Meshcat. ``AddRobotLoop`` is the part every
+whole thing, recording every block's ``signals`` port and the robot's state
+every tick: in Drake's ``VectorLogSink``s, or, with a log, in the MCAP sinks
+(signals, /tf, /scene) instead; and optionally Meshcat. ``AddRobotLoop`` is the part every
 controller shares (plant, path source, sensors, joint controller); the QP
 baselines of ``sm_drake.baselines`` use it too. With ``offline=True`` the
 plant and the joint controller give way to Section 6's integrator robot

@@ -96,6 +96,11 @@ class RedundancyResolution(TickSystem):
     ):
         super().__init__()
         self._qdot_max = None if qdot_max is None else np.asarray(qdot_max, dtype=float)
+        nv = kinematics.num_velocities
+        if self._qdot_max is not None and (
+            self._qdot_max.shape != (nv,) or not np.all(np.isfinite(self._qdot_max) & (self._qdot_max > 0))
+        ):
+            raise ValueError(f"RedundancyResolution: qdot_max must be {nv} finite speeds > 0, got {qdot_max}")
         if not (singular_threshold >= 0 and max_damping > 0):
             raise ValueError("RedundancyResolution: need singular_threshold >= 0 and max_damping > 0")
         self.singular_threshold = float(singular_threshold)

@@ -464,3 +464,9 @@ def test_path_source_reports_no_motion_once_lambda_has_stopped():
     s = source.signal_layout.unpack(source.signals(context))
     assert s["lambda"] == 0.01 and s["lambda_dot"] == 0.0
     np.testing.assert_array_equal(s["p_ref_dot"], 0.0)
+
+
+@pytest.mark.parametrize("qdot_max", [np.ones(5), np.array([1.0, 1.0, 0.0, 1.0, 1.0, 1.0])])
+def test_rrs_refuses_joint_speed_limits_it_cannot_use(qdot_max):
+    with pytest.raises(ValueError, match="qdot_max must be 6 finite speeds > 0"):
+        RedundancyResolution(RobotKinematics.Puma560(), [], qdot_max=qdot_max)
