@@ -71,15 +71,15 @@ class _ResolvedRate(TickSystem):
         self._DeclareSignals(layout, self._CalcSignals)
         self._at = layout.slices
         self._DeclareSignalOutput("qdot_d")
-        self._q_last = None
+        self._version = None
 
     def _sample(self, q, qdot):
-        key = q.tobytes() + qdot.tobytes()  # the same memo as the SM blocks'
-        if key != self._q_last:
-            self._kinematics.set_state(q, qdot)
-            self._q_last = key
+        kinematics = self._kinematics
+        kinematics.set_state(q, qdot)  # memoed by RobotKinematics, as for the SM blocks
+        if kinematics.version != self._version:
+            self._version = kinematics.version
             self._on_new_sample()
-        return self._kinematics
+        return kinematics
 
     def _on_new_sample(self):
         pass

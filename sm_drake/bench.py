@@ -102,7 +102,7 @@ def AlgorithmCosts(scenario: Scenario, repeat: int) -> dict:
         if name == "redundancy_resolution":
 
             def forget(block=block):
-                block._sample_key = None
+                block._kinematics.forget()
 
             row["new_sample"] = _times(
                 lambda block=block, c=context, s=s: block._CalcSignals(c, s), repeat, setup=forget
@@ -238,11 +238,10 @@ def Growth(counts: list[int], repeat: int) -> dict:
             block.GetInputPort("qdot").FixValue(context, np.zeros(6))
             if label == "sm":
                 block.GetInputPort("p_dot_d").FixValue(context, [0.0, 0.3, 0.1])
-                forget = lambda block=block: setattr(block, "_sample_key", None)  # noqa: E731
             else:
                 block.GetInputPort("p_ref").FixValue(context, [0.7818, -0.15, 0.03])
                 block.GetInputPort("p_ref_dot").FixValue(context, [0.0, 0.3, 0.1])
-                forget = lambda block=block: setattr(block, "_q_last", None)  # noqa: E731
+            forget = block._kinematics.forget
             s = np.empty(block.signal_layout.size)
             tick = _times(lambda block=block, c=context, s=s: block._CalcSignals(c, s), repeat)
             sample = _times(

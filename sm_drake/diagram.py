@@ -390,8 +390,8 @@ def AddTrackingControl(
         loop.control_robot,
     )
     nv = plant.num_velocities(robot)
-    kinematics_kc = MakeKinematics(scenario, control_plant, control_robot)
-    kinematics_rrs = MakeKinematics(scenario, control_plant, control_robot)
+    # One kinematics for the two blocks that use the sampled (q, qdot): computed once per sample.
+    kinematics = MakeKinematics(scenario, control_plant, control_robot)
     path = scenario.path
     saa, pca, kc, rrs = (
         scenario.speed_auto_regulation,
@@ -429,12 +429,12 @@ def AddTrackingControl(
     saturate = saa.saturate_commands
     controller = add(
         "kinematic_controller",
-        KinematicController(kinematics_kc, K_p=kc.K_p, p_dot_max=saa.p_dot_max if saturate else None),
+        KinematicController(kinematics, K_p=kc.K_p, p_dot_max=saa.p_dot_max if saturate else None),
     )
     redundancy = add(
         "redundancy_resolution",
         RedundancyResolution(
-            kinematics_rrs,
+            kinematics,
             MakeConfigurationConstraints(scenario),
             alpha=rrs.alpha,
             amplitude=rrs.amplitude,

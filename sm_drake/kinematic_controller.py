@@ -58,23 +58,13 @@ class KinematicController(TickSystem):
         self._DeclareSignalOutput("p_dot_d")
         self._DeclareSignalOutput("p_dot_d_sat")
         self._DeclareSignalOutput("e_p")
-        # A memo, not state: l(q) for the last sampled (q, qdot) (held for 10 ticks),
-        # keyed by their bytes (an exact comparison, 25 times cheaper than np.array_equal).
-        self._sample_key = None
-        self._p_last = None
 
     def _CalcSignals(self, context, s):
         q = self._q.Eval(context)
         qdot = self._qdot.Eval(context)
-        key = q.tobytes() + qdot.tobytes()
-        if key != self._sample_key:
-            # The sensors are held for several ticks: compute l(q) and J qdot once per sample.
-            kinematics = self._kinematics
-            kinematics.set_positions(q)
-            self._p_last = kinematics.tcp_position()
-            self._p_dot_last = kinematics.tcp_jacobian() @ qdot[kinematics.task_velocity_indices]
-            self._sample_key = key
-        p = self._p_last
+        kinematics = self._kinematics
+        kinematics.set_state(q, qdot)  # a held sample is not computed again (RobotKinematics memos it)
+        p = kinematics.tcp_position()
         e_p = self._p_ref_star.Eval(context) - p
         s[0:3] = p
         s[3:6] = e_p
@@ -84,4 +74,4 @@ class KinematicController(TickSystem):
         if self.p_dot_max is not None and speed > self.p_dot_max:
             p_dot_d = p_dot_d * (self.p_dot_max / speed)  # Section 6's remedy: same direction, capped
         s[9:12] = p_dot_d
-        s[12:15] = self._p_dot_last
+        s[12:15] = kinematics.tcp_velocity()

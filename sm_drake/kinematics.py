@@ -8,6 +8,7 @@ quantity                  shape       paper
 ========================  ==========  =========================================
 ``tcp_position()``        (3,)        p = l(q), the tracked point, eq. (1)
 ``tcp_jacobian()``        (3, n)      J(q), eq. (2), over the n task joints
+``tcp_velocity()``        (3,)        J(q) qdot, the tracked point's velocity
 ``point_positions()``     (k, 3)      characteristic points p_1..p_k, 5.1
 ``point_jacobians()``     (k, 3, n)   their Jacobians, for sigma_RR,pie/pif
 ``tool_axis()``           (3,)        unit spray-gun axis in world
@@ -21,8 +22,9 @@ quantity                  shape       paper
 All quantities are in the world frame W, in metres and radians. It keeps one
 plant context of its own (set it with :meth:`RobotKinematics.set_positions`
 or :meth:`RobotKinematics.set_state`), so it can sit inside any LeafSystem
-without touching the diagram's context. Jacobians, points and the tool axis
-are cached until the state changes, and returned read-only.
+without touching the diagram's context. Every quantity is cached until the
+state changes, and returned read-only; setting the state it already has
+changes nothing, so blocks that read one held sensor sample share the work.
 
 It is robot-agnostic: the plant, the tracked frame, the characteristic
 frames, the tool axis and the task joints are all arguments. For the PUMA-560
@@ -120,6 +122,9 @@ class RobotKinematics:
         self._nq = plant.num_positions(instance)
         self._nv = plant.num_velocities(instance)
         self._zero_v = np.zeros(self._nv)
+        self._v_task = np.zeros(self._nv)  # v over the task joints, 0 elsewhere
+        self._key = None  # the bytes of the (q, v) last set
+        self.version = 0  # how many times the state changed
         # Results at the current state, cleared by set_state: several
         # constraints read the same point Jacobians within one tick.
         self._cache: dict[str, np.ndarray | float] = {}
@@ -219,14 +224,26 @@ class RobotKinematics:
         """Sets q (rad) and the joint velocities v (rad/s) of the robot, all of its joints.
 
         Velocities only matter for the bias terms (``point_bias_accelerations``,
-        ``beta_curvature``); only the task joints' velocities are kept, so
-        those terms are second derivatives along the task-joint velocities.
+        ``beta_curvature``) and ``tcp_velocity``; only the task joints'
+        velocities are kept, so those terms are along the task-joint velocities.
+        Setting the state it already has keeps every computed quantity (the
+        sensors hold a sample for 10 ticks); :attr:`version` counts the changes,
+        so a user can memo what it derives from them.
         """
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+        key = q.tobytes() + v.tobytes()  # an exact comparison, far cheaper than np.array_equal
+        if key == self._key:
+            return
         self._plant.SetPositions(self._context, self._instance, q)
-        v_task = np.zeros(self._nv)
-        v_task[self._columns] = np.asarray(v)[self._columns]
-        self._plant.SetVelocities(self._context, self._instance, v_task)
+        self._v_task[self._columns] = v[self._columns]
+        self._plant.SetVelocities(self._context, self._instance, self._v_task)
         self._cache.clear()
+        self._key = key
+        self.version += 1
+
+    def forget(self) -> None:
+        """Drops the memo: the next ``set_state`` computes everything again (for benchmarks)."""
+        self._key = None
 
     def task_positions(self) -> np.ndarray:
         """q over the task joints, (n,), rad."""
@@ -238,7 +255,17 @@ class RobotKinematics:
 
     def tcp_position(self) -> np.ndarray:
         """p = l(q): the tracked point in world, (3,), m."""
-        return self._tcp.CalcPoseInWorld(self._context).translation()
+        p = self._cache.get("p")
+        if p is None:
+            p = self._cache["p"] = _read_only(self._tcp.CalcPoseInWorld(self._context).translation())
+        return p
+
+    def tcp_velocity(self) -> np.ndarray:
+        """J(q) qdot over the task joints: the tracked point's velocity, (3,), m/s."""
+        p_dot = self._cache.get("p_dot")
+        if p_dot is None:
+            p_dot = self._cache["p_dot"] = _read_only(self.tcp_jacobian() @ self.task_velocities())
+        return p_dot
 
     def tcp_jacobian(self) -> np.ndarray:
         """J(q) = dp/dq over the task joints, (3, n), m/rad."""

@@ -151,23 +151,22 @@ class RedundancyResolution(TickSystem):
         # A memo, not state: J+, N and the constraints are a pure function of
         # the sampled (q, qdot), which the sensors hold for 10 ticks.
         self._sample = None
-        self._sample_key = None
+        self._sample_version = None  # the kinematics' state version the memo is for
         self._switch = None  # the switching law's values for the current sample ("measured")
         self._switch_key = None
 
     def _at_sample(self, q, qdot):
         """J+, N and the constraints at the sampled (q, qdot): recomputed once per sample."""
-        key = q.tobytes() + qdot.tobytes()  # exact, and far cheaper than np.array_equal
-        if key == self._sample_key:
-            return self._sample
         kin = self._kinematics
-        kin.set_state(q, qdot)
+        kin.set_state(q, qdot)  # nothing to do for a held sample
+        if kin.version == self._sample_version:
+            return self._sample
         J_pinv, N, sigma_min = damped_pseudo_inverse_and_projector(
             kin.tcp_jacobian(), self.singular_threshold, self.max_damping
         )
         sigma, gradient, curvature = EvaluateAll(self.constraints, kin, self._empty)
         self._sample = (J_pinv, N, sigma, gradient, curvature, kin.point_positions().ravel(), sigma_min)
-        self._sample_key = key
+        self._sample_version = kin.version
         return self._sample
 
     def _switching(self, sample, velocity):

@@ -265,3 +265,15 @@ def test_aligned_basis_is_continuous_along_a_path(kinematics, poses):
         largest_jump = max(largest_jump, np.abs(B_next - B).max())
         B = B_next
     assert largest_jump < 5e-3
+
+
+def test_setting_the_state_it_has_keeps_what_was_computed(poses):
+    kinematics = RobotKinematics.Puma560()
+    q, v = poses["q0"], np.full(6, 0.1)
+    kinematics.set_state(q, v)
+    version, J = kinematics.version, kinematics.tcp_jacobian()
+    kinematics.set_state(q.copy(), v.copy())  # equal values, other arrays: a held sample
+    assert kinematics.version == version and kinematics.tcp_jacobian() is J
+    kinematics.set_state(q, 2 * v)
+    assert kinematics.version == version + 1 and kinematics.tcp_jacobian() is not J
+    np.testing.assert_allclose(kinematics.tcp_velocity(), J @ (2 * v)[:5], atol=1e-12)
