@@ -107,6 +107,31 @@ def SigmaAlong(
     return out
 
 
+SWITCH_THRESHOLD = 1e-6  # |k| (PCA) or |B^T k| (RRS) below which u = 0, appendix pseudo-code lines 5-6
+
+
+def SwitchingDirection(k: np.ndarray, amplitude: float, zero: np.ndarray) -> tuple[np.ndarray, float]:
+    """The normalised switching law of the PCA and RRS: (u, u+) = (-A k / |k|, A / |k|).
+
+    ``zero`` (a zero vector like ``k``) and 0 when |k| is below :data:`SWITCH_THRESHOLD`.
+    """
+    k_norm = math.sqrt(k @ k)
+    if k_norm <= SWITCH_THRESHOLD:
+        return zero, 0.0
+    return (-amplitude / k_norm) * k, amplitude / k_norm
+
+
+def SlidingBound(D: np.ndarray, eig_min: float) -> float:
+    """The lower bound (22)/(30) on u+: sum(max(D, 0)) / eig_min.
+
+    Infinite when the (projected) gradients are dependent, eig_min <= 1e-12:
+    transversality fails and no finite amplitude is enough.
+    """
+    if eig_min <= 1e-12:
+        return math.inf
+    return float(np.maximum(D, 0.0).sum() / eig_min)
+
+
 def min_eigenvalue(M: np.ndarray) -> float:
     """The smallest eigenvalue of a small symmetric matrix (closed forms up to 2 x 2)."""
     n = len(M)

@@ -38,12 +38,16 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from sm_drake.constraints import EvaluateAll, WorkspaceConstraint, min_eigenvalue
+from sm_drake.constraints import (
+    EvaluateAll,
+    SlidingBound,
+    SwitchingDirection,
+    WorkspaceConstraint,
+    min_eigenvalue,
+)
 from sm_drake.filters import butterworth2_matrices
 from sm_drake.path_source import ALGORITHM_PERIOD_S
 from sm_drake.signals import SignalLayout, TickSystem
-
-SWITCH_THRESHOLD = 1e-6  # |k| below which u = 0, appendix pseudo-code line 5
 
 
 class PathConditioning(TickSystem):
@@ -120,11 +124,7 @@ class PathConditioning(TickSystem):
         any_active = bool(active.any())
         u, u_plus, bound = self._zero, 0.0, 0.0
         if any_active:
-            k = gradient[active].sum(axis=0)
-            k_norm = math.sqrt(k @ k)
-            if k_norm > SWITCH_THRESHOLD:
-                u = (-self.amplitude / k_norm) * k
-                u_plus = self.amplitude / k_norm
+            u, u_plus = SwitchingDirection(gradient[active].sum(axis=0), self.amplitude, self._zero)
         filtered = self._A6 @ x[0:6]  # f_PC, f_PC_dot (19), exact ZOH
         if any_active:
             filtered += self._B6 @ u
@@ -157,10 +157,7 @@ class PathConditioning(TickSystem):
             - G @ p_star
             - (math.sqrt(2) / a - 1.0 / (a**2 * K)) * (G @ p_star_dot)
         )
-        eig_min = min_eigenvalue(G @ G.T)
-        if eig_min <= 1e-12:  # dependent gradients: no finite bound (transversality fails)
-            return math.inf
-        return float(np.maximum(D, 0.0).sum() / eig_min)
+        return SlidingBound(D, min_eigenvalue(G @ G.T))
 
     def _Update(self, context, discrete_state):
         s = self.signals(context)

@@ -45,18 +45,21 @@ n task joints. The state is g and the previous tick's qdot_d (for
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
 
-from sm_drake.constraints import ConfigurationConstraint, EvaluateAll, min_eigenvalue
+from sm_drake.constraints import (
+    ConfigurationConstraint,
+    EvaluateAll,
+    SlidingBound,
+    SwitchingDirection,
+    min_eigenvalue,
+)
 from sm_drake.filters import first_order_factor
 from sm_drake.kinematics import RobotKinematics, damped_pseudo_inverse_and_projector
 from sm_drake.path_source import ALGORITHM_PERIOD_S
 from sm_drake.signals import SignalLayout, TickSystem
-
-SWITCH_THRESHOLD = 1e-6  # |B^T k| below which u = 0, appendix pseudo-code line 6
 
 
 class RedundancyResolution(TickSystem):
@@ -178,13 +181,8 @@ class RedundancyResolution(TickSystem):
         if not active.any():
             return phi, active, self._zero, 0.0, None, None, None
         G = gradient[active]
-        Nk = N @ G.sum(axis=0)
-        Nk_norm = math.sqrt(Nk @ Nk)
-        if Nk_norm > SWITCH_THRESHOLD:
-            u = (-self.amplitude / Nk_norm) * Nk  # B u_RR, eqs. (28)-(29)
-            u_plus = self.amplitude / Nk_norm  # |u_SMb| = u+ |B^T k|
-        else:
-            u, u_plus = self._zero, 0.0
+        # B u_RR, eqs. (28)-(29), with |u_SMb| = u+ |B^T k| (N k = B B^T k, |N k| = |B^T k|).
+        u, u_plus = SwitchingDirection(N @ G.sum(axis=0), self.amplitude, self._zero)
         F_static = (1.0 / (self.alpha * self.K[active]) - 1.0) * sigma_dot[active] + curvature[
             active
         ] / self.alpha
@@ -208,12 +206,7 @@ class RedundancyResolution(TickSystem):
         else:
             phi, active, u, u_plus, G, F_static, eig_min = self._switching(sample, state[n:])
         base = J_pinv @ p_dot_d
-        if G is None:
-            bound = 0.0
-        elif eig_min > 1e-12:  # bound (30)-(31)
-            bound = float(np.maximum(F_static + G @ base, 0.0).sum() / eig_min)
-        else:  # dependent projected gradients (transversality fails): no finite bound
-            bound = math.inf
+        bound = 0.0 if G is None else SlidingBound(F_static + G @ base, eig_min)  # (30)-(31)
         g = N @ (self._a * g_prev) + (1.0 - self._a) * u
         at = self._at
         qdot_d = s[at["qdot_d"]]
