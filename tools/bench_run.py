@@ -5,8 +5,9 @@ Run:  .venv/bin/python tools/bench_run.py [--scenario NAME] [--runs 5]
 Each run builds the diagram and simulates the scenario to its end (all
 blocks at 0.5 ms, the continuous plant, every signal recorded every tick:
 in Drake's in-memory logs, or in the MCAP log instead); runs alternate
-without and with the MCAP log (written to a temporary file), so both are measured side by side. One warm-up run is not
-counted. Prints each run and the medians. Numbers are for the docs, not tests.
+without and with the MCAP log (written to a temporary file), so both are
+measured side by side. One warm-up run is not counted. Prints each run and
+the medians. Numbers are for the docs, not tests.
 """
 
 from __future__ import annotations
