@@ -121,6 +121,20 @@ def SwitchingDirection(k: np.ndarray, amplitude: float, zero: np.ndarray) -> tup
     return (-amplitude / k_norm) * k, amplitude / k_norm
 
 
+def FollowBound(u: np.ndarray, u_plus: float, bound: float, factor: float) -> tuple[np.ndarray, float]:
+    """Section 6's guideline for the amplitude: u+ = factor x its lower bound, at most the fixed one.
+
+    Scales the switching law's (u, u+) from :func:`SwitchingDirection` so that
+    u+ = ``factor`` * ``bound``, never above the u+ of the fixed amplitude (an
+    infinite bound keeps it). ``factor`` 0 returns them unchanged: the paper's
+    fixed amplitude.
+    """
+    if factor <= 0.0 or u_plus <= 0.0:
+        return u, u_plus
+    target = min(factor * bound, u_plus)
+    return (target / u_plus) * u, target
+
+
 def SlidingBound(D: np.ndarray, eig_min: float) -> float:
     """The lower bound (22)/(30) on u+: sum(max(D, 0)) / eig_min.
 
@@ -331,36 +345,54 @@ class ToolCone:
         return sigma, kinematics.beta_gradient()[None, :], np.array([kinematics.beta_curvature()])
 
 
+def _margin(margin, where: str) -> float:
+    margin = _numbers(margin, f"{where}: margin", ())
+    if not 0 <= margin < 1:
+        raise ValueError(f"{where}: margin must be a fraction in [0, 1), got {margin}")
+    return float(margin)
+
+
 class WorkspaceSpeed:
-    """Speed of the workspace command, eq. (11): sigma = |p_dot_d| - p_dot_max <= 0."""
+    """Speed of the workspace command, eq. (11): sigma = |p_dot_d| - (1 - margin) p_dot_max <= 0.
+
+    ``margin`` is Section 6's chattering safety margin, a fraction of the
+    limit the SAA keeps in reserve (0: the paper's eq. (11) as printed).
+    """
 
     unit = "m/s"  # of sigma
 
-    def __init__(self, p_dot_max: float, name: str = "W"):
+    def __init__(self, p_dot_max: float, name: str = "W", margin: float = 0.0):
         p_dot_max = _numbers(p_dot_max, "WorkspaceSpeed: p_dot_max", ())
         if not (np.isfinite(p_dot_max) and p_dot_max > 0):
             raise ValueError(f"WorkspaceSpeed: p_dot_max must be finite and > 0 m/s, got {p_dot_max}")
         self.p_dot_max = float(p_dot_max)  # checked finite above
+        self.margin = _margin(margin, "WorkspaceSpeed")
+        self._bound = (1.0 - self.margin) * self.p_dot_max
         self.name = name
         self.names = (name,)
 
     def sigma(self, p_dot_d: np.ndarray, qdot_d: np.ndarray) -> np.ndarray:
-        return np.array([np.sqrt(p_dot_d @ p_dot_d) - self.p_dot_max])
+        return np.array([np.sqrt(p_dot_d @ p_dot_d) - self._bound])
 
 
 class JointSpeed:
-    """Joint speeds, eq. (12): sigma_i = |qdot_d,i| - qdot_max,i <= 0, one switch for all."""
+    """Joint speeds, eq. (12): sigma_i = |qdot_d,i| - (1 - margin) qdot_max,i <= 0, one switch for all.
+
+    ``margin`` as for :class:`WorkspaceSpeed`.
+    """
 
     unit = "rad/s"  # of sigma
 
-    def __init__(self, qdot_max, name: str = "J"):
+    def __init__(self, qdot_max, name: str = "J", margin: float = 0.0):
         self.qdot_max = _numbers(qdot_max, "JointSpeed: qdot_max")
         if self.qdot_max.ndim != 1 or not np.all(np.isfinite(self.qdot_max)) or np.any(self.qdot_max <= 0):
             raise ValueError(
                 f"JointSpeed: qdot_max must be a vector of finite speeds > 0 rad/s, got {qdot_max}"
             )
+        self.margin = _margin(margin, "JointSpeed")
+        self._bound = (1.0 - self.margin) * self.qdot_max
         self.name = name
         self.names = tuple(f"{name}{i + 1}" for i in range(len(self.qdot_max)))
 
     def sigma(self, p_dot_d: np.ndarray, qdot_d: np.ndarray) -> np.ndarray:
-        return np.abs(qdot_d) - self.qdot_max
+        return np.abs(qdot_d) - self._bound

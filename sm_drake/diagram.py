@@ -232,7 +232,10 @@ def JointSpeedLimits(scenario: Scenario, num_velocities: int) -> np.ndarray:
 def MakeSpeedConstraints(scenario: Scenario, num_velocities: int) -> list:
     """The SAA's constraint groups W and J from the scenario."""
     saa = scenario.speed_auto_regulation
-    return [WorkspaceSpeed(saa.p_dot_max), JointSpeed(JointSpeedLimits(scenario, num_velocities))]
+    return [
+        WorkspaceSpeed(saa.p_dot_max, margin=saa.p_dot_margin),
+        JointSpeed(JointSpeedLimits(scenario, num_velocities), margin=saa.qdot_margin),
+    ]
 
 
 @dataclass
@@ -422,6 +425,7 @@ def AddTrackingControl(
             MakeWorkspaceConstraints(scenario),
             alpha=pca.alpha,
             amplitude=pca.amplitude,
+            amplitude_bound_factor=pca.amplitude_bound_factor,
             p_ref_initial=path_source.path.evaluate(path.lambda_start)[0],
             period=T,
         ),
@@ -438,6 +442,7 @@ def AddTrackingControl(
             MakeConfigurationConstraints(scenario),
             alpha=rrs.alpha,
             amplitude=rrs.amplitude,
+            amplitude_bound_factor=rrs.amplitude_bound_factor,
             phi_velocity=rrs.phi_velocity,
             singular_threshold=rrs.singular_threshold,
             max_damping=rrs.max_damping,

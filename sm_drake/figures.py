@@ -4,6 +4,8 @@
 channel and its ``scenario`` metadata (for the limits to draw), and writes
 one PNG per figure and an ``index.html`` that shows them with captions.
 Nothing is recomputed from a model: what is drawn is what the run logged.
+Each figure's caption states the result the paper's text claims for it and
+whether this log shows it, within the tolerances of ``sm_drake.summary``.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import numpy as np
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
+from sm_drake.diagram import JointSpeedLimits
 from sm_drake.mcap_log import LogReadError, ReadJsonLog
 from sm_drake.scenario import (
     Canvas,
@@ -32,6 +35,7 @@ from sm_drake.scenario import (
     ScenarioError,
     Walls,
 )
+from sm_drake.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
 
 DPI = 110
 
@@ -352,21 +356,20 @@ def Figure12(log: Log, out: Path) -> Path:
     axes[0].set_ylabel("e_p [mm]")
     _legend(axes[0], fontsize=8, ncol=3)
     axes[0].set_title("(a) workspace position errors")
-    # The tracked point's speed from its sampled positions (the sensors update every T_R).
-    period = log.scenario.joint_controller.period
-    step = max(1, round(period / log.scenario.simulation.algorithm_period))
-    p = kc["p"][::step]
-    speed = np.linalg.norm(np.diff(p, axis=0), axis=1) / period
-    axes[1].plot(t[::step][1:], speed / saa.p_dot_max, lw=1)
+    t_speed, speed = _tcp_speed(log)
+    axes[1].plot(t_speed, speed / saa.p_dot_max, lw=1)
     axes[1].axhline(1, color="k", ls="--", lw=0.7)
     axes[1].set_ylabel("|p_dot| / p_dot_max")
     axes[1].set_title("(b) normalized workspace speed")
     qdot = robot["qdot"]
+    limits = JointSpeedLimits(log.scenario, qdot.shape[1])
+    one_limit = bool(np.all(limits == limits[0]))
     for i in range(qdot.shape[1]):
-        axes[2].plot(log.t["/robot"], qdot[:, i], lw=0.8, label=f"qdot{i + 1}")
-    limit = float(np.max(saa.qdot_max))
-    axes[2].axhline(limit, color="k", ls="--", lw=0.7)
-    axes[2].axhline(-limit, color="k", ls="--", lw=0.7)
+        (line,) = axes[2].plot(log.t["/robot"], qdot[:, i], lw=0.8, label=f"qdot{i + 1}")
+        if not one_limit or i == 0:  # each joint's own limit, dashed in its colour (black if all share one)
+            color = "k" if one_limit else line.get_color()
+            for sign in (1, -1):
+                axes[2].axhline(sign * limits[i], color=color, ls="--", lw=0.7)
     axes[2].set_ylabel("qdot [rad/s]")
     _legend(axes[2], fontsize=7, ncol=6)
     axes[2].set_title("(c) joint velocities")
@@ -375,20 +378,153 @@ def Figure12(log: Log, out: Path) -> Path:
     return _save(fig, out, "fig12_errors_speeds")
 
 
+def _tcp_speed(log: Log) -> tuple[np.ndarray, np.ndarray]:
+    """The tracked point's speed from its sampled positions (the sensors update every T_R)."""
+    t, p = log.t["/kinematic_controller"], log.channels["/kinematic_controller"]["p"]
+    period = log.scenario.joint_controller.period
+    step = max(1, round(period / log.scenario.simulation.algorithm_period))
+    return t[::step][1:], np.linalg.norm(np.diff(p[::step], axis=0), axis=1) / period
+
+
+def _worst(t: np.ndarray, excess: np.ndarray, names: list[str]) -> str:
+    """'<name> by <x> at t = <s> s' for the largest entry of excess (ticks x names)."""
+    k, i = np.unravel_index(np.argmax(excess), excess.shape)
+    return f"{names[i]} by {excess[k, i]:.3g} at t = {t[k]:.3f} s"
+
+
+# What the paper's text states for each figure (Section 7.4), and a check of this log against it: each
+# check returns None when the log shows the result, else what departs from it.
+
+
+def _every_pca_constraint_acts(log: Log) -> str | None:
+    names = log.constraints["path_conditioning"]
+    acted = log.channels["/path_conditioning"]["active"].any(axis=0)
+    idle = [name for name, a in zip(names, acted, strict=True) if not a]
+    return f"never active here: {', '.join(idle)}" if idle else None
+
+
+def _p_star_within_the_planes(log: Log) -> str | None:
+    sigma = log.channels["/path_conditioning"]["sigma"]
+    if sigma.size == 0 or sigma.max() <= CONSTRAINT_TOLERANCE:
+        return None
+    worst = _worst(log.t["/path_conditioning"], sigma, log.constraints["path_conditioning"])
+    return f"p*_ref leaves the planes: {worst} m"
+
+
+def _four_rrs_constraints_act(log: Log) -> str | None:
+    acted = int(log.channels["/redundancy_resolution"]["active"].any(axis=0).sum())
+    return None if acted >= 4 else f"{acted} C-space constraints act here"
+
+
+def _rrs_constraints_hold(log: Log) -> str | None:
+    t = log.t["/redundancy_resolution"]
+    after = t > log.scenario.simulation.transient
+    sigma = log.channels["/redundancy_resolution"]["sigma"][after]
+    if sigma.size == 0 or sigma.max() <= CONSTRAINT_TOLERANCE:
+        return None
+    names = log.constraints["redundancy_resolution"]
+    return f"violated after the transient: {_worst(t[after], sigma, names)} (m, 1 or rad)"
+
+
+def _lambda_waits_then_runs(log: Log) -> str | None:
+    lambda_dot = log.channels["/speed_auto_regulation"]["lambda_dot"]
+    lambda_dot_d = log.scenario.speed_auto_regulation.lambda_dot_d
+    if lambda_dot[0] != 0:
+        return f"lambda_dot starts at {lambda_dot[0]:.3g}, not 0"
+    if lambda_dot.max() < 0.99 * lambda_dot_d:
+        return f"lambda_dot never reaches lambda_dot_d = {lambda_dot_d:g} (at most {lambda_dot.max():.3g})"
+    return None
+
+
+def _speeds_within_limits_after_the_start(log: Log) -> str | None:
+    saa, transient = log.scenario.speed_auto_regulation, log.scenario.simulation.transient
+    found = []
+    t, speed = _tcp_speed(log)
+    after = t > transient
+    if after.any() and speed[after].max() > saa.p_dot_max * (1 + SPEED_TOLERANCE):
+        found.append(f"the tcp speed reaches {speed[after].max():.3f} m/s (limit {saa.p_dot_max:g})")
+    t, qdot = log.t["/robot"], np.abs(log.channels["/robot"]["qdot"])
+    after = t > transient
+    limits = JointSpeedLimits(log.scenario, qdot.shape[1])
+    if after.any():
+        peak = qdot[after].max(axis=0)
+        for i in np.flatnonzero(peak > limits * (1 + SPEED_TOLERANCE)):
+            found.append(f"joint {i + 1} reaches {peak[i]:.3f} rad/s (limit {limits[i]:g})")
+    return f"after {transient:g} s, {'; '.join(found)}" if found else None
+
+
+# (draw, label, what it shows, the paper's claim or None, its check)
 FIGURES = (
     (
         Figure5,
         "Fig. 5",
         "3D view of the original and modified paths, the tracked point and the robot at t = 0.",
+        None,
+        None,
     ),
-    (Figure6, "Fig. 6", "Joint torques from the joint controller."),
-    (Figure7, "Fig. 7", "Path conditioning: active constraints, largest phi_PC, correction f_PC."),
-    (Figure8, "Fig. 8", "Front view of p_ref, p*_ref and p, with the workspace planes dashed."),
-    (Figure9, "Fig. 9", "Redundancy resolution: active constraints, largest phi_RR, null-space correction."),
-    (Figure10, "Fig. 10", "Top view of the link points with the walls; normalized joints; tool angle."),
-    (Figure11, "Fig. 11", "Speed auto-regulation: lambda_dot / lambda_dot_d, f_SA,W and f_SA,J."),
-    (Figure12, "Fig. 12", "Position errors, normalized workspace speed and joint velocities."),
+    (Figure6, "Fig. 6", "Joint torques from the joint controller.", None, None),
+    (
+        Figure7,
+        "Fig. 7",
+        "Path conditioning: active constraints, largest phi_PC, correction f_PC.",
+        "every workspace constraint becomes active at some point",
+        _every_pca_constraint_acts,
+    ),
+    (
+        Figure8,
+        "Fig. 8",
+        "Front view of p_ref, p*_ref and p, with the workspace planes dashed.",
+        "the modified path p*_ref stays within the workspace planes",
+        _p_star_within_the_planes,
+    ),
+    (
+        Figure9,
+        "Fig. 9",
+        "Redundancy resolution: active constraints, largest phi_RR, null-space correction.",
+        "four different C-space constraints become active at least once",
+        _four_rrs_constraints_act,
+    ),
+    (
+        Figure10,
+        "Fig. 10",
+        "Top view of the link points with the walls; normalized joints; tool angle.",
+        "the C-space constraints of all three kinds are fulfilled",
+        _rrs_constraints_hold,
+    ),
+    (
+        Figure11,
+        "Fig. 11",
+        "Speed auto-regulation: lambda_dot / lambda_dot_d, f_SA,W and f_SA,J.",
+        "lambda_dot is 0 while the initial error is corrected and lambda_dot_d when no velocity "
+        "constraint is active",
+        _lambda_waits_then_runs,
+    ),
+    (
+        Figure12,
+        "Fig. 12",
+        "Position errors, normalized workspace speed and joint velocities, each joint's limit dashed.",
+        "the workspace speed and the joint velocities are within their limits except at the beginning",
+        _speeds_within_limits_after_the_start,
+    ),
 )
+
+
+def Claims(log: Log) -> list[tuple[str, str, str | None]]:
+    """(figure label, the paper's claim, what departs from it here or None) for each figure with a claim."""
+    return [(label, claim, check(log)) for _, label, _, claim, check in FIGURES if claim is not None]
+
+
+def _caption(log: Log, label: str, shows: str, claim: str | None, check) -> str:
+    text = f"<b>{html.escape(label)}.</b> {html.escape(shows)}"
+    if claim is None:
+        return text
+    departure = check(log)
+    if departure is None:
+        return f"{text} The paper: {html.escape(claim)}. This run shows it."
+    return (
+        f"{text} <b>Departs from the paper</b>, which states that {html.escape(claim)}: "
+        f"{html.escape(departure)}."
+    )
 
 
 def DrawFigures(log_path: str | Path, out_dir: str | Path) -> list[Path]:
@@ -400,11 +536,14 @@ def DrawFigures(log_path: str | Path, out_dir: str | Path) -> list[Path]:
     log = ReadLog(log_path)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    drawn = [(draw(log, out), label, caption) for draw, label, caption in FIGURES]
+    drawn = [
+        (draw(log, out), label, _caption(log, label, shows, claim, check))
+        for draw, label, shows, claim, check in FIGURES
+    ]
     paths = [path for path, _, _ in drawn if path is not None]
     items = "\n".join(
         f'<figure><img src="{html.escape(p.name)}" alt="{html.escape(label)}">'
-        f"<figcaption><b>{html.escape(label)}.</b> {html.escape(caption)}</figcaption></figure>"
+        f"<figcaption>{caption}</figcaption></figure>"
         if p is not None
         else f"<p><b>{html.escape(label)}.</b> Not in this log: an offline plan's robot is an "
         "integrator, with no joint controller and no torques.</p>"
@@ -418,7 +557,11 @@ def DrawFigures(log_path: str | Path, out_dir: str | Path) -> list[Path]:
         "figure{margin:2em 0}</style></head><body>"
         f"<h1>{html.escape(title)}</h1><p>Figures 5-12 of Gracia, Garelli &amp; Sala (2013), drawn from "
         f"<code>{html.escape(Path(log_path).name)}</code> ({duration:.3f} s simulated, "
-        f"{len(log.t['/path_source'])} ticks).</p>{items}</body></html>"
+        f"{len(log.t['/path_source'])} ticks). Each caption says what the paper's text states for the "
+        f"figure and whether this run shows it: constraints within sigma &le; {CONSTRAINT_TOLERANCE:g} "
+        f"(m, 1 or rad), speeds within their limits + {SPEED_TOLERANCE:.0%}, after the initial "
+        f"{log.scenario.simulation.transient:g} s for the C-space constraints and the speeds.</p>"
+        f"{items}</body></html>"
     )
     (out / "index.html").write_text(page)
     return [*paths, out / "index.html"]

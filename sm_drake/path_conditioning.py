@@ -40,6 +40,7 @@ import numpy as np
 
 from sm_drake.constraints import (
     EvaluateAll,
+    FollowBound,
     SlidingBound,
     SwitchingDirection,
     WorkspaceConstraint,
@@ -56,7 +57,10 @@ class PathConditioning(TickSystem):
     Args:
         constraints: workspace constraints on p*_ref (e.g. ``[WorkspacePlanes.Canvas(...)]``).
         alpha: filter cut-off alpha_PC, rad/s.
-        amplitude: |u_SMp|, m.
+        amplitude: |u_SMp|, m (with ``amplitude_bound_factor``, the largest).
+        amplitude_bound_factor: 0, the fixed amplitude of the paper; f >= 1,
+            u+ = f x its lower bound (22) at the p*_{k-1}, p*dot_{k-1} the
+            switching law sees, at most ``amplitude`` (Section 6).
         p_ref_initial: p_ref at t = 0, so that p*_dot starts at 0.
         period: the algorithm period T, s.
     """
@@ -67,6 +71,7 @@ class PathConditioning(TickSystem):
         *,
         alpha: float = 20.0,
         amplitude: float = 0.15,
+        amplitude_bound_factor: float = 0.0,
         p_ref_initial=(0.0, 0.0, 0.0),
         period: float = ALGORITHM_PERIOD_S,
     ):
@@ -76,6 +81,11 @@ class PathConditioning(TickSystem):
         self.K = np.concatenate([c.K for c in self.constraints]) if self.constraints else np.zeros(0)
         self.alpha = float(alpha)
         self.amplitude = float(amplitude)
+        if not (amplitude_bound_factor == 0 or amplitude_bound_factor >= 1):
+            raise ValueError(
+                f"PathConditioning: amplitude_bound_factor must be 0 or >= 1, got {amplitude_bound_factor}"
+            )
+        self.amplitude_bound_factor = float(amplitude_bound_factor)
         self.period = float(period)
         self._Ad, self._Bd = butterworth2_matrices(alpha, period)
         # The same filter on [f; f_dot] of all three axes at once: one 6 x 6 and one 6 x 3 product.
@@ -125,6 +135,10 @@ class PathConditioning(TickSystem):
         u, u_plus, bound = self._zero, 0.0, 0.0
         if any_active:
             u, u_plus = SwitchingDirection(gradient[active].sum(axis=0), self.amplitude, self._zero)
+            if self.amplitude_bound_factor:
+                G, H, K = gradient[active], hessian[active], self.K[active]
+                seen = self._bound(context, p_ref, p_star_prev, p_star_dot_prev, G, H, K)
+                u, u_plus = FollowBound(u, u_plus, seen, self.amplitude_bound_factor)
         filtered = self._A6 @ x[0:6]  # f_PC, f_PC_dot (19), exact ZOH
         if any_active:
             filtered += self._B6 @ u

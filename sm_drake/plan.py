@@ -51,12 +51,10 @@ from sm_drake.plan_player import PlanPlayer
 from sm_drake.scenario import DumpScenario, ParseScenario, Scenario, ScenarioError, ValidateScenario
 from sm_drake.sensor_hold import ticks_per_sample
 from sm_drake.simulate import FLUSH_INTERVAL_S, RunDiagram, SimulationResult, simulate
-from sm_drake.summary import summarize
+from sm_drake.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE, summarize
 
 PLAN_FORMAT = "sm-drake plan 1"
 PLAN_TOPIC = "/plan"
-CONSTRAINT_TOLERANCE = 1e-3  # largest sigma a check accepts, in each constraint's unit (m, 1, rad)
-SPEED_TOLERANCE = 0.05  # a speed may exceed its limit by this fraction
 # What shapes the plan: a scenario that differs here needs a plan of its own.
 # (spray_gun, joint_controller.K_dj, perturbation and the rest of simulation do not.)
 PLANNED_FIELDS = (

@@ -6,7 +6,11 @@
     f_RR' = -alpha f_RR + alpha u_RR                                       (27)
 
 with A = |u_SMb| (the pseudo-code's line 7 read as ``-|u_SMb| k/|k|``, as for
-the PCA).
+the PCA). By default qdot in phi is the previous tick's command qdot_d, the
+kinematic framework (qdot = qdot_d) in which Section 5.1 derives the RRS; the
+Main Loop's sampled qdot (``phi_velocity="measured"``) puts the joint
+controller and the 5 ms hold inside the sliding loop, which then rings
+(docs/choices.md).
 
 The filter is kept in joint space, not in the coordinates of a null-space
 basis B: an SVD's basis of a 2-D null space is arbitrary up to a rotation and
@@ -52,6 +56,7 @@ import numpy as np
 from sm_drake.constraints import (
     ConfigurationConstraint,
     EvaluateAll,
+    FollowBound,
     SlidingBound,
     SwitchingDirection,
     min_eigenvalue,
@@ -69,18 +74,21 @@ class RedundancyResolution(TickSystem):
         kinematics: the robot's kinematics (this block sets its state).
         constraints: C-space constraints (``PointPlanes``, ``JointLimits``, ``ToolCone``, ...).
         alpha: filter cut-off alpha_RR, rad/s.
-        amplitude: |u_SMb|, rad/s.
+        amplitude: |u_SMb|, rad/s (with ``amplitude_bound_factor``, the largest).
+        amplitude_bound_factor: 0, the fixed amplitude of the paper; f >= 1,
+            u+ = f x its lower bound (30) each tick, at most ``amplitude``
+            (Section 6: "as close as possible to their lower bounds").
         singular_threshold: the smallest singular value of J below which J+
             is damped, m/rad (0 never damps).
         max_damping: the damping at a singular configuration, m/rad.
         qdot_max: if given (nv,), ``qdot_d_sat`` is qdot_d scaled down uniformly
             until no joint exceeds its limit, rad/s (Section 6: saturate qdot_d
             before the joint controllers).
-        phi_velocity: the joint velocity in phi (25): ``"measured"``, the
-            sampled qdot, as the Main Loop's RRS(q, qdot); or ``"commanded"``,
-            the previous tick's qdot_d, the kinematic framework of 5.1
+        phi_velocity: the joint velocity in phi (25): ``"commanded"``, the
+            previous tick's qdot_d, the kinematic framework of 5.1
             (qdot = qdot_d), which keeps the robot's dynamics out of the
-            sliding loop (docs/choices.md).
+            sliding loop; or ``"measured"``, the sampled qdot, as the Main
+            Loop's RRS(q, qdot) reads literally (docs/choices.md).
         period: the algorithm period T, s.
     """
 
@@ -91,7 +99,8 @@ class RedundancyResolution(TickSystem):
         *,
         alpha: float = 20.0,
         amplitude: float = 5.0,
-        phi_velocity: str = "measured",
+        amplitude_bound_factor: float = 0.0,
+        phi_velocity: str = "commanded",
         singular_threshold: float = 0.02,
         max_damping: float = 0.05,
         qdot_max=None,
@@ -119,6 +128,12 @@ class RedundancyResolution(TickSystem):
         self.K = np.concatenate([c.K for c in self.constraints]) if self.constraints else np.zeros(0)
         self.alpha = float(alpha)
         self.amplitude = float(amplitude)
+        if not (amplitude_bound_factor == 0 or amplitude_bound_factor >= 1):
+            raise ValueError(
+                "RedundancyResolution: amplitude_bound_factor must be 0 or >= 1, "
+                f"got {amplitude_bound_factor}"
+            )
+        self.amplitude_bound_factor = float(amplitude_bound_factor)
         self._a = first_order_factor(alpha, period)
         n = kinematics.n
         self._zero = np.zeros(n)
@@ -207,6 +222,7 @@ class RedundancyResolution(TickSystem):
             phi, active, u, u_plus, G, F_static, eig_min = self._switching(sample, state[n:])
         base = J_pinv @ p_dot_d
         bound = 0.0 if G is None else SlidingBound(F_static + G @ base, eig_min)  # (30)-(31)
+        u, u_plus = FollowBound(u, u_plus, bound, self.amplitude_bound_factor)
         g = N @ (self._a * g_prev) + (1.0 - self._a) * u
         at = self._at
         qdot_d = s[at["qdot_d"]]

@@ -66,6 +66,11 @@ class SpeedAutoRegulationConfig:
     p_dot_max: float = 0.6  # workspace speed limit, m/s
     qdot_max: list[float] = field(default_factory=lambda: [1.0] * 6)  # joint speed limits, rad/s
     f_initial: float = 0.0  # f_SA at t = 0, 1
+    # Section 6's chattering safety margins: the SAA holds |p_dot_d| within
+    # (1 - p_dot_margin) p_dot_max and each |qdot_d,i| within (1 - qdot_margin)
+    # qdot_max,i, so that its chattering stays within the limits (docs/choices.md).
+    p_dot_margin: float = 0.0  # 1, a fraction of p_dot_max
+    qdot_margin: float = 0.2  # 1, a fraction of each qdot_max,i
     # Section 6's remedy for the initial transient: cap p_dot_d and qdot_d at the
     # limits before the RRS and the joint controller. Off: the paper's figures.
     saturate_commands: bool = False
@@ -98,6 +103,8 @@ class PathConditioningConfig:
 
     alpha: float = 20.0  # filter cut-off alpha_PC, rad/s
     amplitude: float = 0.15  # |u_SMp|, m
+    # 0: the fixed amplitude; f >= 1: u+ = f x its lower bound (22), at most `amplitude` (Section 6).
+    amplitude_bound_factor: float = 0.0
     constraints: list[Canvas | Plane] = field(default_factory=lambda: [Canvas()])
 
 
@@ -148,9 +155,11 @@ class RedundancyResolutionConfig:
 
     alpha: float = 20.0  # filter cut-off alpha_RR, rad/s
     amplitude: float = 5.0  # |u_SMb|, rad/s
-    # The joint velocity in phi (25): "measured" (the Main Loop's sensor qdot)
-    # or "commanded" (the previous qdot_d, the kinematic framework of 5.1).
-    phi_velocity: str = "measured"
+    # 0: the fixed amplitude; f >= 1: u+ = f x its lower bound (30), at most `amplitude` (Section 6).
+    amplitude_bound_factor: float = 0.0
+    # The joint velocity in phi (25): "commanded" (the previous qdot_d, the
+    # kinematic framework of 5.1) or "measured" (the Main Loop's sensor qdot).
+    phi_velocity: str = "commanded"
     # Damped least squares near singular configurations (docs/choices.md).
     singular_threshold: float = 0.02  # smallest singular value of J below which J+ is damped, m/rad
     max_damping: float = 0.05  # the damping at a singular configuration, m/rad
@@ -357,6 +366,10 @@ class _Checker:
         what = "non-zero " if nonzero else ""
         self.require(path, value, ok, f"a {what}list of {size_text}finite numbers ({unit})")
 
+    def bound_factor(self, path: str, value) -> None:
+        ok = _finite(value) and (float(value) == 0 or float(value) >= 1)
+        self.require(path, value, ok, "0 (the fixed amplitude) or a factor >= 1 on the lower bound")
+
     def cut_off(self, path: str, alpha, period: float) -> None:
         """Section 6: T << pi/alpha; required here as alpha T <= 0.1 pi."""
         self.positive(path, alpha, "rad/s")
@@ -411,6 +424,14 @@ def ValidateScenario(scenario: Scenario) -> None:
     c.vector("speed_auto_regulation.qdot_max", saa.qdot_max, None, "rad/s")
     for i, value in enumerate(saa.qdot_max):
         c.positive(f"speed_auto_regulation.qdot_max[{i}]", value, "rad/s")
+    for name in ("p_dot_margin", "qdot_margin"):
+        value = getattr(saa, name)
+        c.require(
+            f"speed_auto_regulation.{name}",
+            value,
+            _finite(value) and 0 <= value < 1,
+            "a fraction in [0, 1) of the limit",
+        )
     c.require(
         "speed_auto_regulation.f_initial",
         saa.f_initial,
@@ -430,6 +451,7 @@ def ValidateScenario(scenario: Scenario) -> None:
     pca = scenario.path_conditioning
     c.cut_off("path_conditioning.alpha", pca.alpha, T)
     c.positive("path_conditioning.amplitude", pca.amplitude, "m")
+    c.bound_factor("path_conditioning.amplitude_bound_factor", pca.amplitude_bound_factor)
     for i, k in enumerate(pca.constraints):
         where = f"path_conditioning.constraints[{i}]"
         c.positive(f"{where}.K", k.K, "s")
@@ -445,6 +467,7 @@ def ValidateScenario(scenario: Scenario) -> None:
     rrs = scenario.redundancy_resolution
     c.cut_off("redundancy_resolution.alpha", rrs.alpha, T)
     c.positive("redundancy_resolution.amplitude", rrs.amplitude, "rad/s")
+    c.bound_factor("redundancy_resolution.amplitude_bound_factor", rrs.amplitude_bound_factor)
     c.require(
         "redundancy_resolution.singular_threshold",
         rrs.singular_threshold,
@@ -455,8 +478,8 @@ def ValidateScenario(scenario: Scenario) -> None:
     c.require(
         "redundancy_resolution.phi_velocity",
         rrs.phi_velocity,
-        rrs.phi_velocity in ("measured", "commanded"),
-        '"measured" or "commanded"',
+        rrs.phi_velocity in ("commanded", "measured"),
+        '"commanded" or "measured"',
     )
     k_points = len(scenario.robot.characteristic_frames)
     for i, k in enumerate(rrs.constraints):

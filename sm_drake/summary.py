@@ -10,6 +10,32 @@ import numpy as np
 from sm_drake.diagram import JointSpeedLimits
 from sm_drake.simulate import SimulationResult
 
+# What "within the limits" means for a run's results (the tests, the plan check, the figures):
+CONSTRAINT_TOLERANCE = 1e-3  # the chattering band: largest sigma accepted, in its unit (m, 1, rad)
+SPEED_TOLERANCE = 0.05  # a speed may exceed its limit by this fraction
+RINGING_WINDOW = 0.1  # s, the moving average that ringing is measured against
+
+
+def Ringing(t: np.ndarray, qdot: np.ndarray, after: float, window: float = RINGING_WINDOW) -> np.ndarray:
+    """Per joint, the RMS of qdot minus its centred moving average over ``window``, for t > ``after``.
+
+    Only where the whole window lies within the run; zeros when no sample qualifies.
+    """
+    n = max(1, round(float(window / np.median(np.diff(t))))) if len(t) > 1 else 1
+    if len(t) < n:
+        return np.zeros(qdot.shape[1])
+    kernel = np.ones(n) / n
+    h = n // 2
+    centre = slice(h, h + len(t) - n + 1)
+    keep = t[centre] > after
+    if not keep.any():
+        return np.zeros(qdot.shape[1])
+    rms = [
+        np.sqrt(np.mean((qdot[centre, j] - np.convolve(qdot[:, j], kernel, mode="valid"))[keep] ** 2))
+        for j in range(qdot.shape[1])
+    ]
+    return np.array(rms)
+
 
 @dataclass
 class ConstraintSummary:
@@ -54,6 +80,11 @@ class RunSummary:
     joint_speed_max: float  # max |qdot_i| after the transient, of the joint nearest its own limit, rad/s
     joint_speed_joint: int  # which joint, 1-based
     joint_speed_limit: float  # that joint's limit, rad/s
+    joint_speed_time_above: (
+        float  # s after the transient with some |qdot_i| above its limit + SPEED_TOLERANCE
+    )
+    ringing: float  # the largest per-joint Ringing() after the transient, rad/s
+    ringing_joint: int  # which joint, 1-based
     constraints: list[ConstraintSummary]
     amplitudes: list[AmplitudeSummary]
     torques: TorqueSummary | None  # None offline: the integrator robot has no torques
@@ -74,7 +105,10 @@ class RunSummary:
             f"max {self.error_max * 1e3:.2f} mm, RMS {self.error_rms * 1e3:.2f} mm",
             f"  peak tcp speed {after}: {self.speed_max:.3f} m/s (limit {self.speed_limit:g})",
             f"  peak joint speed {after}: {self.joint_speed_max:.3f} rad/s, joint {self.joint_speed_joint} "
-            f"(limit {self.joint_speed_limit:g})",
+            f"(limit {self.joint_speed_limit:g}); above its limit + {SPEED_TOLERANCE:.0%} for "
+            f"{self.joint_speed_time_above:.3f} s",
+            f"  joint speed ringing {after}: {self.ringing:.4f} rad/s RMS about the "
+            f"{RINGING_WINDOW * 1e3:g} ms moving average, joint {self.ringing_joint}",
             f"  spray gun: painted {self.painted_length:.3f} m of path, off for {self.gun_off_time:.3f} s",
             "",
             f"  {'block':<22} {'constraint':<10} {'largest sigma':>14} {'unit':<6} "
@@ -146,6 +180,8 @@ def summarize(result: SimulationResult) -> RunSummary:
     joint_speed = np.abs(result.qdot[after])
     joint_limits = JointSpeedLimits(scenario, joint_speed.shape[1])
     joint = int(np.argmax(joint_speed.max(axis=0) / joint_limits))  # the nearest to (or past) its own limit
+    above = (joint_speed > joint_limits * (1 + SPEED_TOLERANCE)).any(axis=1)
+    ringing = Ringing(result.t, result.qdot, transient)
     handles = result.handles
     rows: list[ConstraintSummary] = []
 
@@ -216,6 +252,9 @@ def summarize(result: SimulationResult) -> RunSummary:
         joint_speed_max=float(joint_speed[:, joint].max()),
         joint_speed_joint=joint + 1,
         joint_speed_limit=float(joint_limits[joint]),
+        joint_speed_time_above=float(above.sum() * T),
+        ringing=float(ringing.max()),
+        ringing_joint=int(np.argmax(ringing)) + 1,
         constraints=rows,
         amplitudes=amplitudes,
         torques=torques,

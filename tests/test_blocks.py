@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from sm_drake.constraints import (
+    FollowBound,
     JointLimits,
     JointSpeed,
     PointPlanes,
@@ -145,6 +146,28 @@ def test_saa_joint_group_switches_on_any_joint_and_at_equality():
     s = block.signal_layout.unpack(block.signals(context))
     assert s["u_j"] == 0.0  # sigma = |-1| - 1 = 0 >= 0, eq. (13)
     assert s["u_w"] == 1.0
+
+
+def test_speed_constraints_keep_their_chattering_margin():
+    """Section 6: the SAA's sigma with a safety margin, a fraction of each limit."""
+    joints = JointSpeed([1.0, 2.0], margin=0.2)
+    np.testing.assert_allclose(joints.sigma(np.zeros(3), np.array([0.5, -1.7])), [0.5 - 0.8, 1.7 - 1.6])
+    np.testing.assert_array_equal(joints.qdot_max, [1.0, 2.0])  # the limit itself is kept
+    workspace = WorkspaceSpeed(0.6, margin=0.1)
+    assert workspace.sigma(np.array([0.0, 0.54, 0.0]), np.zeros(2))[0] == pytest.approx(0.0, abs=1e-15)
+    for bad in (-0.1, 1.0, float("nan")):
+        with pytest.raises(ValueError, match="margin must be a fraction"):
+            JointSpeed([1.0], margin=bad)
+
+
+def test_follow_bound_scales_the_switching_law_to_its_lower_bound():
+    u, u_plus = np.array([0.0, -3.0, 4.0]), 50.0  # |u| = 5 = u+ |k| with |k| = 0.1
+    np.testing.assert_array_equal(FollowBound(u, u_plus, 10.0, 0.0)[0], u)  # factor 0: the paper's
+    scaled, scaled_plus = FollowBound(u, u_plus, 10.0, 2.0)
+    assert scaled_plus == 20.0
+    np.testing.assert_allclose(scaled, u * 20.0 / 50.0)
+    assert FollowBound(u, u_plus, 40.0, 2.0)[1] == 50.0  # never above the fixed amplitude
+    assert FollowBound(u, u_plus, math.inf, 2.0)[1] == 50.0  # transversality fails: the fixed one
 
 
 def test_saa_lambda_dot_does_not_feed_through():
@@ -295,7 +318,7 @@ def test_rrs_active_constraint_moves_in_the_null_space_only(poses):
     p_dot_d = np.array([0.1, -0.2, 0.05])
     limits = JointLimits([0, np.pi / 2, -np.pi / 2, np.pi / 6, 0], [5.55, 4.643, 4.521, 4.887, 3.491], K=0.1)
     g_prev = np.zeros(5)
-    block, context = _rrs([limits], q, qdot, p_dot_d, g_prev=g_prev)
+    block, context = _rrs([limits], q, qdot, p_dot_d, g_prev=g_prev, phi_velocity="measured")
     s = block.signal_layout.unpack(block.signals(context))
     np.testing.assert_array_equal(s["active"], [0, 0, 1, 0, 0])
     J = _jacobian(q)
@@ -312,11 +335,28 @@ def test_rrs_active_constraint_moves_in_the_null_space_only(poses):
     assert s["u_rr"][2] > 0
 
 
+def test_rrs_amplitude_can_follow_its_lower_bound(poses):
+    """amplitude_bound_factor: u+ = f x bound (30), at most the fixed amplitude's u+ (Section 6)."""
+    limits = JointLimits([0, np.pi / 2, -np.pi / 2, np.pi / 6, 0], [5.55, 4.643, 4.521, 4.887, 3.491], K=0.1)
+    p_dot_d = np.array([-0.1, 0.03, -0.01])  # drives q3 further towards its limit: the bound is > 0
+    args = ([limits], poses["q0"], np.array([0.0, 0.0, -0.2, 0.0, 0.0, 0.0]), p_dot_d)
+    fixed, context = _rrs(*args, phi_velocity="measured")
+    s0 = fixed.signal_layout.unpack(fixed.signals(context))
+    assert 0 < s0["u_plus_bound"] < s0["u_plus"] / 2  # room to follow it
+    follow, context = _rrs(*args, phi_velocity="measured", amplitude_bound_factor=2.0)
+    s = follow.signal_layout.unpack(follow.signals(context))
+    assert s["u_plus_bound"] == pytest.approx(s0["u_plus_bound"], rel=1e-12)  # the bound does not depend on u
+    assert s["u_plus"] == pytest.approx(2.0 * s0["u_plus_bound"], rel=1e-12)
+    np.testing.assert_allclose(s["u_rr"], s0["u_rr"] * s["u_plus"] / s0["u_plus"], atol=1e-12)
+    with pytest.raises(ValueError, match="amplitude_bound_factor must be 0 or >= 1"):
+        _rrs(*args, amplitude_bound_factor=0.5)
+
+
 def test_rrs_phi_uses_the_chosen_velocity(poses):
     limits = JointLimits([0, np.pi / 2, -np.pi / 2, np.pi / 6, 0], [5.55, 4.643, 4.521, 4.887, 3.491], K=0.1)
     qdot = np.array([0.0, 0.0, -0.2, 0.0, 0.0, 0.0])
-    measured, context = _rrs([limits], poses["q0"], qdot, np.zeros(3))
-    commanded, context_c = _rrs([limits], poses["q0"], qdot, np.zeros(3), phi_velocity="commanded")
+    measured, context = _rrs([limits], poses["q0"], qdot, np.zeros(3), phi_velocity="measured")
+    commanded, context_c = _rrs([limits], poses["q0"], qdot, np.zeros(3))  # the default
     # The commanded velocity is the state's previous qdot_d (zero here).
     phi_m = measured.signal_layout.unpack(measured.signals(context))["phi"][2]
     phi_c = commanded.signal_layout.unpack(commanded.signals(context_c))["phi"][2]
@@ -367,7 +407,7 @@ def test_rrs_bound_by_hand(poses):
     qdot_task = (0.002 - sigma) / 0.1 * grad / (grad @ grad)
     qdot = np.append(qdot_task, 0.0)
     p_dot_d = np.array([0.0, -0.3, 0.1])
-    block, context = _rrs([walls], q, qdot, p_dot_d)
+    block, context = _rrs([walls], q, qdot, p_dot_d, phi_velocity="measured")
     s = block.signal_layout.unpack(block.signals(context))
     active = [name for name, on in zip(block.names, s["active"], strict=True) if on]
     assert active == ["p4f"]

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from cases import LITERAL
 
 from sm_drake.scenario import LoadScenario
 from sm_drake.simulate import simulate
@@ -93,23 +94,63 @@ def test_bounds_are_computed_beside_the_amplitudes(default_run):
         assert np.all(s["u_plus"][active] > 0.0)
 
 
-def test_joint_speeds_measured_and_the_commanded_phi_option(default_run):
-    """The paper says joint speeds stay within 1 rad/s after the start; measured (docs/choices.md).
+# The literal reading's results (tests/cases.py), measured with `sm-drake run --no-log --set
+# redundancy_resolution.phi_velocity=measured --set speed_auto_regulation.qdot_margin=0`:
+BEFORE = {  # task time s, max and RMS tracking error after 1 s, m
+    "puma560_spray_painting": (9.861, 5.48e-3, 1.86e-3),
+    "arm4r_flower": (6.679, 2.11e-3, 0.87e-3),
+}
 
-    With phi_RR from the sampled qdot (the Main Loop), the null-space term
-    rings through the joint controller and the 5 ms hold and joint 4 reaches
-    about 2.3 rad/s; phi_RR from the previous qdot_d (the kinematic framework
-    of 5.1) keeps every joint within 15 % of the limit and all constraints held.
-    """
-    paper = summarize(default_run)
-    assert paper.joint_speed_max > 1.5
-    option = simulate(LoadScenario(overrides=["redundancy_resolution.phi_velocity=commanded"]))
-    summary = summarize(option)
-    assert option.completed
-    assert summary.joint_speed_max <= 1.15
-    assert summary.error_max < 0.010
-    assert summary.speed_max <= 0.63
-    assert option.configuration_sigma()[option.t > 1.0].max() <= 1e-3
+
+@pytest.fixture(scope="module")
+def arm4r_run():
+    return simulate(LoadScenario("arm4r_flower"))
+
+
+def _check_the_paper_s_claims(run):
+    """Item 5 of issue 11: Fig. 12c's claim and the constraints, on one run."""
+    assert run.completed
+    summary = summarize(run)
+    after = run.t > 1.0
+    limits = np.asarray(run.scenario.speed_auto_regulation.qdot_max)
+    qdot = np.abs(run.qdot[after])
+    # Every joint within its own limit + 5 % after the start (Fig. 12c) ...
+    assert np.all(qdot.max(axis=0) <= limits * 1.05), qdot.max(axis=0)
+    assert summary.joint_speed_time_above == 0.0
+    # ... and no ringing: RMS about the 100 ms moving average.
+    assert summary.ringing <= 0.03
+    # PCA on p*_ref and RRS on the true robot state within the chattering band (1 mm, 1e-3, 1 mrad).
+    assert run.signals["path_conditioning"]["sigma"].max(initial=-1) <= 1e-3
+    assert run.configuration_sigma()[after].max(initial=-1) <= 1e-3
+    assert (
+        np.linalg.norm(run.tcp_velocity(), axis=1)[after].max()
+        <= run.scenario.speed_auto_regulation.p_dot_max * 1.05
+    )
+    task_time, error_max, error_rms = BEFORE[run.scenario.name]
+    assert run.task_time == pytest.approx(task_time, rel=0.10)
+    assert summary.error_max == pytest.approx(error_max, rel=0.10)
+    assert summary.error_rms == pytest.approx(error_rms, rel=0.10)
+    return summary
+
+
+def test_fig12c_joint_speeds_within_their_limits_and_no_ringing(default_run):
+    """The paper's Section 7.4: speeds within the limits except at the beginning (docs/choices.md)."""
+    summary = _check_the_paper_s_claims(default_run)
+    assert summary.joint_speed_max <= 1.0  # within the limit itself, by the SAA's margin
+
+
+def test_the_second_robot_meets_the_same_claims(arm4r_run):
+    _check_the_paper_s_claims(arm4r_run)
+
+
+def test_the_literal_main_loop_reading_rings(default_run):
+    """phi_RR from the sampled qdot puts the joint controller and the 5 ms hold in the sliding loop."""
+    literal = simulate(LoadScenario(overrides=LITERAL))
+    summary = summarize(literal)
+    assert literal.completed and literal.task_time == pytest.approx(9.861, abs=1e-3)
+    assert summary.joint_speed_max > 2.0 and summary.joint_speed_joint == 4
+    assert summary.ringing > 0.15  # 10-12 Hz, as issue 11 measured
+    assert summary.ringing > 5 * summarize(default_run).ringing
 
 
 def test_summary_reports_amplitudes_below_their_bounds_and_torque_saturation(default_run):
@@ -121,7 +162,7 @@ def test_summary_reports_amplitudes_below_their_bounds_and_torque_saturation(def
     assert rrs.time_below == pytest.approx(below.sum() * 0.0005)
     if below.any():
         assert rrs.first_below == pytest.approx(default_run.t[below][0])
-        assert 0 < rrs.worst_ratio < 1
+        assert 0 <= rrs.worst_ratio < 1  # 0: active with k in the range of J+ (|N k| ~ 0), no direction
     # The initial error asks for more torque than the PUMA has; the plant clamps it.
     tau = np.abs(default_run.signals["joint_controller"]["tau"])
     limits = np.array([97.6, 186.4, 89.4, 24.2, 20.1, 21.3])

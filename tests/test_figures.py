@@ -8,8 +8,9 @@ import sys
 import matplotlib.image
 import numpy as np
 import pytest
+from cases import LITERAL
 
-from sm_drake.figures import FIGURES, ReadLog
+from sm_drake.figures import FIGURES, Claims, DrawFigures, ReadLog
 from sm_drake.scenario import LoadScenario
 from sm_drake.simulate import simulate
 
@@ -72,3 +73,16 @@ def test_foxglove_layout_plots_only_what_the_log_has(short_log):
     from layouts import CheckLayout
 
     assert CheckLayout("foxglove_layout.json", ReadLog(short_log)) >= 20
+
+
+def test_captions_say_whether_the_run_shows_the_paper_s_claim(short_log, tmp_path):
+    """Issue 11: Fig. 12's caption states the paper's claim and whether the log shows it."""
+    claims = {label: departure for label, _, departure in Claims(ReadLog(short_log))}
+    assert claims["Fig. 12"] is None  # the default: joint speeds within their limits after 1 s
+    literal = tmp_path / "literal.mcap"
+    overrides = ["simulation.duration_max=1.5", *LITERAL]
+    simulate(LoadScenario(overrides=overrides), log_path=literal)
+    departure = dict((label, d) for label, _, d in Claims(ReadLog(literal)))["Fig. 12"]
+    assert departure is not None and "joint 4 reaches" in departure and "(limit 1)" in departure
+    page = DrawFigures(literal, tmp_path / "figures")[-1].read_text()
+    assert "Departs from the paper" in page and "joint 4 reaches" in page

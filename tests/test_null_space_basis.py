@@ -34,12 +34,13 @@ def _replay(run, basis):
     rng = np.random.default_rng(3)
     for k in ticks:
         q, qdot = S["sensor_hold"]["q"][k], S["sensor_hold"]["qdot"][k]
+        qdot_phi = S["redundancy_resolution"]["qdot_d"][k - 1][:5]  # phi_velocity: commanded (the default)
         kinematics.set_state(q, qdot)
         J = kinematics.tcp_jacobian()
         parts = [c.evaluate(kinematics) for c in constraints]
         sigma = np.concatenate([p[0] for p in parts])
         gradient = np.concatenate([p[1] for p in parts])
-        active = sigma + K * (gradient @ qdot[:5]) >= 0
+        active = sigma + K * (gradient @ qdot_phi) >= 0
         k_sum = gradient[active].sum(axis=0)
         if basis == "joint space":
             N = np.eye(5) - right_pseudo_inverse(J) @ J

@@ -7,11 +7,9 @@ import sys
 
 import numpy as np
 import pytest
-from cases import UNREACHABLE
+from cases import LITERAL, UNREACHABLE
 
 from sm_drake.plan import (
-    CONSTRAINT_TOLERANCE,
-    SPEED_TOLERANCE,
     ExecuteHybrid,
     LoadPlan,
     MakePlan,
@@ -20,7 +18,7 @@ from sm_drake.plan import (
     RequireMatchingScenario,
 )
 from sm_drake.scenario import LoadScenario, ScenarioError
-from sm_drake.summary import summarize
+from sm_drake.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
 
 SATURATED = ["speed_auto_regulation.saturate_commands=true"]
 # Dynamics off by 10 %: the joint controller's model of every body 10 % heavier than the plant.
@@ -40,6 +38,16 @@ def default_plan(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
+def literal_plan(tmp_path_factory):
+    """The Main Loop as printed (phi_RR from the sampled qdot, no margin): joint 4 rings, the check fails."""
+    folder = tmp_path_factory.mktemp("literal")
+    plan, _ = MakePlan(
+        LoadScenario(overrides=LITERAL), out=folder / "plan.mcap", csv_path=folder / "plan.csv"
+    )
+    return plan, folder
+
+
+@pytest.fixture(scope="module")
 def saturated_plan(tmp_path_factory):
     """The paper's scenario with Section 6's saturation of the commands, planned offline."""
     folder = tmp_path_factory.mktemp("saturated")
@@ -47,19 +55,18 @@ def saturated_plan(tmp_path_factory):
     return plan
 
 
-def test_offline_plan_of_the_default_scenario_holds_the_online_tolerances(default_plan, default_run):
+def test_offline_plan_of_the_default_scenario_passes_without_saturating_the_commands(default_plan):
+    """Issue 11: the paper's scenario as it is (saturate_commands off) plans within every limit."""
     plan, result, _ = default_plan
     assert result.handles.offline and result.completed
-    assert _check(plan, "task completed").passed
+    assert not result.scenario.speed_auto_regulation.saturate_commands
+    assert plan.passed, plan.failures()
     # The same tolerances as the online run's tests (tests/test_case_study.py).
+    assert _check(plan, "task completed").passed
     assert _check(plan, "workspace").value <= CONSTRAINT_TOLERANCE
     assert _check(plan, "configuration").value <= CONSTRAINT_TOLERANCE
     assert _check(plan, "tcp speed").value <= 0.6 * (1 + SPEED_TOLERANCE)
-    # Joint 4 rings above its limit through the 5 ms hold, offline as online (docs/choices.md):
-    # the check says so, and the plan is no worse than the online run.
-    joints = _check(plan, "joint speed")
-    assert not joints.passed and "joint 4" in joints.detail
-    assert joints.value <= summarize(default_run).joint_speed_max
+    assert _check(plan, "joint speed").value <= 1.0  # measured: 0.978 rad/s, joint 4
     # One sample per 5 ms up to the end of the task.
     assert np.allclose(np.diff(plan.t), 0.005)
     assert plan.t[-1] <= plan.task_time < plan.t[-1] + 0.005
@@ -117,7 +124,16 @@ def test_hybrid_execution_on_a_perturbed_plant_completes_with_constraints_held(s
     assert CheckLayout("foxglove_plan_layout.json", ReadLog(log)) >= 16
 
 
-def test_a_plan_for_another_scenario_or_robot_is_refused_before_anything_runs(default_plan, tmp_path):
+def test_the_literal_main_loop_plans_with_joint_4_above_its_limit(literal_plan):
+    """phi_RR from the sampled qdot rings offline as online (docs/choices.md): the check says so."""
+    plan, _ = literal_plan
+    joints = _check(plan, "joint speed")
+    assert not plan.passed and not joints.passed and "joint 4" in joints.detail
+
+
+def test_a_plan_for_another_scenario_or_robot_is_refused_before_anything_runs(
+    default_plan, literal_plan, tmp_path
+):
     plan, _, _ = default_plan
     log = tmp_path / "never.mcap"
     with pytest.raises(PlanError, match=r"path\.radius is 0\.255 in the plan, 0\.2 here"):
@@ -125,8 +141,9 @@ def test_a_plan_for_another_scenario_or_robot_is_refused_before_anything_runs(de
     with pytest.raises(PlanError, match="made for robot package://sm_drake/puma560"):
         ReplayOpenLoop(plan, LoadScenario("arm4r_flower"), log_path=log)
     # A plan that failed its check is not executed either, and the message names the remedy.
+    failed, _ = literal_plan
     with pytest.raises(PlanError, match=r"joint speed.*saturate_commands=true"):
-        ExecuteHybrid(plan, LoadScenario(), log_path=log)
+        ExecuteHybrid(failed, LoadScenario(overrides=LITERAL), log_path=log)
     assert not log.exists()
 
 
@@ -175,7 +192,7 @@ def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
     )
 
 
-def test_cli_refuses_without_losing_anything(default_plan, tmp_path):
+def test_cli_refuses_without_losing_anything(default_plan, literal_plan, tmp_path):
     _, _, folder = default_plan
     existing = tmp_path / "existing.mcap"
     existing.write_bytes(b"keep me")
@@ -191,7 +208,8 @@ def test_cli_refuses_without_losing_anything(default_plan, tmp_path):
     result = _cli("run", "--plan", str(tmp_path / "missing.csv"))
     assert result.returncode == 2 and "no plan" in result.stderr
     page = tmp_path / "page.html"  # refused before anything ran: no replay page either
-    result = _cli("run", "--plan", plan_csv, "--html", str(page), "--out", str(tmp_path / "x.mcap"))
+    failed_csv = str(literal_plan[1] / "plan.csv")
+    result = _cli("run", "--plan", failed_csv, "--html", str(page), "--out", str(tmp_path / "x.mcap"))
     assert result.returncode == 2 and "failed its check" in result.stderr and not page.exists()
 
 

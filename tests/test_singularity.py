@@ -55,10 +55,10 @@ def test_a_path_that_passes_near_a_singularity():
     assert np.isfinite(rrs["qdot_d"]).all()
     assert np.abs(rrs["qdot_d"][after]).max() < 3.0
     assert np.linalg.norm(damped.signals["kinematic_controller"]["e_p"][after], axis=1).max() < 0.01
-    # The same path with the exact pseudo-inverse: joint speeds explode and the task fails.
-    exact = simulate(
-        LoadScenario("arm4r_flower", overrides=[*NEAR_SINGULAR, "redundancy_resolution.singular_threshold=0"])
-    )
+    # The same path with the exact pseudo-inverse: joint speeds explode and the task fails (lambda
+    # stands still; trap detection off so that the run goes on to duration_max).
+    exact_overrides = [*NEAR_SINGULAR, "redundancy_resolution.singular_threshold=0", "simulation.trap_time=0"]
+    exact = simulate(LoadScenario("arm4r_flower", overrides=exact_overrides))
     assert np.abs(exact.signals["redundancy_resolution"]["qdot_d"][exact.t > 1.0]).max() > 50.0
     assert not exact.completed
 

@@ -36,7 +36,8 @@ class MainLoop:
 
     With the documented choices of docs/choices.md: exact-ZOH filters, the
     amplitude read as |u_SM| k/|k|, the RRS filter kept in joint space and
-    projected, f_SA(0) = 0.
+    projected, f_SA(0) = 0, phi_RR with the previous tick's qdot_d (the
+    kinematic framework of 5.1), and the SAA's joint-speed margin of 0.2.
     """
 
     def __init__(self):
@@ -47,6 +48,7 @@ class MainLoop:
         self.x_pc = np.zeros((2, 3))
         self.Ad, self.Bd = butterworth2_matrices(ALPHA, T)
         self.g = np.zeros(5)
+        self.qdot_d = np.zeros(5)  # the previous tick's command, in phi_RR
         self.a = math.exp(-ALPHA * T)
 
     def pca(self, p_ref):
@@ -94,14 +96,15 @@ class MainLoop:
         N = np.eye(5) - J_pinv @ J
         k = np.zeros(5)  # RRS, line 9
         for sigma, gradient, K in self.rrs_constraints(q):
-            if sigma + K * gradient @ qdot[:5] >= 0:
+            if sigma + K * gradient @ self.qdot_d >= 0:
                 k += gradient
         Nk = N @ k
         u = np.zeros(5) if np.linalg.norm(Nk) <= 1e-6 else -5.0 * Nk / np.linalg.norm(Nk)
         self.g = N @ (self.a * self.g) + (1 - self.a) * u
         qdot_d = J_pinv @ p_dot_d + self.g  # line 10
+        self.qdot_d = qdot_d
         u_w = 0.0 if np.linalg.norm(p_dot_d) - 0.6 >= 0 else 1.0  # SAA, line 11
-        u_j = 0.0 if np.max(np.abs(qdot_d)) - 1.0 >= 0 else 1.0
+        u_j = 0.0 if np.max(np.abs(qdot_d)) - (1 - 0.2) * 1.0 >= 0 else 1.0
         self.f_sa = self.a * self.f_sa + (1 - self.a) * np.array([u_w, u_j])
         self.lam_dot = 1.0 * self.f_sa.prod()
         return dict(lam=self.lam, p_ref=p_ref, p_star=self.p_star, p_dot_d=p_dot_d, qdot_d=qdot_d)

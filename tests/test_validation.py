@@ -35,7 +35,7 @@ BAD = [
     ("redundancy_resolution.constraints.2.beta_max=4", "beta_max = 4.0: expected an angle in (0, pi)"),
     (
         "redundancy_resolution.phi_velocity=fast",
-        'phi_velocity = \'fast\': expected "measured" or "commanded"',
+        'phi_velocity = \'fast\': expected "commanded" or "measured"',
     ),
     ("robot.tool_axis=[0, 0, 0]", "robot.tool_axis = [0.0, 0.0, 0.0]: expected a non-zero list of 3"),
     ("spray_gun.error_threshold=0", "spray_gun.error_threshold = 0.0: expected a finite number > 0 (m)"),

@@ -26,6 +26,8 @@ speed_auto_regulation:
   p_dot_max: 0.3                        # m/s
   qdot_max: [2.0, 2.0, 2.0, 2.0]        # rad/s
   f_initial: 0.0
+  p_dot_margin: 0.0                     # chattering safety margins, fractions of the limits
+  qdot_margin: 0.2
   saturate_commands: false             # cap p_dot_d, qdot_d at the limits (Section 6), off in the paper
 
 path_conditioning:

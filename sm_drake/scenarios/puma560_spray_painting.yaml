@@ -26,12 +26,15 @@ speed_auto_regulation:                 # (v), eqs. (11)-(15)
   lambda_dot_d: 1.0                    # 1/s
   p_dot_max: 0.6                       # m/s
   qdot_max: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]   # rad/s
-  f_initial: 0.0
-  saturate_commands: false             # cap p_dot_d, qdot_d at the limits (Section 6), off in the paper                       # start at rest
+  f_initial: 0.0                       # start at rest
+  p_dot_margin: 0.0                    # Section 6's chattering safety margins, fractions of the limits:
+  qdot_margin: 0.2                     #   the SAA holds |qdot_d,i| within 0.8 qdot_max,i (docs/choices.md)
+  saturate_commands: false             # cap p_dot_d, qdot_d at the limits (Section 6), off in the paper
 
 path_conditioning:                     # (vi), (iv), (x), eqs. (17)-(21), (32)-(35)
   alpha: 20.0                          # rad/s
   amplitude: 0.15                      # |u_SMp|, m
+  amplitude_bound_factor: 0.0          # 0: fixed; f >= 1: f x the lower bound (22), at most amplitude
   constraints:
     - !Canvas {y_a: 0.07, y_b: -0.37, z_c: 0.177, z_d: -0.123, K: 0.03}
 
@@ -41,7 +44,8 @@ kinematic_controller:                  # (iii)
 redundancy_resolution:                 # (vii), (ii), (iv), (xi), (xii), eqs. (25)-(29), (36)-(39)
   alpha: 20.0                          # rad/s
   amplitude: 5.0                       # |u_SMb|, rad/s
-  phi_velocity: measured               # qdot in phi (25): the sensors' (Main Loop) or "commanded"
+  amplitude_bound_factor: 0.0          # 0: fixed; f >= 1: f x the lower bound (30), at most amplitude
+  phi_velocity: commanded              # qdot in phi (25): qdot_d (5.1's kinematic framework) or "measured"
   singular_threshold: 0.02             # m/rad: J+ is damped below this smallest singular value
   max_damping: 0.05                    # m/rad, at a singular configuration
   constraints:
