@@ -11,6 +11,8 @@ Units are in the comments: m, rad, s, m/s, rad/s, 1/s.
 
 import copy
 import math
+import re
+import reprlib
 from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
 
@@ -331,12 +333,48 @@ def ParseScenario(text: str, where: str = "scenario") -> Scenario:
     return _LoadTyped(where, schema=Scenario, data=text, defaults=Scenario())
 
 
+# What a run can do, and what the validation holds every scenario to:
+MAX_TICKS = 2_000_000  # duration_max / algorithm_period
+MIN_TICKS_PER_PATH = 100  # (lambda_end - lambda_start) / (lambda_dot_d T)
+MAX_VECTOR = 1000  # values in one list of numbers (q0, qdot0, qdot_max, ...)
+MAX_JOINT_SPEED = 100.0  # rad/s, |qdot0|: no industrial joint comes near it
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")  # a scenario or constraint name: also a file name
+_NAME_EXPECTED = (
+    "letters, digits, '_', '.' or '-' (at most 100, no path separator), starting with a letter or digit"
+)
+MAX_SCENARIO_BYTES = 1_000_000  # a scenario file or override: far more than any robot cell needs
+
+
 def _LoadTyped(where: str, **kwargs):
-    """Drake's ``yaml_load_typed``; any error (YAML syntax, unknown field, wrong type) as one line."""
+    """Drake's ``yaml_load_typed``; any error (YAML syntax, unknown field, wrong type, a key given
+    twice, a text over :data:`MAX_SCENARIO_BYTES`) as one line."""
     try:
+        text = kwargs["data"] if "data" in kwargs else Path(kwargs["filename"]).read_text()
+        if len(text) > MAX_SCENARIO_BYTES:
+            raise ScenarioError(f"{where}: {len(text)} bytes; a scenario has at most {MAX_SCENARIO_BYTES}")
+        _RejectDuplicateKeys(yaml.compose(text, Loader=yaml.SafeLoader), where)
         return yaml_load_typed(**kwargs)
-    except (RuntimeError, ValueError, TypeError, yaml.YAMLError) as error:
+    except (RuntimeError, ValueError, TypeError, yaml.YAMLError, UnicodeDecodeError) as error:
+        if isinstance(error, ScenarioError):
+            raise
         raise ScenarioError(f"{where}: {_one_line(error)}") from None
+
+
+def _RejectDuplicateKeys(node, where: str) -> None:
+    """A YAML mapping that gives a key twice is an error (YAML loaders keep the last silently)."""
+    if isinstance(node, yaml.MappingNode):
+        seen = set()
+        for key, value in node.value:
+            if isinstance(key, yaml.ScalarNode):
+                if key.value in seen:
+                    raise ScenarioError(
+                        f"{where}: line {key.start_mark.line + 1}: key {key.value!r} given twice"
+                    )
+                seen.add(key.value)
+            _RejectDuplicateKeys(value, where)
+    elif isinstance(node, yaml.SequenceNode):
+        for item in node.value:
+            _RejectDuplicateKeys(item, where)
 
 
 def _finite(value) -> bool:
@@ -346,10 +384,14 @@ def _finite(value) -> bool:
         return False
 
 
+_SHORT = reprlib.Repr()
+_SHORT.maxlist, _SHORT.maxstring, _SHORT.maxother = 8, 60, 60
+
+
 class _Checker:
     def require(self, path: str, value, ok: bool, expected: str) -> None:
-        if not ok:
-            raise ScenarioError(f"{path} = {value!r}: expected {expected}")
+        if not ok:  # a value shown in full would make no one line of a 2-million-element list
+            raise ScenarioError(f"{path} = {_SHORT.repr(value)}: expected {expected}")
 
     def positive(self, path: str, value, unit: str) -> None:
         self.require(path, value, _finite(value) and float(value) > 0, f"a finite number > 0 ({unit})")
@@ -358,6 +400,8 @@ class _Checker:
         self.require(path, value, _finite(value), f"a finite number ({unit})")
 
     def vector(self, path: str, value, size: int | None, unit: str, nonzero: bool = False) -> None:
+        if isinstance(value, list) and len(value) > MAX_VECTOR:
+            self.require(path, value, False, f"at most {MAX_VECTOR} values, not {len(value)}")
         ok = isinstance(value, list) and (size is None or len(value) == size) and len(value) > 0
         ok = ok and all(_finite(x) for x in value)
         if ok and nonzero:
@@ -388,10 +432,24 @@ def ValidateScenario(scenario: Scenario) -> None:
         ScenarioError: one line naming the field, its value and what was expected.
     """
     c = _Checker()
+    c.require("name", scenario.name, bool(_NAME.fullmatch(str(scenario.name))), _NAME_EXPECTED)
     sim = scenario.simulation
     c.positive("simulation.algorithm_period", sim.algorithm_period, "s")
     T = float(sim.algorithm_period)
     c.positive("simulation.duration_max", sim.duration_max, "s")
+    c.require(
+        "simulation.duration_max",
+        sim.duration_max,
+        sim.duration_max / T <= MAX_TICKS,
+        f"at most {MAX_TICKS:,} ticks of simulation.algorithm_period = {T:g} s "
+        f"(about {MAX_TICKS * 200e-6 / 60:.0f} minutes of computing at 200 us a tick)",
+    )
+    c.require(
+        "simulation.trap_time",
+        sim.trap_time,
+        _finite(sim.trap_time) and sim.trap_time >= 0,
+        "a number >= 0 (s; 0 turns trap detection off)",
+    )
     c.require(
         "simulation.integrator_accuracy",
         sim.integrator_accuracy,
@@ -420,6 +478,14 @@ def ValidateScenario(scenario: Scenario) -> None:
     saa = scenario.speed_auto_regulation
     c.cut_off("speed_auto_regulation.alpha", saa.alpha, T)
     c.positive("speed_auto_regulation.lambda_dot_d", saa.lambda_dot_d, "1/s")
+    span = scenario.path.lambda_end - scenario.path.lambda_start if _finite(scenario.path.lambda_end) else 0
+    c.require(
+        "speed_auto_regulation.lambda_dot_d",
+        saa.lambda_dot_d,
+        not _finite(span) or span <= 0 or saa.lambda_dot_d * T <= span / MIN_TICKS_PER_PATH,
+        f"at most {span / MIN_TICKS_PER_PATH / T:.4g} 1/s, so that the path from path.lambda_start to "
+        f"path.lambda_end lasts {MIN_TICKS_PER_PATH} ticks or more at the desired rate (the SAA needs them)",
+    )
     c.positive("speed_auto_regulation.p_dot_max", saa.p_dot_max, "m/s")
     c.vector("speed_auto_regulation.qdot_max", saa.qdot_max, None, "rad/s")
     for i, value in enumerate(saa.qdot_max):
@@ -461,6 +527,7 @@ def ValidateScenario(scenario: Scenario) -> None:
             c.require(f"{where}.y_a", k.y_a, k.y_a > k.y_b, f"> y_b = {k.y_b} (the planes ordered)")
             c.require(f"{where}.z_c", k.z_c, k.z_c > k.z_d, f"> z_d = {k.z_d} (the planes ordered)")
         else:
+            c.require(f"{where}.name", k.name, bool(_NAME.fullmatch(str(k.name))), _NAME_EXPECTED)
             c.vector(f"{where}.normal", k.normal, 3, "1", nonzero=True)
             c.number(f"{where}.offset", k.offset, "m")
 
@@ -485,6 +552,8 @@ def ValidateScenario(scenario: Scenario) -> None:
     for i, k in enumerate(rrs.constraints):
         where = f"redundancy_resolution.constraints[{i}]"
         c.positive(f"{where}.K", k.K, "s")
+        if isinstance(k, PointPlane):
+            c.require(f"{where}.name", k.name, bool(_NAME.fullmatch(str(k.name))), _NAME_EXPECTED)
         if isinstance(k, Walls | PointPlane):
             c.require(
                 f"{where}.points",
@@ -519,6 +588,15 @@ def ValidateScenario(scenario: Scenario) -> None:
     c.vector("robot.qdot0", robot.qdot0, None, "rad/s")
     c.vector("robot.tool_axis", robot.tool_axis, 3, "1", nonzero=True)
     c.require("robot.task_joints", robot.task_joints, len(robot.task_joints) > 0, "at least one joint")
+    for name in ("task_joints", "characteristic_frames"):
+        names = getattr(robot, name)
+        c.require(f"robot.{name}", names, len(set(names)) == len(names), "names given once each")
+    c.require(
+        "robot.qdot0",
+        robot.qdot0,
+        all(_finite(x) and abs(float(x)) <= MAX_JOINT_SPEED for x in robot.qdot0),
+        f"speeds of at most {MAX_JOINT_SPEED:g} rad/s",
+    )
     c.positive("spray_gun.error_threshold", scenario.spray_gun.error_threshold, "m")
     perturbation = scenario.perturbation
     for i, value in enumerate(perturbation.mass_scales):
@@ -531,6 +609,12 @@ def ValidateScenario(scenario: Scenario) -> None:
         perturbation.gain_error,
         _finite(perturbation.gain_error) and perturbation.gain_error > -1,
         "a fraction > -1",
+    )
+    c.require(
+        "perturbation.seed",
+        perturbation.seed,
+        isinstance(perturbation.seed, int) and 0 <= perturbation.seed < 2**63,
+        "a whole number >= 0",
     )
     c.require(
         "perturbation.latency_ticks",

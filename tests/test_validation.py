@@ -39,6 +39,31 @@ BAD = [
     ),
     ("robot.tool_axis=[0, 0, 0]", "robot.tool_axis = [0.0, 0.0, 0.0]: expected a non-zero list of 3"),
     ("spray_gun.error_threshold=0", "spray_gun.error_threshold = 0.0: expected a finite number > 0 (m)"),
+    # Issue 11's options.
+    ("speed_auto_regulation.qdot_margin=1", "qdot_margin = 1.0: expected a fraction in [0, 1)"),
+    ("speed_auto_regulation.p_dot_margin=-0.1", "p_dot_margin = -0.1: expected a fraction in [0, 1)"),
+    ("redundancy_resolution.amplitude_bound_factor=0.5", "amplitude_bound_factor = 0.5: expected 0 (the"),
+    ("path_conditioning.amplitude_bound_factor=nan", "amplitude_bound_factor = nan: expected 0 (the fixed"),
+    # Issue 14: gaps a hostile pass found.
+    ("simulation.trap_time=-1", "simulation.trap_time = -1.0: expected a number >= 0"),
+    ("simulation.trap_time=.nan", "simulation.trap_time = nan: expected a number >= 0"),
+    ("simulation.algorithm_period=1e-7", "expected at most 2,000,000 ticks of simulation.algorithm_period"),
+    ("speed_auto_regulation.lambda_dot_d=1e308", "lambda_dot_d = 1e+308: expected at most 125.7 1/s"),
+    (
+        "robot.qdot0=[1e100, 0, 0, 0, 0, 0]",
+        "robot.qdot0 = [1e+100, 0.0, 0.0, 0.0, 0.0, 0.0]: expected speeds",
+    ),
+    (
+        "robot.task_joints=[joint1, joint1, joint3, joint4, joint5]",
+        "robot.task_joints = ['joint1', 'joint1', 'joint3', 'joint4', 'joint5']: expected names given once",
+    ),
+    ("perturbation.seed=-1", "perturbation.seed = -1: expected a whole number >= 0"),
+    ("name=../../x", "name = '../../x': expected letters, digits"),
+    ("path_conditioning.constraints=[!Plane {name: 'x,y'}]", "constraints[0].name = 'x,y': expected letters"),
+    (
+        "robot.q0=[" + ", ".join(["0"] * 100000) + "]",
+        "robot.q0 = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ...]: expected at most 1000 values, not 100000",
+    ),
 ]
 
 
