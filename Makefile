@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml
 
 run: $(STAMP)
 	$(BIN)/sm-drake run --overwrite
-	$(BIN)/sm-drake figures logs/puma560_spray_painting.mcap
+	$(BIN)/sm-drake figures --overwrite logs/puma560_spray_painting.mcap
 
 test: lint
 	$(BIN)/pytest

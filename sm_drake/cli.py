@@ -17,7 +17,14 @@ from pathlib import Path
 import numpy as np
 
 from sm_drake import __version__
-from sm_drake.mcap_log import CheckLogPath, LogExistsError, LogReadError, RepairError, RepairMcapLog
+from sm_drake.mcap_log import (
+    CheckOutputs,
+    LogExistsError,
+    LogReadError,
+    OutputError,
+    RepairError,
+    RepairMcapLog,
+)
 from sm_drake.models import (
     PUMA560_POSES_URL,
     PUMA560_TCP_FRAME,
@@ -26,6 +33,7 @@ from sm_drake.models import (
     MakePlant,
     ModelError,
 )
+from sm_drake.montecarlo import ClusterError
 from sm_drake.plan import PlanError
 from sm_drake.scenario import (
     DEFAULT_SCENARIO,
@@ -42,6 +50,7 @@ EXIT_INCOMPLETE = 1  # the run ended before lambda reached its end
 EXIT_FAULT = 3  # the run was stopped by a fault (a non-finite value); its log is valid
 EXIT_TRAPPED = 4  # lambda stood still with constraints active (Section 6's trap); its log is valid
 EXIT_PLAN_FAILED = 5  # sm-drake plan: the plan was written but failed its check
+EXIT_OUTSIDE_LIMITS = 6  # the task completed with a constraint or speed limit outside its band; log valid
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -80,9 +89,11 @@ def _parser() -> argparse.ArgumentParser:
         description=(
             "Simulates a scenario: the PUMA-560 (or your robot) tracking its path under the three "
             "sliding-mode algorithms of Fig. 1. Prints progress on simulated time and an end-of-run "
-            "summary. Exits 0 only when the task completed (lambda reached its end), 1 when it did "
-            "not, 2 on bad input, 3 when a fault (a non-finite value) stopped it, 4 when it was trapped "
-            "(lambda still with constraints active), 130/143 on Ctrl-C/SIGTERM."
+            "summary. Exits 0 only when the task completed (lambda reached its end) within its limits, "
+            "1 when it did not complete, 2 on bad input, 3 when a fault (a non-finite value) stopped "
+            "it, 4 when it was trapped (lambda still with constraints active), 6 when it completed "
+            "with a constraint or a speed outside its band (sigma > 0.001, a speed over its limit "
+            "+ 5 %% after the transient; the line on stderr says which), 130/143 on Ctrl-C/SIGTERM."
         ),
         epilog=f"packaged scenarios: {', '.join(available_scenarios())}",
     )
@@ -174,6 +185,7 @@ def _parser() -> argparse.ArgumentParser:
     figures.add_argument(
         "--out", metavar="DIR", help="where to write them (default: LOG without .mcap, + _figures)"
     )
+    figures.add_argument("--overwrite", action="store_true", help="replace figures already in DIR")
     bench = commands.add_parser(
         "bench",
         help="measure the algorithms, the run and the QP baselines side by side",
@@ -243,7 +255,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _bench(args)
         if args.command == "montecarlo":
             return _montecarlo(args)
-    except (ModelError, ScenarioError, LogExistsError, RepairError, LogReadError, PlanError) as error:
+    except (
+        ModelError,
+        ScenarioError,
+        LogExistsError,
+        OutputError,
+        ClusterError,
+        RepairError,
+        LogReadError,
+        PlanError,
+    ) as error:
         print(f"sm-drake: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as error:  # an output folder that cannot be made, a full disk, no permission
@@ -305,15 +326,20 @@ class _StopOnSignal:
 
 
 def _montecarlo(args) -> int:
-    from sm_drake.montecarlo import RunStudy
+    from sm_drake.montecarlo import CheckStudy, RunStudy
     from sm_drake.scenario import ValidateScenario
 
-    if args.runs < 1:
-        raise ScenarioError(f"--runs {args.runs}: expected at least 1")
+    CheckStudy(args.runs, args.seed, args.scheduler, args.workers)
     scenario = LoadScenario(args.scenario, args.overrides)
     ValidateScenario(scenario)
     print(f"sm-drake montecarlo: {args.runs} runs...", file=sys.stderr)
-    study = RunStudy(scenario, args.runs, seed=args.seed, address=args.scheduler, workers=args.workers)
+
+    def progress(done, runs):
+        print(f"  completed {done} of {runs}", file=sys.stderr, flush=True)
+
+    study = RunStudy(
+        scenario, args.runs, seed=args.seed, address=args.scheduler, workers=args.workers, progress=progress
+    )
     print(study.format())
     return 0
 
@@ -330,10 +356,21 @@ def _bench(args) -> int:
 
 
 def _figures(args) -> int:
-    from sm_drake.figures import DrawFigures
+    from sm_drake.figures import DrawFigures, ReadLog
 
     log = Path(args.log)
     out = Path(args.out) if args.out else log.with_name(log.stem + "_figures")
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"--out {out} is a file; expected a folder for the figures")
+    drawn_before = sorted(
+        p.name for p in (out / "index.html", *out.glob("fig[0-9][0-9]_*.png")) if p.exists()
+    )
+    if drawn_before and not args.overwrite:
+        names = ", ".join(drawn_before[:2]) + (" ..." if len(drawn_before) > 2 else "")
+        raise LogExistsError(
+            f"{out} already holds {names}; pass --overwrite to replace them, or choose another --out"
+        )
+    ReadLog(log)  # a log that cannot be read is refused before anything is written
     paths = DrawFigures(log, out)
     print(f"wrote {len(paths) - 1} figures and {paths[-1]}")
     return 0
@@ -357,6 +394,7 @@ def _plan(args) -> int:
 
     scenario = LoadScenario(args.scenario, args.overrides)
     out = Path(args.out or Path("logs") / f"{scenario.name}.plan.mcap")
+    CheckOutputs(out, args.csv, overwrite=args.overwrite)
     progress = _Progress(scenario.path.lambda_start, scenario.path.lambda_end)
     with _StopOnSignal() as stop:
 
@@ -412,7 +450,7 @@ def _open_loop(args, scenario, plan, log_path) -> int:
 
 
 def _run(args) -> int:
-    from sm_drake.plan import ExecuteHybrid, LoadPlan
+    from sm_drake.plan import CheckRun, ExecuteHybrid, LoadPlan
     from sm_drake.simulate import simulate
     from sm_drake.summary import summarize
 
@@ -433,10 +471,10 @@ def _run(args) -> int:
     if args.open_loop and (args.meshcat or args.html):
         raise ScenarioError("--meshcat and --html draw the scheme's runs; leave them out with --open-loop")
     if args.open_loop:
+        CheckOutputs(log_path, overwrite=args.overwrite, inputs=[args.plan])
         return _open_loop(args, scenario, plan, log_path)
     html = Path(args.html) if args.html else None
-    if html is not None:
-        CheckLogPath(html, overwrite=args.overwrite)
+    CheckOutputs(log_path, html, overwrite=args.overwrite, inputs=[args.plan])
     meshcat = None
     if args.meshcat or html is not None:
         from pydrake.geometry import StartMeshcat
@@ -476,7 +514,13 @@ def _run(args) -> int:
     if args.meshcat and sys.stdin.isatty():
         # The server lives as long as this process: keep it for the replay.
         input(f"  meshcat replay at {meshcat.web_url()}; press Enter to quit ")
-    return 0 if result.completed else EXIT_INCOMPLETE
+    if not result.completed:
+        return EXIT_INCOMPLETE
+    outside = [check.format() for check in CheckRun(result) if not check.passed]
+    if outside:  # completed is not success when a limit was broken beyond its band
+        print(f"sm-drake: the task completed outside its limits: {'; '.join(outside)}", file=sys.stderr)
+        return EXIT_OUTSIDE_LIMITS
+    return 0
 
 
 def _WritePage(html: Path, meshcat) -> None:

@@ -19,6 +19,7 @@ without its footer is read as far as it is whole by :func:`RepairMcapLog`.
 from __future__ import annotations
 
 import importlib.metadata
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -141,13 +142,55 @@ class McapLogger(LeafSystem):
                 log(orjson.dumps(message), log_time=log_time)
 
 
+class OutputError(ValueError):
+    """An output of a command that could not be written: refused before any work starts."""
+
+
+def CheckOutputs(*outputs: str | Path | None, overwrite: bool = False, inputs=()) -> None:
+    """Every output of one command, checked before anything runs or is written.
+
+    Each output (``None`` ones skipped) must be a file of its own: distinct
+    from the other outputs and from the ``inputs`` (symbolic links followed),
+    not a directory, not a dangling link, not an existing file unless
+    ``overwrite``, and in a folder that exists or can be made and that this
+    process may write.
+
+    Raises:
+        LogExistsError: an output exists and ``overwrite`` is False.
+        OutputError: any other reason, in one line naming the path.
+    """
+    claimed: dict[Path, str] = {Path(p).resolve(): f"the input {p}" for p in inputs if p is not None}
+    for output in outputs:
+        if output is None:
+            continue
+        path = Path(output)
+        key = path.resolve()
+        if key in claimed:
+            raise OutputError(
+                f"{path} is given twice (as {claimed[key]} and as an output); give each its own file"
+            )
+        claimed[key] = f"the output {path}"
+        if path.is_symlink() and not path.exists():
+            raise OutputError(
+                f"{path} is a symbolic link to nothing ({os.readlink(path)}); remove it or choose another"
+            )
+        CheckLogPath(path, overwrite=overwrite)
+        folder = path.parent
+        while not folder.exists() and folder != folder.parent:
+            folder = folder.parent
+        if not folder.is_dir():
+            raise OutputError(f"cannot write {path}: {folder} is not a folder")
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise OutputError(f"cannot write {path}: no permission to write in {folder}")
+
+
 def CheckLogPath(path: str | Path, *, overwrite: bool = False) -> None:
     """Raises LogExistsError if ``path`` exists and ``overwrite`` is False; touches nothing."""
     path = Path(path)
     if path.is_dir():
-        raise LogExistsError(f"log {path} is a directory; expected an .mcap file name")
+        raise LogExistsError(f"{path} is a directory; expected a file name")
     if path.exists() and not overwrite:
-        raise LogExistsError(f"log {path} exists; pass --overwrite to replace it, or choose another --out")
+        raise LogExistsError(f"{path} exists; pass --overwrite to replace it, or choose another file")
 
 
 def OpenMcapLog(path: str | Path, context: foxglove.Context, *, overwrite: bool = False):
@@ -281,10 +324,12 @@ def RepairMcapLog(damaged: str | Path, repaired: str | Path) -> RepairReport:
 
     Raises:
         LogExistsError: ``repaired`` exists.
-        RepairError: ``damaged`` is not an MCAP file.
+        RepairError: ``damaged`` is not an MCAP file, or holds no whole message.
     """
     damaged, repaired = Path(damaged), Path(repaired)
-    CheckLogPath(repaired)
+    if repaired.exists() or repaired.is_symlink():
+        raise LogExistsError(f"{repaired} exists; repair never overwrites: choose another --out")
+    CheckOutputs(repaired, inputs=[damaged])
     if not damaged.is_file():
         raise RepairError(f"no log {damaged}")
     with open(damaged, "rb") as f:
@@ -335,5 +380,8 @@ def RepairMcapLog(damaged: str | Path, repaired: str | Path) -> RepairReport:
     except BaseException:  # a write that failed (a full disk, Ctrl-C): no half-written copy is left
         partial.unlink(missing_ok=True)
         raise
+    if count == 0:
+        partial.unlink(missing_ok=True)
+        raise RepairError(f"{damaged}: no whole message to recover (its bytes break before the first one)")
     partial.replace(repaired)
     return RepairReport(messages=count, last_log_time=last, complete=complete)

@@ -16,6 +16,8 @@ from __future__ import annotations
 import copy
 import math
 import os
+import re
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,7 +47,7 @@ def SampleScenarios(base: Scenario, runs: int, seed: int) -> list[Scenario]:
         p.sensor_noise_qdot = NOISE_QDOT_RAD_S
         p.latency_ticks = int(rng.integers(0, 2))
         p.seed = int(rng.integers(0, 2**31))
-        scenario.name = f"{base.name}/mc{i}"
+        scenario.name = f"{base.name}.mc{i}"
         scenarios.append(scenario)
     return scenarios
 
@@ -126,12 +128,49 @@ class Study:
         return "\n".join(lines)
 
 
-def RunStudy(
-    base: Scenario, runs: int, seed: int = 0, address: str | None = None, workers: int | None = None
-) -> Study:
-    """Runs the study on a Dask cluster: the scheduler at ``address``, or a local one."""
-    from dask.distributed import Client, LocalCluster
+MAX_RUNS = 100_000  # runs in one study
+MAX_WORKERS = 256  # local workers
+CONNECT_TIMEOUT_S = 20.0  # to reach a scheduler
+WORKERS_TIMEOUT_S = 60.0  # for a scheduler to have a worker
+SCHEDULER_ADDRESS = re.compile(r"(tcp|tls|ws|wss|ucx|inproc)://\S+")
 
+
+class ClusterError(RuntimeError):
+    """The study's arguments or its cluster: no scheduler reached, no worker in time."""
+
+
+def CheckStudy(runs: int, seed: int, address: str | None, workers: int | None) -> None:
+    """The study's own arguments, before any cluster starts; raises ClusterError in one line."""
+    if not 1 <= runs <= MAX_RUNS:
+        raise ClusterError(f"--runs {runs}: expected 1 to {MAX_RUNS:,}")
+    if seed < 0:
+        raise ClusterError(f"--seed {seed}: expected a whole number >= 0")
+    if workers is not None and not 1 <= workers <= MAX_WORKERS:
+        raise ClusterError(f"--workers {workers}: expected 1 to {MAX_WORKERS}")
+    if address is not None and not SCHEDULER_ADDRESS.fullmatch(address):
+        raise ClusterError(f"--scheduler {address}: expected a Dask address such as tcp://host:8786")
+
+
+def RunStudy(
+    base: Scenario,
+    runs: int,
+    seed: int = 0,
+    address: str | None = None,
+    workers: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Study:
+    """Runs the study on a Dask cluster: the scheduler at ``address``, or a local one.
+
+    ``progress(done, runs)`` is called as runs finish. Every wait is bounded:
+    reaching the scheduler (:data:`CONNECT_TIMEOUT_S`) and its first worker
+    (:data:`WORKERS_TIMEOUT_S`).
+
+    Raises:
+        ClusterError: bad arguments (:func:`CheckStudy`), no scheduler, no worker.
+    """
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    CheckStudy(runs, seed, address, workers)
     cluster = client = None
     try:
         if address is None:
@@ -139,9 +178,22 @@ def RunStudy(
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
             client, scheduler = Client(cluster), "local cluster"
         else:
-            client, scheduler = Client(address), address
+            try:
+                client = Client(address, timeout=CONNECT_TIMEOUT_S)
+            except (OSError, TimeoutError) as error:
+                raise ClusterError(f"no Dask scheduler at {address} ({error.__class__.__name__})") from None
+            scheduler = address
+        try:
+            client.wait_for_workers(1, timeout=WORKERS_TIMEOUT_S)
+        except TimeoutError:
+            raise ClusterError(
+                f"the scheduler at {scheduler} has no worker after {WORKERS_TIMEOUT_S:g} s"
+            ) from None
         count = len(client.scheduler_info()["workers"])
         futures = client.map(RunOne, SampleScenarios(base, runs, seed), pure=False)
+        for done, _ in enumerate(as_completed(futures), start=1):
+            if progress is not None:
+                progress(done, runs)
         rows = client.gather(futures)
     finally:  # no worker processes left behind, whatever failed
         if client is not None:

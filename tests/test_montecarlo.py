@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -58,7 +61,7 @@ def test_a_small_study_on_a_local_cluster():
     base = LoadScenario(overrides=["simulation.duration_max=1.0"])
     study = RunStudy(base, runs=3, seed=5, workers=2)
     assert study.workers == 2 and study.scheduler == "local cluster"
-    assert [row["name"] for row in study.rows] == [f"puma560_spray_painting/mc{i}" for i in range(3)]
+    assert [row["name"] for row in study.rows] == [f"puma560_spray_painting.mc{i}" for i in range(3)]
     assert {row["outcome"] for row in study.rows} <= {"completed", "incomplete", "trapped", "non-finite"}
     for row in study.rows:
         assert row["outcome"] == "incomplete"  # 1 s does not finish the path
@@ -78,7 +81,7 @@ def test_montecarlo_command_refuses_bad_input():
         timeout=120,
     )
     assert result.returncode == 2
-    assert result.stderr.strip().endswith("--runs 0: expected at least 1")
+    assert result.stderr.strip().endswith("--runs 0: expected 1 to 100,000")
 
 
 @pytest.mark.parametrize(
@@ -100,3 +103,38 @@ def test_a_run_that_fails_otherwise_is_reported_and_the_study_goes_on():
     assert row["outcome"].startswith("error: ") and "missing.urdf" in row["outcome"]
     text = Study(rows=[row], workers=1, scheduler="here").format()
     assert "completed 0 of 1" in text and "failed 1: " in text
+
+
+def test_every_wait_of_a_study_is_bounded(monkeypatch):
+    """Issue 14: a scheduler that cannot be reached, or has no worker, is a one-line error in bounded time."""
+    from dask.distributed import LocalCluster
+
+    from sm_drake import montecarlo
+    from sm_drake.montecarlo import ClusterError, RunStudy
+
+    monkeypatch.setattr(montecarlo, "CONNECT_TIMEOUT_S", 2.0)
+    monkeypatch.setattr(montecarlo, "WORKERS_TIMEOUT_S", 2.0)
+    scenario = LoadScenario(overrides=["simulation.duration_max=0.1"])
+    with pytest.raises(ClusterError, match=r"no Dask scheduler at tcp://127\.0\.0\.1:1"):
+        RunStudy(scenario, 1, address="tcp://127.0.0.1:1")
+    with (
+        LocalCluster(n_workers=0, dashboard_address=None) as empty,
+        pytest.raises(ClusterError, match="has no worker after 2 s"),
+    ):
+        RunStudy(scenario, 1, address=empty.scheduler_address)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--workers", "-1"], "--workers -1: expected 1 to 256"),
+        (["--seed", "-1"], "--seed -1: expected a whole number >= 0"),
+        (["--runs", "100000000"], "--runs 100000000: expected 1 to 100,000"),
+        (["--scheduler", "foo://x"], "--scheduler foo://x: expected a Dask address such as tcp://host:8786"),
+    ],
+)
+def test_study_arguments_are_checked_before_any_cluster_starts(args, message):
+    result = subprocess.run(
+        [sys.executable, "-m", "sm_drake", "montecarlo", *args], capture_output=True, text=True, timeout=60
+    )
+    assert result.returncode == 2 and result.stderr == f"sm-drake: error: {message}\n"

@@ -201,10 +201,13 @@ def test_cli_refuses_without_losing_anything(default_plan, literal_plan, tmp_pat
     result = _cli("run", "--open-loop")
     assert result.returncode == 2 and "--plan FILE" in result.stderr
     plan_csv = str(folder / "plan.csv")
-    result = _cli("run", "--plan", plan_csv, "--set", "path.radius=0.2", "--out", str(existing))
+    fresh = tmp_path / "fresh.mcap"
+    result = _cli("run", "--plan", plan_csv, "--set", "path.radius=0.2", "--out", str(fresh))
     assert result.returncode == 2
     assert result.stderr.count("\n") == 1 and "another scenario" in result.stderr
-    assert existing.read_bytes() == b"keep me"
+    assert not fresh.exists()
+    result = _cli("run", "--plan", plan_csv, "--out", str(existing))  # outputs first: nothing runs
+    assert result.returncode == 2 and "exists" in result.stderr and existing.read_bytes() == b"keep me"
     result = _cli("run", "--plan", str(tmp_path / "missing.csv"))
     assert result.returncode == 2 and "no plan" in result.stderr
     page = tmp_path / "page.html"  # refused before anything ran: no replay page either

@@ -1,0 +1,95 @@
+"""Every output of a command is checked before anything runs; success means within the limits (issue 14)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+SHORT = ["--set", "simulation.duration_max=0.2"]
+
+
+def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "sm_drake", *args], capture_output=True, text=True, timeout=300, cwd=cwd
+    )
+
+
+def _refused(result: subprocess.CompletedProcess, words: str) -> None:
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.count("\n") == 1 and words in result.stderr, result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_one_file_for_two_outputs_is_refused_before_anything_runs(tmp_path):
+    same = tmp_path / "a.x"
+    _refused(_cli("run", "--out", str(same), "--html", str(same), *SHORT), "given twice")
+    _refused(_cli("plan", "--out", str(same), "--csv", str(same), *SHORT), "given twice")
+    assert not same.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_an_output_that_cannot_be_written_is_refused_before_anything_runs(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("keep me")
+    _refused(_cli("run", "--no-log", "--html", str(blocker / "page.html"), *SHORT), "is not a folder")
+    _refused(
+        _cli("plan", "--out", str(tmp_path / "p.mcap"), "--csv", str(blocker / "p.csv")), "is not a folder"
+    )
+    dangling = tmp_path / "link.mcap"
+    os.symlink(tmp_path / "nowhere" / "x.mcap", dangling)
+    _refused(_cli("run", "--out", str(dangling), *SHORT), f"{dangling} is a symbolic link to nothing")
+    assert blocker.read_text() == "keep me" and sorted(p.name for p in tmp_path.iterdir()) == [
+        "file",
+        "link.mcap",
+    ]
+
+
+def test_figures_never_replace_a_folder_s_files_unless_asked(tmp_path):
+    log = tmp_path / "short.mcap"
+    assert _cli("run", "--out", str(log), *SHORT).returncode == 1  # not completed in 0.2 s; its log is whole
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "index.html").write_text("my page")
+    _refused(_cli("figures", str(log), "--out", str(out)), "already holds index.html")
+    assert (out / "index.html").read_text() == "my page" and len(list(out.iterdir())) == 1
+    assert _cli("figures", str(log), "--out", str(out), "--overwrite").returncode == 0
+    assert "Fig. 12" in (out / "index.html").read_text()
+
+
+def test_a_run_that_completes_outside_its_limits_exits_6_and_says_which(tmp_path):
+    """Issue 14, item 7: a plane the path always breaks is not a success."""
+    plane = "path_conditioning.constraints=[!Plane {name: w, normal: [1.0, 0.0, 0.0], offset: 0.3, K: 0.03}]"
+    log = tmp_path / "broken.mcap"
+    result = _cli("run", "--out", str(log), "--set", plane, "--set", "path.lambda_end=0.3")
+    assert result.returncode == 6, result.stderr
+    assert "task completed" in result.stdout
+    last = result.stderr.splitlines()[-1]  # after the progress lines
+    assert last.startswith("sm-drake: the task completed outside its limits: workspace constraints")
+    assert "(w)" in last and log.exists()
+
+
+def test_a_scenario_that_gives_a_key_twice_is_refused(tmp_path):
+    scenario = tmp_path / "twice.yaml"
+    scenario.write_text("name: twice\npath:\n  radius: 0.2\n  radius: 0.3\n")
+    _refused(_cli("run", "--no-log", "--scenario", str(scenario)), "line 4: key 'radius' given twice")
+
+
+def test_repair_of_a_file_with_nothing_to_recover_is_an_error(tmp_path):
+    garbage = tmp_path / "garbage.mcap"
+    garbage.write_bytes(b"\x89MCAP0\r\n" + os.urandom(4096))
+    _refused(_cli("repair", str(garbage)), "no whole message to recover")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["garbage.mcap"]
+    existing = tmp_path / "existing.mcap"
+    existing.write_bytes(b"keep me")
+    result = _cli("repair", str(garbage), "--out", str(existing))
+    _refused(result, "repair never overwrites")
+    assert "--overwrite" not in result.stderr and existing.read_bytes() == b"keep me"
+
+
+@pytest.mark.parametrize("mode", ["run", "plan"])
+def test_the_default_scenario_succeeds_within_its_limits(mode, tmp_path):
+    """The packaged scenario meets its own limits: exit 0 (not 6) online and offline."""
+    result = _cli(mode, "--out", str(tmp_path / "x.mcap"), "--scenario", "arm4r_flower")
+    assert result.returncode == 0, result.stderr
