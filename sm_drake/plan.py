@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import hashlib
 import io
 import json
 import math
@@ -277,16 +278,37 @@ def PartialPath(out: str | Path) -> Path:
     return out.with_name(out.name + ".partial")
 
 
-def _plan_metadata(plan: Plan, role: str) -> dict[str, str]:
+def _plan_fields(plan: Plan) -> dict[str, str]:
+    """What a plan file records about its plan, besides its samples and scenario."""
     return {
         "format": PLAN_FORMAT,
-        "role": role,  # "plan" in a plan file; "reference" in the log of its execution
         "period_s": repr(plan.period),
         "samples": str(len(plan.t)),
         "joints": ",".join(plan.joints),
         "task_time_s": "" if plan.task_time is None else repr(plan.task_time),
         "passed": "true" if plan.passed else "false",
         "checks": json.dumps([check.__dict__ for check in plan.checks]),
+    }
+
+
+def PlanDigest(plan: Plan) -> str:
+    """SHA-256 of everything a plan file says of its plan: the fields, the scenario, every sample.
+
+    A file whose digest does not match was edited after ``sm-drake plan``
+    wrote it (its recorded checks, its velocities): :func:`LoadPlan` refuses it.
+    """
+    digest = hashlib.sha256(json.dumps(_plan_fields(plan), sort_keys=True).encode())
+    digest.update(DumpScenario(plan.scenario).encode())
+    for samples in (plan.t, plan.lam, plan.q, plan.qdot_d):
+        digest.update(np.ascontiguousarray(samples, dtype="<f8").tobytes())
+    return digest.hexdigest()
+
+
+def _plan_metadata(plan: Plan, role: str) -> dict[str, str]:
+    return {
+        **_plan_fields(plan),
+        "role": role,  # "plan" in a plan file; "reference" in the log of its execution
+        "sha256": PlanDigest(plan),
         "source": plan.source,
     }
 
@@ -395,7 +417,7 @@ def _PlanFromParts(meta: dict[str, str], scenario: Scenario, t, lam, q, qdot_d, 
         )
     checks = [PlanCheck(**check) for check in json.loads(meta.get("checks", "[]"))]
     task = meta.get("task_time_s", "")
-    return Plan(
+    plan = Plan(
         scenario=scenario,
         t=t,
         lam=lam,
@@ -407,6 +429,12 @@ def _PlanFromParts(meta: dict[str, str], scenario: Scenario, t, lam, q, qdot_d, 
         task_time=float(task) if task else None,
         checks=checks,
     )
+    if meta.get("sha256") != PlanDigest(plan):
+        what = "has no sha256 digest" if "sha256" not in meta else "does not match its sha256 digest"
+        raise PlanError(
+            f"{where}: {what}: edited or made by another program; make it again with sm-drake plan"
+        )
+    return plan
 
 
 def _LoadMcap(path: Path) -> Plan:

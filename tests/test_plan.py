@@ -274,3 +274,26 @@ def test_a_plan_run_that_stops_keeps_the_earlier_plan(tmp_path):
     assert out.read_bytes() == b"the earlier plan"
     partial = tmp_path / "arm.plan.mcap.partial"
     assert f"the offline run's log: {partial}" in result.stderr and partial.stat().st_size > 0
+
+
+def test_an_edited_plan_is_refused(default_plan, tmp_path):
+    """Issue 14, item 9: a plan's file carries a SHA-256 of its samples, checks and scenario."""
+    _, _, folder = default_plan
+    lines = (folder / "plan.csv").read_text().splitlines(keepends=True)
+    samples = [k for k, line in enumerate(lines) if not line.startswith("#")][1:]  # after the column names
+    k = samples[len(samples) // 2]
+    cells = lines[k].rstrip("\n").split(",")
+    faster = [*cells[:-3], repr(100 * float(cells[-3])), *cells[-2:]]  # joint 4's qdot_d, 100 times
+    edits = {
+        "velocities": [*lines[:k], ",".join(faster) + "\n", *lines[k + 1 :]],
+        "checks": [  # the joint-speed check's limit raised: a failing plan would pass
+            line.replace('limit\\": 1.05', 'limit\\": 99.0') if line.startswith("# checks:") else line
+            for line in lines
+        ],
+    }
+    for name, edited in edits.items():
+        path = tmp_path / f"{name}.csv"
+        path.write_text("".join(edited))
+        assert path.read_text() != "".join(lines)
+        with pytest.raises(PlanError, match="does not match its sha256 digest"):
+            LoadPlan(path)
