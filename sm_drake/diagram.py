@@ -54,9 +54,9 @@ from sm_drake.foxglove_scene import (
 from sm_drake.joint_controller import JointController
 from sm_drake.kinematic_controller import KinematicController
 from sm_drake.kinematic_robot import KinematicRobot
-from sm_drake.kinematics import RobotKinematics
+from sm_drake.kinematics import FindFrame, RobotKinematics
 from sm_drake.mcap_log import McapLogger, robot_layout
-from sm_drake.models import AddModel, MakePlant
+from sm_drake.models import AddModel, MakePlant, ModelError
 from sm_drake.path_conditioning import PathConditioning
 from sm_drake.path_source import FlowerPath, PathSource
 from sm_drake.redundancy_resolution import RedundancyResolution
@@ -67,6 +67,7 @@ from sm_drake.scenario import (
     Plane,
     PointPlane,
     Scenario,
+    ScenarioError,
     ToolOrientation,
     Walls,
 )
@@ -386,6 +387,10 @@ def AddTrackingControl(
     """
     T = scenario.simulation.algorithm_period
     loop = AddRobotLoop(builder, scenario, offline=offline)
+    try:  # used only to draw the spray cone, but wrong whether a run draws it or not
+        FindFrame(loop.plant, loop.robot, scenario.spray_gun.nozzle_frame)
+    except ModelError as error:
+        raise ScenarioError(f"spray_gun.nozzle_frame: {error}") from None
     plant, robot, control_plant, control_robot = (
         loop.plant,
         loop.robot,

@@ -69,7 +69,8 @@ class _BodyPoints:
     rows: slice | np.ndarray  # where these points go in the output arrays
 
 
-def _find_frame(plant: MultibodyPlant, instance: ModelInstanceIndex, name: str) -> Frame:
+def FindFrame(plant: MultibodyPlant, instance: ModelInstanceIndex, name: str) -> Frame:
+    """The frame ``name`` of the model ``instance``; ModelError naming the frames it has."""
     if plant.HasFrameNamed(name, instance):
         return plant.GetFrameByName(name, instance)
     known = sorted(
@@ -129,8 +130,8 @@ class RobotKinematics:
         # constraints read the same point Jacobians within one tick.
         self._cache: dict[str, np.ndarray | float] = {}
 
-        self._tcp = _find_frame(plant, instance, tcp_frame)
-        self._tool = _find_frame(plant, instance, tool_frame or tcp_frame)
+        self._tcp = FindFrame(plant, instance, tcp_frame)
+        self._tool = FindFrame(plant, instance, tool_frame or tcp_frame)
         self._tool_axis_T = _unit(tool_axis, "tool_axis")
         self._n_W = _unit(canvas_normal, "canvas_normal")
         # a x n = S a, with S = -[n]x: a matrix product costs far less than np.cross.
@@ -160,7 +161,7 @@ class RobotKinematics:
         self.n = len(plant_columns)
 
         # Group the characteristic points by body: one Drake call per body.
-        frames = [_find_frame(plant, instance, name) for name in self.characteristic_frames]
+        frames = [FindFrame(plant, instance, name) for name in self.characteristic_frames]
         self.k = len(frames)
         groups: dict[str, list[tuple[int, np.ndarray]]] = {}
         body_frames: dict[str, Frame] = {}

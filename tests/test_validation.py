@@ -91,7 +91,14 @@ def test_q0_of_the_wrong_size_is_an_error_and_outside_the_limits_a_warning():
         simulate(LoadScenario(overrides=[outside, "simulation.duration_max=0.01"]))
 
 
-@pytest.mark.parametrize(("override", "message"), BAD[:3])
+MODEL_BAD = [  # found only once the model is loaded, with a log or without (issue 14, item 4)
+    ("spray_gun.nozzle_frame=nope", "spray_gun.nozzle_frame: unknown frame 'nope' in model 'puma560'"),
+]
+
+
+@pytest.mark.parametrize(
+    ("override", "message"), BAD[:3] + BAD[-6:-1] + MODEL_BAD
+)  # [-1]: over one argument's size
 def test_the_command_line_exits_2_with_one_line_and_writes_nothing(tmp_path, override, message):
     log = tmp_path / "never.mcap"
     result = subprocess.run(
@@ -102,7 +109,7 @@ def test_the_command_line_exits_2_with_one_line_and_writes_nothing(tmp_path, ove
     )
     assert result.returncode == 2
     assert result.stderr.startswith("sm-drake: error: ") and result.stderr.count("\n") == 1
-    assert "Traceback" not in result.stderr
+    assert "Traceback" not in result.stderr and message in result.stderr
     assert not log.exists()
 
 
