@@ -19,6 +19,7 @@ import numpy as np
 from sm_drake import __version__
 from sm_drake.mcap_log import (
     CheckOutputs,
+    LockOutputs,
     LogExistsError,
     LogReadError,
     OutputError,
@@ -389,12 +390,17 @@ def _repair(args) -> int:
 
 
 def _plan(args) -> int:
-    from sm_drake.plan import MakePlan, PartialPath, RemedyHint
-    from sm_drake.summary import summarize
-
     scenario = LoadScenario(args.scenario, args.overrides)
     out = Path(args.out or Path("logs") / f"{scenario.name}.plan.mcap")
     CheckOutputs(out, args.csv, overwrite=args.overwrite)
+    with LockOutputs(out, args.csv):
+        return _make_plan(args, scenario, out)
+
+
+def _make_plan(args, scenario, out: Path) -> int:
+    from sm_drake.plan import MakePlan, PartialPath, RemedyHint
+    from sm_drake.summary import summarize
+
     progress = _Progress(scenario.path.lambda_start, scenario.path.lambda_end)
     with _StopOnSignal() as stop:
 
@@ -450,9 +456,7 @@ def _open_loop(args, scenario, plan, log_path) -> int:
 
 
 def _run(args) -> int:
-    from sm_drake.plan import CheckRun, ExecuteHybrid, LoadPlan
-    from sm_drake.simulate import simulate
-    from sm_drake.summary import summarize
+    from sm_drake.plan import LoadPlan
 
     plan = LoadPlan(args.plan) if args.plan else None
     if plan is not None and args.scenario is None:  # the plan's own scenario, --set on top
@@ -472,9 +476,20 @@ def _run(args) -> int:
         raise ScenarioError("--meshcat and --html draw the scheme's runs; leave them out with --open-loop")
     if args.open_loop:
         CheckOutputs(log_path, overwrite=args.overwrite, inputs=[args.plan])
-        return _open_loop(args, scenario, plan, log_path)
+        with LockOutputs(log_path):
+            return _open_loop(args, scenario, plan, log_path)
     html = Path(args.html) if args.html else None
     CheckOutputs(log_path, html, overwrite=args.overwrite, inputs=[args.plan])
+    with LockOutputs(log_path, html):
+        return _run_scheme(args, scenario, plan, log_path, html)
+
+
+def _run_scheme(args, scenario, plan, log_path: Path | None, html: Path | None) -> int:
+    """run, online or hybrid: the scheme on the plant, its summary and exit code."""
+    from sm_drake.plan import CheckRun, ExecuteHybrid
+    from sm_drake.simulate import simulate
+    from sm_drake.summary import summarize
+
     meshcat = None
     if args.meshcat or html is not None:
         from pydrake.geometry import StartMeshcat

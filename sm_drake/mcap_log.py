@@ -18,6 +18,7 @@ without its footer is read as far as it is whole by :func:`RepairMcapLog`.
 
 from __future__ import annotations
 
+import fcntl
 import importlib.metadata
 import os
 from dataclasses import dataclass
@@ -182,6 +183,46 @@ def CheckOutputs(*outputs: str | Path | None, overwrite: bool = False, inputs=()
             raise OutputError(f"cannot write {path}: {folder} is not a folder")
         if not os.access(folder, os.W_OK | os.X_OK):
             raise OutputError(f"cannot write {path}: no permission to write in {folder}")
+
+
+class LockOutputs:
+    """An exclusive lock on each output while a command writes it (a context manager).
+
+    Two commands told to write one file (both with ``--overwrite``) would
+    interleave into a corrupt file; the second is refused instead. The lock is
+    ``flock`` on a hidden ``.<name>.lock`` beside the file, removed on exit; the
+    kernel releases it if the process dies, so a stale one never blocks.
+
+    Raises:
+        OutputError: another process holds the lock of an output.
+    """
+
+    def __init__(self, *outputs: str | Path | None):
+        self._paths = [Path(output) for output in outputs if output is not None]
+        self._held: list[tuple[Path, int]] = []
+
+    def __enter__(self):
+        for path in self._paths:
+            lock = path.with_name(f".{path.name}.lock")
+            lock.parent.mkdir(parents=True, exist_ok=True)
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                self.__exit__()
+                raise OutputError(
+                    f"{path} is being written by another sm-drake; wait for it, or choose another file"
+                ) from None
+            self._held.append((lock, fd))
+        return self
+
+    def __exit__(self, *exc) -> bool:
+        for lock, fd in reversed(self._held):
+            lock.unlink(missing_ok=True)
+            os.close(fd)
+        self._held = []
+        return False
 
 
 def CheckLogPath(path: str | Path, *, overwrite: bool = False) -> None:

@@ -93,3 +93,22 @@ def test_the_default_scenario_succeeds_within_its_limits(mode, tmp_path):
     """The packaged scenario meets its own limits: exit 0 (not 6) online and offline."""
     result = _cli(mode, "--out", str(tmp_path / "x.mcap"), "--scenario", "arm4r_flower")
     assert result.returncode == 0, result.stderr
+
+
+def test_a_file_another_sm_drake_is_writing_is_refused_even_with_overwrite(tmp_path):
+    """Issue 14, item 5: two runs told to write one file used to both succeed and leave it corrupt."""
+    import fcntl
+
+    from sm_drake.mcap_log import LockOutputs
+
+    log = tmp_path / "shared.mcap"
+    with LockOutputs(log):  # as a first run holds it
+        lock = tmp_path / ".shared.mcap.lock"
+        with open(lock) as held, pytest.raises(BlockingIOError):  # the lock is really taken
+            fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        for command in ("run", "plan"):
+            result = _cli(command, "--out", str(log), "--overwrite", *SHORT)
+            _refused(result, f"{log} is being written by another sm-drake")
+        assert not log.exists()
+    assert not lock.exists()  # released and removed
+    assert _cli("run", "--out", str(log), "--overwrite", *SHORT).returncode == 1  # free again: runs
