@@ -94,7 +94,7 @@ def _parser() -> argparse.ArgumentParser:
             "1 when it did not complete, 2 on bad input, 3 when a fault (a non-finite value) stopped "
             "it, 4 when it was trapped (lambda still with constraints active), 6 when it completed "
             "with a constraint or a speed outside its band (sigma > 0.001, a speed over its limit "
-            "+ 5 %% after the transient; the line on stderr says which), 130/143 on Ctrl-C/SIGTERM."
+            "+ 5 % after the transient; the line on stderr says which), 130/143 on Ctrl-C/SIGTERM."
         ),
         epilog=f"packaged scenarios: {', '.join(available_scenarios())}",
     )
@@ -357,7 +357,7 @@ def _bench(args) -> int:
 
 
 def _figures(args) -> int:
-    from sm_drake.figures import DrawFigures, ReadLog
+    from sm_drake.figures import DrawFigures
 
     log = Path(args.log)
     out = Path(args.out) if args.out else log.with_name(log.stem + "_figures")
@@ -371,8 +371,7 @@ def _figures(args) -> int:
         raise LogExistsError(
             f"{out} already holds {names}; pass --overwrite to replace them, or choose another --out"
         )
-    ReadLog(log)  # a log that cannot be read is refused before anything is written
-    paths = DrawFigures(log, out)
+    paths = DrawFigures(log, out)  # reads the whole log before it makes or writes anything
     print(f"wrote {len(paths) - 1} figures and {paths[-1]}")
     return 0
 

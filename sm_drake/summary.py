@@ -80,9 +80,7 @@ class RunSummary:
     joint_speed_max: float  # max |qdot_i| after the transient, of the joint nearest its own limit, rad/s
     joint_speed_joint: int  # which joint, 1-based
     joint_speed_limit: float  # that joint's limit, rad/s
-    joint_speed_time_above: (
-        float  # s after the transient with some |qdot_i| above its limit + SPEED_TOLERANCE
-    )
+    joint_speed_time_above: float  # s after the transient with a |qdot_i| over its limit + 5 %
     ringing: float  # the largest per-joint Ringing() after the transient, rad/s
     ringing_joint: int  # which joint, 1-based
     constraints: list[ConstraintSummary]
