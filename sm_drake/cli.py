@@ -7,6 +7,7 @@ functions that tests and tools call directly.
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import time
@@ -52,6 +53,33 @@ EXIT_FAULT = 3  # the run was stopped by a fault (a non-finite value); its log i
 EXIT_TRAPPED = 4  # lambda stood still with constraints active (Section 6's trap); its log is valid
 EXIT_PLAN_FAILED = 5  # sm-drake plan: the plan was written but failed its check
 EXIT_OUTSIDE_LIMITS = 6  # the task completed with a constraint or speed limit outside its band; log valid
+EXIT_STDOUT = 74  # standard output could not be written (a closed pipe, a full device): sysexits' EX_IOERR
+
+
+class _StdoutError(OSError):
+    """Writing the standard output failed: not bad input, and nothing the command wrote is lost."""
+
+
+class _GuardedStdout:
+    """sys.stdout, with its write errors told apart from those of the command's own files."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text):
+        try:
+            return self._stream.write(text)
+        except OSError as error:
+            raise _StdoutError(error.errno, error.strerror) from None
+
+    def flush(self):
+        try:
+            self._stream.flush()
+        except OSError as error:
+            raise _StdoutError(error.errno, error.strerror) from None
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -239,6 +267,26 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     warnings.showwarning = _show_warning
+    stdout, sys.stdout = sys.stdout, _GuardedStdout(sys.stdout)
+    try:
+        code = _main(args)
+        sys.stdout.flush()
+        return code
+    except _StdoutError as error:
+        # Point the descriptor at /dev/null so that the interpreter's last flush finds no closed pipe.
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), stdout.fileno())
+        print(
+            f"sm-drake: cannot write the standard output ({error.strerror}); what the command wrote to "
+            "files is complete",
+            file=sys.stderr,
+        )
+        return EXIT_STDOUT
+    finally:
+        sys.stdout = stdout
+
+
+def _main(args) -> int:
     try:
         if args.command == "model":
             poses = args.poses or (PUMA560_POSES_URL if args.model == PUMA560_URL else None)
@@ -268,6 +316,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ) as error:
         print(f"sm-drake: error: {error}", file=sys.stderr)
         return EXIT_USAGE
+    except _StdoutError:
+        raise  # main() says it: the run's files are whole
     except OSError as error:  # an output folder that cannot be made, a full disk, no permission
         where = f": {error.filename}" if error.filename else ""
         print(f"sm-drake: error: cannot write an output: {error.strerror or error}{where}", file=sys.stderr)

@@ -112,3 +112,32 @@ def test_a_file_another_sm_drake_is_writing_is_refused_even_with_overwrite(tmp_p
         assert not log.exists()
     assert not lock.exists()  # released and removed
     assert _cli("run", "--out", str(log), "--overwrite", *SHORT).returncode == 1  # free again: runs
+
+
+def test_a_standard_output_that_cannot_be_written_is_not_bad_input(tmp_path):
+    """Issue 14, item 6: a full device or a closed pipe on stdout is exit 74, and the log is whole."""
+    log = tmp_path / "run.mcap"
+    with open("/dev/full", "w") as full:
+        result = subprocess.run(
+            [sys.executable, "-m", "sm_drake", "run", "--out", str(log), *SHORT],
+            stdout=full,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=300,
+        )
+    assert result.returncode == 74, result.stderr
+    last = result.stderr.splitlines()[-1]
+    assert last == (
+        "sm-drake: cannot write the standard output (No space left on device); what the command wrote "
+        "to files is complete"
+    )
+    assert "Traceback" not in result.stderr
+    from sm_drake.figures import ReadLog
+
+    assert len(ReadLog(log).t["/path_source"]) == 401  # the whole 0.2 s, every tick
+    closed = subprocess.Popen(
+        [sys.executable, "-m", "sm_drake", "model"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    closed.stdout.close()  # the reader goes away before the first line
+    _, errors = closed.communicate(timeout=120)
+    assert closed.returncode == 74 and b"(Broken pipe)" in errors and b"Traceback" not in errors
