@@ -82,8 +82,15 @@ class _GuardedStdout:
         return getattr(self._stream, name)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a usage error in one line like every other refusal (exit 2)."""
+
+    def error(self, message):
+        self.exit(2, f"sm-drake: error: {message} (see {self.prog} --help)\n")
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="sm-drake",
         description=(
             "Integrated sliding-mode robot tracking (Gracia, Garelli & Sala, 2013) in Drake: "
