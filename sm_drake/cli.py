@@ -23,6 +23,7 @@ from sm_drake.mcap_log import (
     LockOutputs,
     LogExistsError,
     LogReadError,
+    LogWriteError,
     OutputError,
     RepairError,
     RepairMcapLog,
@@ -53,7 +54,7 @@ EXIT_FAULT = 3  # the run was stopped by a fault (a non-finite value); its log i
 EXIT_TRAPPED = 4  # lambda stood still with constraints active (Section 6's trap); its log is valid
 EXIT_PLAN_FAILED = 5  # sm-drake plan: the plan was written but failed its check
 EXIT_OUTSIDE_LIMITS = 6  # the task completed with a constraint or speed limit outside its band; log valid
-EXIT_STDOUT = 74  # standard output could not be written (a closed pipe, a full device): sysexits' EX_IOERR
+EXIT_IO = 74  # stdout or the log could not be written (a closed pipe, a full disk): sysexits' EX_IOERR
 
 
 class _StdoutError(OSError):
@@ -288,7 +289,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "files is complete",
             file=sys.stderr,
         )
-        return EXIT_STDOUT
+        return EXIT_IO
     finally:
         sys.stdout = stdout
 
@@ -325,6 +326,9 @@ def _main(args) -> int:
         return EXIT_USAGE
     except _StdoutError:
         raise  # main() says it: the run's files are whole
+    except LogWriteError as error:
+        print(f"sm-drake: {error}", file=sys.stderr)
+        return EXIT_IO
     except OSError as error:  # an output folder that cannot be made, a full disk, no permission
         where = f": {error.filename}" if error.filename else ""
         print(f"sm-drake: error: cannot write an output: {error.strerror or error}{where}", file=sys.stderr)
@@ -468,6 +472,9 @@ def _make_plan(args, scenario, out: Path) -> int:
             plan, result = MakePlan(
                 scenario, out=out, csv_path=args.csv, overwrite=args.overwrite, progress=report
             )
+        except LogWriteError:
+            print("\nsm-drake: no plan written", file=sys.stderr)
+            raise
         except (TrappedError, NonFiniteError, _StopRequestedError, KeyboardInterrupt):
             print(f"\nsm-drake: no plan written; the offline run's log: {PartialPath(out)}", file=sys.stderr)
             raise

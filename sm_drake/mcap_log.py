@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import fcntl
 import importlib.metadata
+import logging
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -247,6 +248,31 @@ def OpenMcapLog(path: str | Path, context: foxglove.Context, *, overwrite: bool 
     return foxglove.open_mcap(path, allow_overwrite=overwrite, context=context, writer_options=options)
 
 
+class LogWriteError(OSError):
+    """The log could not be written (a full disk, a lost device): what reached it is recoverable."""
+
+
+class _WriteFailures(logging.Filter):
+    """Keeps the first of the SDK's 'error logging message' warnings and drops the rest.
+
+    The foxglove SDK reports a failed write once per message through Python's
+    logging (thousands of lines a second on a full disk); the run's log says it
+    once, at its next flush.
+    """
+
+    def __init__(self):
+        super().__init__()
+        self.first: str | None = None
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        message = record.getMessage()
+        if not message.startswith("error logging message"):
+            return True
+        if self.first is None:
+            self.first = message.removeprefix("error logging message: ")
+        return False
+
+
 class RunLog:
     """An open run log: the MCAP writer and the sink that batches the blocks' rows.
 
@@ -254,33 +280,98 @@ class RunLog:
     it writes the metadata on entry, :meth:`Flush` writes the pending rows and
     flushes the file (``simulate`` calls it every 0.5 s of simulated time), and
     on exit, whatever ended the run, the pending rows are written and the file
-    is closed.
+    is closed. A write that fails raises :class:`LogWriteError` at the next
+    flush, in one line: the file keeps what was written before it (recover it
+    with ``sm-drake repair``), or is removed when nothing reached it.
     """
 
     def __init__(
         self, path, context, sink: McapLogger, constraint_names, scenario_yaml: str, *, overwrite=False
     ):
+        self.path = Path(path)
         self.context, self.sink = context, sink
-        self.writer = OpenMcapLog(path, context, overwrite=overwrite)
+        self._failures = _WriteFailures()
+        self._sdk_log = logging.getLogger("foxglove.log_sink_set")
+        self._sdk_log.addFilter(self._failures)
+        self._failed = False
+        try:
+            self.writer = OpenMcapLog(path, context, overwrite=overwrite)
+        except BaseException:
+            self._sdk_log.removeFilter(self._failures)
+            raise
         try:
             WriteRunMetadata(self.writer, constraint_names, scenario_yaml)
-        except BaseException:
-            self.writer.close()
+        except BaseException as error:
+            self._failed = True
+            try:
+                self.writer.close()
+            except RuntimeError:
+                pass  # the write that failed is the one to report
+            finally:
+                self._sdk_log.removeFilter(self._failures)
+                self._Forget()
+            if isinstance(error, RuntimeError):
+                self._Fail(str(error))
             raise
 
     def Flush(self) -> None:
         self.sink.WritePending()
-        self.writer.flush()
+        try:
+            self.writer.flush()
+        except RuntimeError as error:
+            self._Fail(str(error))
+        if self._failures.first is not None:
+            self._Fail(self._failures.first)
+
+    def _Fail(self, reason: str) -> None:
+        self._failed = True
+        if "StorageFull" in reason or "No space left" in reason or "I/O error" in reason:
+            reason = f"{reason.split(': ')[-1]}; is the device full?"
+        raise LogWriteError(
+            f"the log {self.path} could not be written ({reason}): what reached it is recoverable with "
+            f"sm-drake repair {self.path} (a file with nothing to recover is removed)"
+        )
 
     def __enter__(self) -> RunLog:
         return self
 
     def __exit__(self, *exc) -> bool:
+        closing = None  # a failure found only now, while the run itself ended well
         try:
-            self.sink.WritePending()
-        finally:  # closed even if the last rows cannot be written
-            self.writer.close()
+            try:
+                if not self._failed:
+                    self.sink.WritePending()
+            finally:  # closed even if the last rows cannot be written
+                self.writer.close()
+        except RuntimeError as error:
+            closing = str(error)
+        finally:
+            self._sdk_log.removeFilter(self._failures)
+        if not self._failed and (closing or self._failures.first):
+            self._failed = True
+            if exc[0] is None:
+                try:
+                    self._Fail(self._failures.first or closing)
+                finally:
+                    self._Forget()
+        self._Forget()
         return False
+
+    def _Forget(self) -> None:
+        if self._failed and not _HoldsAMessage(self.path):
+            self.path.unlink(missing_ok=True)  # nothing to recover: no file left to block a rerun
+
+
+def _HoldsAMessage(path: Path) -> bool:
+    """Whether the (possibly torn) MCAP file holds at least one whole message record."""
+    try:
+        with open(path, "rb") as f:
+            for record in StreamReader(f, validate_crcs=True).records:
+                if isinstance(record, Message):
+                    return True
+    except Exception:  # a torn record, a bad CRC, no file: no further message
+        return False
+    return False
 
 
 def WriteRunMetadata(writer, constraint_names: dict[str, tuple[str, ...]], scenario_yaml: str) -> None:

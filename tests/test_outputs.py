@@ -141,3 +141,43 @@ def test_a_standard_output_that_cannot_be_written_is_not_bad_input(tmp_path):
     closed.stdout.close()  # the reader goes away before the first line
     _, errors = closed.communicate(timeout=120)
     assert closed.returncode == 74 and b"(Broken pipe)" in errors and b"Traceback" not in errors
+
+
+def _run_with_file_size_limit(limit: int, *args: str) -> subprocess.CompletedProcess:
+    """sm-drake with RLIMIT_FSIZE: a write past ``limit`` bytes fails (EFBIG), as on a full disk."""
+    import resource
+    import signal
+
+    def limit_files():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # fail the write instead of killing the process
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    return subprocess.run(
+        [sys.executable, "-m", "sm_drake", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        preexec_fn=limit_files,
+    )
+
+
+def test_a_log_that_cannot_be_written_is_one_line_and_keeps_what_reached_it(tmp_path):
+    """Issue 14, item 2: a full disk printed thousands of lines and two tracebacks, and exited 1."""
+    log = tmp_path / "full.mcap"
+    result = _run_with_file_size_limit(
+        300_000, "run", "--out", str(log), "--set", "simulation.duration_max=1"
+    )
+    assert result.returncode == 74, result.stderr
+    errors = [line for line in result.stderr.splitlines() if not line.startswith("  t =")]
+    assert len(errors) == 1 and errors[0].startswith(f"sm-drake: the log {log} could not be written ("), (
+        errors
+    )
+    assert "Traceback" not in result.stderr
+    repaired = tmp_path / "repaired.mcap"
+    recovered = _cli("repair", str(log), "--out", str(repaired))
+    assert recovered.returncode == 0 and "recovered" in recovered.stdout and repaired.exists()
+    # Full from the first byte: nothing to recover, so no file is left to block the next run.
+    empty = tmp_path / "empty.mcap"
+    result = _run_with_file_size_limit(100, "run", "--out", str(empty), *SHORT)
+    assert result.returncode == 74 and "could not be written" in result.stderr
+    assert not empty.exists()
