@@ -361,6 +361,12 @@ def AddPlantAndJointController(builder: DiagramBuilder, scenario: Scenario):
     plant.set_name("plant")
     robot = AddModel(plant, scenario.robot.model)
     plant.Finalize()
+    actuated, nv = plant.num_actuated_dofs(robot), plant.num_velocities(robot)
+    if actuated != nv:  # the joint controller drives every joint of the robot
+        raise ScenarioError(
+            f"robot.model {scenario.robot.model}: {actuated} actuated joints of {nv}; the joint "
+            "controller drives every joint: give each one an actuator (a <transmission> in URDF)"
+        )
     control_plant, control_robot = MakePlant(scenario.robot.model)
     joints = builder.AddNamedSystem(
         "joint_controller",

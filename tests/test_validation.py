@@ -138,3 +138,22 @@ def test_yaml_syntax_and_size_errors_are_one_line_and_exit_2(tmp_path, args, mes
     assert result.returncode == 2, result.stderr
     assert result.stderr.count("\n") == 1 and message in result.stderr
     assert not log.exists()
+
+
+def test_a_model_without_actuators_is_refused_in_one_line(tmp_path):
+    """Issue 14, item 4: a URDF without transmissions was a Drake traceback."""
+    from sm_drake.models import models_dir
+
+    urdf = (models_dir() / "puma560" / "puma560.urdf").read_text()
+    bare = re.sub(r"<transmission.*?</transmission>", "", urdf, flags=re.DOTALL)
+    assert bare.count("<transmission") == 0 < urdf.count("<transmission")
+    path = tmp_path / "puma560_bare.urdf"
+    path.write_text(bare)
+    result = subprocess.run(
+        [sys.executable, "-m", "sm_drake", "run", "--no-log", "--set", f"robot.model={path}"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
+    assert "0 actuated joints of 6" in result.stderr and "<transmission>" in result.stderr
