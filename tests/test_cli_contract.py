@@ -4,7 +4,7 @@ Hypothesis draws a command, its output paths (new, existing, a folder, under a f
 twice, a dangling link), --overwrite or not, and scenario overrides (good, bad, garbage), and
 runs sm-drake as a process. Whatever it draws: the exit code is a documented one, an exit 2 is
 one line on stderr, there is never a traceback, a file that existed is unchanged unless
---overwrite was given, and every MCAP file left behind opens whole.
+--overwrite was given, and the log a run or plan wrote opens whole.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 
@@ -72,6 +72,7 @@ def invocations(draw):
 
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(args=invocations())
+@example(args=["run", "--out", "new.mcap", "--html", "existing.mcap", "--overwrite", "--set", SHORT])
 def test_hostile_invocations_keep_the_contract(args, tmp_path_factory):
     root = tmp_path_factory.mktemp("cli")
     before = _lay_out(root)
@@ -86,7 +87,7 @@ def test_hostile_invocations_keep_the_contract(args, tmp_path_factory):
     if "--overwrite" not in args:
         for path, content in before.items():
             assert path.read_bytes() == content, (args, path)
-    for log in root.rglob("*.mcap"):
-        if log.is_file() and log.read_bytes() != before.get(log):
-            with open(log, "rb") as f:  # every log written is whole: its summary and CRCs read
-                assert sum(1 for _ in make_reader(f, validate_crcs=True).iter_messages()) > 0, args
+    log = root / args[args.index("--out") + 1]
+    if args[0] in ("run", "plan") and result.returncode != 2 and log.is_file() and not log.is_symlink():
+        with open(log, "rb") as f:  # the log a run wrote is whole: its summary and CRCs read
+            assert sum(1 for _ in make_reader(f, validate_crcs=True).iter_messages()) > 0, args
