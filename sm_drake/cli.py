@@ -341,7 +341,9 @@ def _main(args) -> int:
         return EXIT_FAULT
     except (KeyboardInterrupt, _StopRequestedError) as stop:
         word = "terminated" if getattr(stop, "signum", signal.SIGINT) == signal.SIGTERM else "interrupted"
-        print(f"\nsm-drake: {word}; the log was closed and is valid up to here", file=sys.stderr)
+        logging = args.command in ("run", "plan") and not getattr(args, "no_log", False)
+        what = "the log was closed and is valid up to here" if logging else "nothing was left half-written"
+        print(f"\nsm-drake: {word}; {what}", file=sys.stderr)
         return 143 if word == "terminated" else 130
     return 0
 

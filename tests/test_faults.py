@@ -84,6 +84,21 @@ def test_sigterm_and_ctrl_c_close_the_log(tmp_path, sig, code, word):
     assert _summary(log).statistics.message_end_time / 1e9 >= t_stopped  # valid, footer and all
 
 
+def test_ctrl_c_without_a_log_does_not_speak_of_one(tmp_path):
+    """Issue 14, item 4: 'the log was closed' was said when there was no log."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "sm_drake", "run", "--no-log"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    _wait_for(process, 20)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130 and "Traceback" not in err
+    assert err.splitlines()[-1] == "sm-drake: interrupted; nothing was left half-written"
+
+
 def test_an_exception_during_the_run_closes_the_log(tmp_path):
     log = tmp_path / "failed.mcap"
 
