@@ -584,7 +584,8 @@ def _run_scheme(args, scenario, plan, log_path: Path | None, html: Path | None) 
             progress.close()
     if html is not None:
         _WritePage(html, meshcat)
-    print(summarize(result).format("sm-drake run" if plan is None else "sm-drake run --plan (hybrid)"))
+    summary = summarize(result)
+    print(summary.format("sm-drake run" if plan is None else "sm-drake run --plan (hybrid)"))
     if comparison is not None:
         print(comparison.format())
     if log_path is not None:
@@ -596,7 +597,7 @@ def _run_scheme(args, scenario, plan, log_path: Path | None, html: Path | None) 
         input(f"  meshcat replay at {meshcat.web_url()}; press Enter to quit ")
     if not result.completed:
         return EXIT_INCOMPLETE
-    outside = [check.format() for check in CheckRun(result) if not check.passed]
+    outside = [check.format() for check in CheckRun(result, summary) if not check.passed]
     if outside:  # completed is not success when a limit was broken beyond its band
         print(f"sm-drake: the task completed outside its limits: {'; '.join(outside)}", file=sys.stderr)
         return EXIT_OUTSIDE_LIMITS

@@ -121,6 +121,13 @@ def SwitchingDirection(k: np.ndarray, amplitude: float, zero: np.ndarray) -> tup
     return (-amplitude / k_norm) * k, amplitude / k_norm
 
 
+def CheckBoundFactor(factor, where: str) -> float:
+    """``amplitude_bound_factor`` as a float: 0 (the fixed amplitude) or >= 1; ValueError otherwise."""
+    if not (factor == 0 or factor >= 1):
+        raise ValueError(f"{where}: amplitude_bound_factor must be 0 or >= 1, got {factor}")
+    return float(factor)
+
+
 def FollowBound(u: np.ndarray, u_plus: float, bound: float, factor: float) -> tuple[np.ndarray, float]:
     """Section 6's guideline for the amplitude: u+ = factor x its lower bound, at most the fixed one.
 

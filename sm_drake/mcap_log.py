@@ -325,7 +325,9 @@ class RunLog:
 
     def _Fail(self, reason: str) -> None:
         self._failed = True
-        if "StorageFull" in reason or "No space left" in reason or "I/O error" in reason:
+        if "StorageFull" in reason or "No space left" in reason:
+            reason = "no space left on the device"
+        elif "I/O error" in reason:  # the SDK's words for a failed write: most often a full disk
             reason = f"{reason.split(': ')[-1]}; is the device full?"
         raise LogWriteError(
             f"the log {self.path} could not be written ({reason}): what reached it is recoverable with "

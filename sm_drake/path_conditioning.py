@@ -39,6 +39,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from sm_drake.constraints import (
+    CheckBoundFactor,
     EvaluateAll,
     FollowBound,
     SlidingBound,
@@ -81,11 +82,7 @@ class PathConditioning(TickSystem):
         self.K = np.concatenate([c.K for c in self.constraints]) if self.constraints else np.zeros(0)
         self.alpha = float(alpha)
         self.amplitude = float(amplitude)
-        if not (amplitude_bound_factor == 0 or amplitude_bound_factor >= 1):
-            raise ValueError(
-                f"PathConditioning: amplitude_bound_factor must be 0 or >= 1, got {amplitude_bound_factor}"
-            )
-        self.amplitude_bound_factor = float(amplitude_bound_factor)
+        self.amplitude_bound_factor = CheckBoundFactor(amplitude_bound_factor, "PathConditioning")
         self.period = float(period)
         self._Ad, self._Bd = butterworth2_matrices(alpha, period)
         # The same filter on [f; f_dot] of all three axes at once: one 6 x 6 and one 6 x 3 product.

@@ -52,7 +52,7 @@ from sm_drake.plan_player import PlanPlayer
 from sm_drake.scenario import DumpScenario, ParseScenario, Scenario, ScenarioError, ValidateScenario
 from sm_drake.sensor_hold import ticks_per_sample
 from sm_drake.simulate import FLUSH_INTERVAL_S, RunDiagram, SimulationResult, simulate
-from sm_drake.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE, summarize
+from sm_drake.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE, RunSummary, summarize
 
 PLAN_FORMAT = "sm-drake plan 1"
 PLAN_TOPIC = "/plan"
@@ -134,15 +134,15 @@ class Plan:
         return "\n".join(lines)
 
 
-def CheckRun(result: SimulationResult) -> list[PlanCheck]:
-    """The checks of Section 6's planning stage on an (offline) run.
+def CheckRun(result: SimulationResult, summary: RunSummary | None = None) -> list[PlanCheck]:
+    """The checks of Section 6's planning stage on a run (``summary``: its summary, if made already).
 
     Task completed; the workspace (PCA) and configuration (RRS) constraints
     held within :data:`CONSTRAINT_TOLERANCE`; the tcp and joint speeds within
     their limits + :data:`SPEED_TOLERANCE` after the transient. A trap stops
     the run before any check (:class:`~sm_drake.simulate.TrappedError`).
     """
-    summary = summarize(result)
+    summary = summary or summarize(result)
     checks = [
         PlanCheck(
             "task completed",

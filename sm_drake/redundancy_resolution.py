@@ -54,6 +54,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from sm_drake.constraints import (
+    CheckBoundFactor,
     ConfigurationConstraint,
     EvaluateAll,
     FollowBound,
@@ -128,12 +129,7 @@ class RedundancyResolution(TickSystem):
         self.K = np.concatenate([c.K for c in self.constraints]) if self.constraints else np.zeros(0)
         self.alpha = float(alpha)
         self.amplitude = float(amplitude)
-        if not (amplitude_bound_factor == 0 or amplitude_bound_factor >= 1):
-            raise ValueError(
-                "RedundancyResolution: amplitude_bound_factor must be 0 or >= 1, "
-                f"got {amplitude_bound_factor}"
-            )
-        self.amplitude_bound_factor = float(amplitude_bound_factor)
+        self.amplitude_bound_factor = CheckBoundFactor(amplitude_bound_factor, "RedundancyResolution")
         self._a = first_order_factor(alpha, period)
         n = kinematics.n
         self._zero = np.zeros(n)

@@ -410,6 +410,9 @@ class _Checker:
         what = "non-zero " if nonzero else ""
         self.require(path, value, ok, f"a {what}list of {size_text}finite numbers ({unit})")
 
+    def name(self, path: str, value) -> None:
+        self.require(path, value, bool(_NAME.fullmatch(str(value))), _NAME_EXPECTED)
+
     def bound_factor(self, path: str, value) -> None:
         ok = _finite(value) and (float(value) == 0 or float(value) >= 1)
         self.require(path, value, ok, "0 (the fixed amplitude) or a factor >= 1 on the lower bound")
@@ -432,7 +435,7 @@ def ValidateScenario(scenario: Scenario) -> None:
         ScenarioError: one line naming the field, its value and what was expected.
     """
     c = _Checker()
-    c.require("name", scenario.name, bool(_NAME.fullmatch(str(scenario.name))), _NAME_EXPECTED)
+    c.name("name", scenario.name)
     sim = scenario.simulation
     c.positive("simulation.algorithm_period", sim.algorithm_period, "s")
     T = float(sim.algorithm_period)
@@ -527,7 +530,7 @@ def ValidateScenario(scenario: Scenario) -> None:
             c.require(f"{where}.y_a", k.y_a, k.y_a > k.y_b, f"> y_b = {k.y_b} (the planes ordered)")
             c.require(f"{where}.z_c", k.z_c, k.z_c > k.z_d, f"> z_d = {k.z_d} (the planes ordered)")
         else:
-            c.require(f"{where}.name", k.name, bool(_NAME.fullmatch(str(k.name))), _NAME_EXPECTED)
+            c.name(f"{where}.name", k.name)
             c.vector(f"{where}.normal", k.normal, 3, "1", nonzero=True)
             c.number(f"{where}.offset", k.offset, "m")
 
@@ -553,7 +556,7 @@ def ValidateScenario(scenario: Scenario) -> None:
         where = f"redundancy_resolution.constraints[{i}]"
         c.positive(f"{where}.K", k.K, "s")
         if isinstance(k, PointPlane):
-            c.require(f"{where}.name", k.name, bool(_NAME.fullmatch(str(k.name))), _NAME_EXPECTED)
+            c.name(f"{where}.name", k.name)
         if isinstance(k, Walls | PointPlane):
             c.require(
                 f"{where}.points",
