@@ -762,6 +762,7 @@ def ReplayOpenLoop(
             end=end,
             value=lambda c: c.get_time(),
             on_chunk=report,
+            tick=plan.period,
         )
 
     if log_path is None:

@@ -182,13 +182,17 @@ def RunToLambdaEnd(diagram, loop, scenario: Scenario, on_chunk=None, diagnose=No
 
 
 def RunDiagram(
-    diagram, state_port, scenario: Scenario, *, set_state, end, value, on_chunk=None, diagnose=None
+    diagram, state_port, scenario: Scenario, *, set_state, end, value, on_chunk=None, diagnose=None, tick=None
 ):
     """Simulates ``diagram`` to ``end`` s, or until a system's event ends it (the path source's).
 
     ``set_state(root_context)`` sets the initial state; ``state_port`` is the
     robot's state, watched every step. ``on_chunk(t, value(context), context)``
     is called every 0.1 s of simulated time (it may raise to stop the run).
+    The 0.1 s steps end at whole ticks of ``tick`` (default: the scenario's
+    algorithm period), at times equal to the diagram's own event times, so
+    that they add no integration step: the run is bit for bit the one
+    ``Simulator(diagram).AdvanceTo(end)`` makes.
     Returns (the simulator's root context, wall time in s).
 
     Raises:
@@ -213,12 +217,15 @@ def RunDiagram(
         return did_nothing
 
     simulator.set_monitor(monitor)
+    tick = scenario.simulation.algorithm_period if tick is None else tick
+    ticks_per_step = max(1, round(PROGRESS_INTERVAL_S / tick))
     start = time.perf_counter()
     simulator.Initialize()
-    where = None
+    where, step = None, 0
     while context.get_time() < end:
-        try:
-            status = simulator.AdvanceTo(min(end, context.get_time() + PROGRESS_INTERVAL_S))
+        step += 1
+        try:  # n * tick is how Drake computes a periodic event's time (offset 0): the same float
+            status = simulator.AdvanceTo(min(end, step * ticks_per_step * tick))
         except RuntimeError as error:
             # Drake refuses non-finite inputs (NaN torques, say): a fault upstream if a block's
             # signals say so (or, with no diagnosis at hand, if Drake's message does).
