@@ -6,13 +6,13 @@ redundancy resolution algorithms of L. Gracia, F. Garelli and A. Sala,
 Robotics and Computer-Integrated Manufacturing 29 (2013), as Drake systems.
 """
 
-from sm_drake.kinematics import (
+from sm_drake.robot.kinematics import (
     RobotKinematics,
     null_space_basis,
     null_space_projector,
     right_pseudo_inverse,
 )
-from sm_drake.models import (
+from sm_drake.robot.models import (
     PUMA560_URL,
     AddModel,
     ConfigureParser,

@@ -18,7 +18,10 @@ from pathlib import Path
 import numpy as np
 
 from sm_drake import __version__
-from sm_drake.mcap_log import (
+from sm_drake.apps.montecarlo import ClusterError
+from sm_drake.apps.plan import PlanError
+from sm_drake.apps.simulate import NonFiniteError, TrappedError
+from sm_drake.log.mcap_log import (
     CheckOutputs,
     LockOutputs,
     LogExistsError,
@@ -28,7 +31,7 @@ from sm_drake.mcap_log import (
     RepairError,
     RepairMcapLog,
 )
-from sm_drake.models import (
+from sm_drake.robot.models import (
     PUMA560_POSES_URL,
     PUMA560_TCP_FRAME,
     PUMA560_URL,
@@ -36,8 +39,6 @@ from sm_drake.models import (
     MakePlant,
     ModelError,
 )
-from sm_drake.montecarlo import ClusterError
-from sm_drake.plan import PlanError
 from sm_drake.scenario import (
     DEFAULT_SCENARIO,
     DumpScenario,
@@ -46,7 +47,6 @@ from sm_drake.scenario import (
     apply_override,
     available_scenarios,
 )
-from sm_drake.simulate import NonFiniteError, TrappedError
 
 EXIT_USAGE = 2  # bad input: nothing was run
 EXIT_INCOMPLETE = 1  # the run ended before lambda reached its end
@@ -390,7 +390,7 @@ class _StopOnSignal:
 
 
 def _montecarlo(args) -> int:
-    from sm_drake.montecarlo import CheckStudy, RunStudy
+    from sm_drake.apps.montecarlo import CheckStudy, RunStudy
     from sm_drake.scenario import ValidateScenario
 
     CheckStudy(args.runs, args.seed, args.scheduler, args.workers)
@@ -409,7 +409,7 @@ def _montecarlo(args) -> int:
 
 
 def _bench(args) -> int:
-    from sm_drake.bench import Markdown, RunBenchmarks, WriteReport
+    from sm_drake.apps.bench import Markdown, RunBenchmarks, WriteReport
 
     print("sm-drake bench: measuring (about 2 minutes; --quick about 10 s)...", file=sys.stderr)
     report = RunBenchmarks(quick=args.quick)
@@ -420,7 +420,7 @@ def _bench(args) -> int:
 
 
 def _figures(args) -> int:
-    from sm_drake.figures import DrawFigures
+    from sm_drake.apps.figures import DrawFigures
 
     log = Path(args.log)
     out = Path(args.out) if args.out else log.with_name(log.stem + "_figures")
@@ -460,8 +460,8 @@ def _plan(args) -> int:
 
 
 def _make_plan(args, scenario, out: Path) -> int:
-    from sm_drake.plan import MakePlan, PartialPath, RemedyHint
-    from sm_drake.summary import summarize
+    from sm_drake.apps.plan import MakePlan, PartialPath, RemedyHint
+    from sm_drake.apps.summary import summarize
 
     progress = _Progress(scenario.path.lambda_start, scenario.path.lambda_end)
     with _StopOnSignal() as stop:
@@ -494,7 +494,7 @@ def _make_plan(args, scenario, out: Path) -> int:
 
 def _open_loop(args, scenario, plan, log_path) -> int:
     """run --plan FILE --open-loop: the plan's qdot_d to the joint controller, no scheme."""
-    from sm_drake.plan import ReplayOpenLoop
+    from sm_drake.apps.plan import ReplayOpenLoop
 
     progress = None
     with _StopOnSignal() as stop:
@@ -521,7 +521,7 @@ def _open_loop(args, scenario, plan, log_path) -> int:
 
 
 def _run(args) -> int:
-    from sm_drake.plan import LoadPlan
+    from sm_drake.apps.plan import LoadPlan
 
     plan = LoadPlan(args.plan) if args.plan else None
     if plan is not None and args.scenario is None:  # the plan's own scenario, --set on top
@@ -551,9 +551,9 @@ def _run(args) -> int:
 
 def _run_scheme(args, scenario, plan, log_path: Path | None, html: Path | None) -> int:
     """run, online or hybrid: the scheme on the plant, its summary and exit code."""
-    from sm_drake.plan import CheckRun, ExecuteHybrid
-    from sm_drake.simulate import simulate
-    from sm_drake.summary import summarize
+    from sm_drake.apps.plan import CheckRun, ExecuteHybrid
+    from sm_drake.apps.simulate import simulate
+    from sm_drake.apps.summary import summarize
 
     meshcat = None
     if args.meshcat or html is not None:
@@ -647,7 +647,7 @@ class _Progress:
 
 def model_summary(source: str, poses_source: str | None = None) -> str:
     """A human-readable summary of the robot model in ``source``."""
-    from sm_drake.kinematics import RobotKinematics
+    from sm_drake.robot.kinematics import RobotKinematics
 
     plant, instance = MakePlant(source)
     lines = [f"model {plant.GetModelInstanceName(instance)!r} from {source}"]

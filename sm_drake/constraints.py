@@ -18,7 +18,7 @@ SAA, eqs. (10)-(13)    ``sigma(p_dot_d, qdot_d)`` (h,)  :class:`WorkspaceSpeed`,
 =====================  ===============================  =====================
 
 An RRS constraint reads the robot through a
-:class:`~sm_drake.kinematics.RobotKinematics` already set to the sampled
+:class:`~sm_drake.robot.kinematics.RobotKinematics` already set to the sampled
 state (q, qdot); its results are cached there, so two families on the same
 points share one Drake call. To add a new kind (a sphere around an obstacle,
 a cylinder), write a class with the same attributes and methods; the
@@ -36,7 +36,7 @@ from typing import Protocol
 
 import numpy as np
 
-from sm_drake.kinematics import RobotKinematics
+from sm_drake.robot.kinematics import RobotKinematics
 
 
 class WorkspaceConstraint(Protocol):

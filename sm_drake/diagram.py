@@ -8,9 +8,9 @@ whole thing, recording every block's ``signals`` port and the robot's state
 every tick: in Drake's ``VectorLogSink``s, or, with a log, in the MCAP sinks
 (signals, /tf, /scene) instead; and optionally Meshcat. ``AddRobotLoop`` is the part every
 controller shares (plant, path source, sensors, joint controller); the QP
-baselines of ``sm_drake.baselines`` use it too. With ``offline=True`` the
+baselines of ``sm_drake.apps.baselines`` use it too. With ``offline=True`` the
 plant and the joint controller give way to Section 6's integrator robot
-(``sm_drake.kinematic_robot``): the offline execution that makes a plan.
+(``sm_drake.blocks.kinematic_robot``): the offline execution that makes a plan.
 
 Data flow of one tick (all blocks at T = 0.5 ms unless noted)::
 
@@ -36,6 +36,15 @@ from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer, LogVectorOutput, VectorLogSink
 
+from sm_drake.blocks.joint_controller import JointController
+from sm_drake.blocks.kinematic_controller import KinematicController
+from sm_drake.blocks.kinematic_robot import KinematicRobot
+from sm_drake.blocks.path_conditioning import PathConditioning
+from sm_drake.blocks.path_source import FlowerPath, PathSource
+from sm_drake.blocks.redundancy_resolution import RedundancyResolution
+from sm_drake.blocks.sensor_hold import SensorHold
+from sm_drake.blocks.speed_auto_regulation import SpeedAutoRegulation
+from sm_drake.blocks.spray_gun import SprayGun
 from sm_drake.constraints import (
     JointLimits,
     JointSpeed,
@@ -44,22 +53,16 @@ from sm_drake.constraints import (
     WorkspacePlanes,
     WorkspaceSpeed,
 )
-from sm_drake.foxglove_scene import (
+from sm_drake.log.foxglove_scene import (
     PLANE_SIDE_M,
     ConstraintPlaneEntities,
     PlaneTransform,
     SceneLogger,
     path_points,
 )
-from sm_drake.joint_controller import JointController
-from sm_drake.kinematic_controller import KinematicController
-from sm_drake.kinematic_robot import KinematicRobot
-from sm_drake.kinematics import FindFrame, RobotKinematics
-from sm_drake.mcap_log import McapLogger, robot_layout
-from sm_drake.models import AddModel, MakePlant, ModelError
-from sm_drake.path_conditioning import PathConditioning
-from sm_drake.path_source import FlowerPath, PathSource
-from sm_drake.redundancy_resolution import RedundancyResolution
+from sm_drake.log.mcap_log import McapLogger, robot_layout
+from sm_drake.robot.kinematics import FindFrame, RobotKinematics
+from sm_drake.robot.models import AddModel, MakePlant, ModelError
 from sm_drake.scenario import (
     Canvas,
     JointRange,
@@ -71,9 +74,6 @@ from sm_drake.scenario import (
     ToolOrientation,
     Walls,
 )
-from sm_drake.sensor_hold import SensorHold
-from sm_drake.speed_auto_regulation import SpeedAutoRegulation
-from sm_drake.spray_gun import SprayGun
 
 BLOCKS = (
     "path_source",
@@ -580,7 +580,7 @@ def MakeTrackingDiagram(
 
     Every block's ``signals`` port and the robot's state go to Drake's
     in-memory ``VectorLogSink``; with ``mcap_context`` (see
-    :func:`sm_drake.mcap_log.OpenMcapLog`) they go to the MCAP log instead,
+    :func:`sm_drake.log.mcap_log.OpenMcapLog`) they go to the MCAP log instead,
     whose sink keeps the same rows in memory. A
     periodic log at t_k sees the diagram before the discrete updates at t_k:
     exactly the values the Main Loop computes at tick k. With ``meshcat``, the

@@ -19,7 +19,7 @@ from pathlib import Path
 import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
-from sm_drake.models import (
+from sm_drake.robot.models import (
     PUMA560_CHARACTERISTIC_FRAMES,
     PUMA560_TASK_JOINTS,
     PUMA560_TCP_FRAME,

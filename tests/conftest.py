@@ -7,8 +7,8 @@ import os
 import numpy as np
 import pytest
 
-from sm_drake.kinematics import RobotKinematics
-from sm_drake.models import LoadNamedPoses, MakePlant
+from sm_drake.robot.kinematics import RobotKinematics
+from sm_drake.robot.models import LoadNamedPoses, MakePlant
 
 SEED = 20130101
 
@@ -40,8 +40,8 @@ def random_configurations(puma) -> np.ndarray:
 @pytest.fixture(scope="session")
 def default_run():
     """The paper's scenario, run once to the end for all tests that read it."""
+    from sm_drake.apps.simulate import simulate
     from sm_drake.scenario import LoadScenario
-    from sm_drake.simulate import simulate
 
     return simulate(LoadScenario())
 
@@ -49,8 +49,8 @@ def default_run():
 @pytest.fixture(scope="session")
 def short_run():
     """The first 3 s of the paper's scenario: the transient and the first constraints."""
+    from sm_drake.apps.simulate import simulate
     from sm_drake.scenario import LoadScenario
-    from sm_drake.simulate import simulate
 
     return simulate(LoadScenario(overrides=["simulation.duration_max=3.0"]))
 

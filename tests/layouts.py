@@ -12,7 +12,7 @@ TOOLS = Path(__file__).resolve().parents[1] / "tools"
 def CheckLayout(name: str, log) -> int:
     """Asserts every plot path of tools/``name`` names a channel, field and index of ``log``.
 
-    ``log`` is a :class:`sm_drake.figures.Log`. Returns how many paths were checked.
+    ``log`` is a :class:`sm_drake.apps.figures.Log`. Returns how many paths were checked.
     """
     layout = json.loads((TOOLS / name).read_text())
     panels = layout["configById"]

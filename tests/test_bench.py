@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 
-from sm_drake.baselines import SimulateBaseline
+from sm_drake.apps.baselines import SimulateBaseline
 from sm_drake.scenario import LoadScenario
 
 

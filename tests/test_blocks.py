@@ -7,6 +7,14 @@ import math
 import numpy as np
 import pytest
 
+from sm_drake.blocks.filters import butterworth2_matrices, first_order_factor
+from sm_drake.blocks.joint_controller import JointController
+from sm_drake.blocks.kinematic_controller import KinematicController
+from sm_drake.blocks.path_conditioning import PathConditioning
+from sm_drake.blocks.path_source import FlowerPath, PathSource
+from sm_drake.blocks.redundancy_resolution import RedundancyResolution
+from sm_drake.blocks.sensor_hold import SensorHold, ticks_per_sample
+from sm_drake.blocks.speed_auto_regulation import SpeedAutoRegulation
 from sm_drake.constraints import (
     FollowBound,
     JointLimits,
@@ -16,16 +24,8 @@ from sm_drake.constraints import (
     WorkspacePlanes,
     WorkspaceSpeed,
 )
-from sm_drake.filters import butterworth2_matrices, first_order_factor
-from sm_drake.joint_controller import JointController
-from sm_drake.kinematic_controller import KinematicController
-from sm_drake.kinematics import RobotKinematics, right_pseudo_inverse
-from sm_drake.models import MakePlant
-from sm_drake.path_conditioning import PathConditioning
-from sm_drake.path_source import FlowerPath, PathSource
-from sm_drake.redundancy_resolution import RedundancyResolution
-from sm_drake.sensor_hold import SensorHold, ticks_per_sample
-from sm_drake.speed_auto_regulation import SpeedAutoRegulation
+from sm_drake.robot.kinematics import RobotKinematics, right_pseudo_inverse
+from sm_drake.robot.models import MakePlant
 
 T = 0.0005
 ALPHA = 20.0
@@ -262,7 +262,7 @@ def test_kinematic_controller(kinematics, poses):
 
 
 def test_spray_gun_on_off_flow_and_painted_length():
-    from sm_drake.spray_gun import SprayGun
+    from sm_drake.blocks.spray_gun import SprayGun
 
     for proportional, flow in ((False, 1.0), (True, 0.5)):
         gun = SprayGun(error_threshold=0.01, p_dot_max=0.6, proportional_flow=proportional, period=T)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from mcap.reader import make_reader
 
+from sm_drake.apps.simulate import simulate
 from sm_drake.scenario import LoadScenario
-from sm_drake.simulate import simulate
 
 
 def _records(path):

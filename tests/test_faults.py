@@ -12,9 +12,9 @@ from cases import UNREACHABLE
 from mcap.exceptions import RecordLengthLimitExceeded
 from mcap.reader import make_reader
 
-from sm_drake.mcap_log import LogExistsError, RepairError, RepairMcapLog
+from sm_drake.apps.simulate import FLUSH_INTERVAL_S, simulate
+from sm_drake.log.mcap_log import LogExistsError, RepairError, RepairMcapLog
 from sm_drake.scenario import LoadScenario
-from sm_drake.simulate import FLUSH_INTERVAL_S, simulate
 
 PROGRESS = re.compile(r"t =\s*([\d.]+) s.*\(\s*(\d+)%\)")
 
@@ -128,8 +128,8 @@ def test_repair_refuses_what_it_cannot_do(tmp_path):
 
 def test_a_non_finite_value_stops_the_run_and_names_its_origin(tmp_path, monkeypatch):
     """A path that returns NaN from lambda = 0.05 on: the run stops, the log is valid up to it."""
-    from sm_drake.path_source import FlowerPath
-    from sm_drake.simulate import NonFiniteError
+    from sm_drake.apps.simulate import NonFiniteError
+    from sm_drake.blocks.path_source import FlowerPath
 
     evaluate = FlowerPath.evaluate
 
@@ -166,7 +166,7 @@ def test_a_trapped_run_stops_with_a_report_exit_4_and_a_valid_log(tmp_path):
 
 
 def test_trap_detection_can_be_switched_off():
-    from sm_drake.simulate import TrappedError
+    from sm_drake.apps.simulate import TrappedError
 
     scenario = LoadScenario("arm4r_flower", overrides=[*UNREACHABLE, "simulation.duration_max=4.0"])
     with pytest.raises(TrappedError, match="has not moved for 2 s"):
@@ -177,8 +177,8 @@ def test_trap_detection_can_be_switched_off():
 
 
 def test_a_scenario_with_no_constraints_runs_summarises_and_draws(tmp_path):
-    from sm_drake.figures import DrawFigures
-    from sm_drake.summary import summarize
+    from sm_drake.apps.figures import DrawFigures
+    from sm_drake.apps.summary import summarize
 
     log = tmp_path / "free.mcap"
     overrides = ["path_conditioning.constraints=[]", "redundancy_resolution.constraints=[]"]

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from cases import LITERAL
 
-from sm_drake.figures import FIGURES, Claims, DrawFigures, ReadLog
+from sm_drake.apps.figures import FIGURES, Claims, DrawFigures, ReadLog
+from sm_drake.apps.simulate import simulate
 from sm_drake.scenario import LoadScenario
-from sm_drake.simulate import simulate
 
 
 @pytest.fixture(scope="module")

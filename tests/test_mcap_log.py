@@ -10,9 +10,9 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 from pydrake.common.yaml import yaml_load_typed
 
+from sm_drake.apps.simulate import simulate
 from sm_drake.diagram import BLOCKS
 from sm_drake.scenario import LoadScenario, Scenario
-from sm_drake.simulate import simulate
 
 
 @pytest.fixture(scope="module")

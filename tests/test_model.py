@@ -8,7 +8,7 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import DiagramBuilder
 
-from sm_drake.models import PUMA560_URL, AddModel, LoadNamedPoses, MakePlant, ModelError
+from sm_drake.robot.models import PUMA560_URL, AddModel, LoadNamedPoses, MakePlant, ModelError
 
 rtb = pytest.importorskip("roboticstoolbox")
 SE3 = pytest.importorskip("spatialmath").SE3

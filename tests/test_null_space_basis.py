@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from sm_drake.diagram import MakeConfigurationConstraints
-from sm_drake.kinematics import RobotKinematics, null_space_basis, right_pseudo_inverse
+from sm_drake.robot.kinematics import RobotKinematics, null_space_basis, right_pseudo_inverse
 
 A = math.exp(-20.0 * 0.0005)
 AMPLITUDE = 5.0

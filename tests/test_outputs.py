@@ -99,7 +99,7 @@ def test_a_file_another_sm_drake_is_writing_is_refused_even_with_overwrite(tmp_p
     """Issue 14, item 5: two runs told to write one file used to both succeed and leave it corrupt."""
     import fcntl
 
-    from sm_drake.mcap_log import LockOutputs
+    from sm_drake.log.mcap_log import LockOutputs
 
     log = tmp_path / "shared.mcap"
     with LockOutputs(log):  # as a first run holds it
@@ -132,7 +132,7 @@ def test_a_standard_output_that_cannot_be_written_is_not_bad_input(tmp_path):
         "to files is complete"
     )
     assert "Traceback" not in result.stderr
-    from sm_drake.figures import ReadLog
+    from sm_drake.apps.figures import ReadLog
 
     assert len(ReadLog(log).t["/path_source"]) == 401  # the whole 0.2 s, every tick
     closed = subprocess.Popen(

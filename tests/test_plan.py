@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from cases import LITERAL, UNREACHABLE
 
-from sm_drake.plan import (
+from sm_drake.apps.plan import (
     ExecuteHybrid,
     LoadPlan,
     MakePlan,
@@ -17,8 +17,8 @@ from sm_drake.plan import (
     ReplayOpenLoop,
     RequireMatchingScenario,
 )
+from sm_drake.apps.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
 from sm_drake.scenario import LoadScenario, ScenarioError
-from sm_drake.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
 
 SATURATED = ["speed_auto_regulation.saturate_commands=true"]
 # Dynamics off by 10 %: the joint controller's model of every body 10 % heavier than the plant.
@@ -119,7 +119,7 @@ def test_hybrid_execution_on_a_perturbed_plant_completes_with_constraints_held(s
         LoadPlan(log)
     from layouts import CheckLayout
 
-    from sm_drake.figures import ReadLog
+    from sm_drake.apps.figures import ReadLog
 
     assert CheckLayout("foxglove_plan_layout.json", ReadLog(log)) >= 16
 
@@ -169,7 +169,7 @@ def test_damaged_or_foreign_files_are_refused_in_one_line(tmp_path, content, mes
 
 
 def test_an_online_log_is_not_a_plan(tmp_path):
-    from sm_drake.simulate import simulate
+    from sm_drake.apps.simulate import simulate
 
     log = tmp_path / "online.mcap"
     simulate(LoadScenario(overrides=["simulation.duration_max=0.05"]), log_path=log)
@@ -219,7 +219,7 @@ def test_cli_refuses_without_losing_anything(default_plan, literal_plan, tmp_pat
 def test_a_plan_opens_like_a_log_with_its_3d_scene_and_figures(default_plan, tmp_path):
     from mcap.reader import make_reader
 
-    from sm_drake.figures import DrawFigures
+    from sm_drake.apps.figures import DrawFigures
 
     _, result, folder = default_plan
     with open(folder / "plan.mcap", "rb") as f:

@@ -9,6 +9,7 @@ import sys
 import numpy as np
 import pytest
 
+from sm_drake.apps.simulate import simulate
 from sm_drake.scenario import (
     SCENARIOS_DIR,
     DumpScenario,
@@ -17,7 +18,6 @@ from sm_drake.scenario import (
     ScenarioError,
     available_scenarios,
 )
-from sm_drake.simulate import simulate
 
 
 def test_packaged_scenario_is_the_papers_and_the_defaults():

@@ -12,8 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from sm_drake.filters import butterworth2_matrices
-from sm_drake.kinematics import RobotKinematics, right_pseudo_inverse
+from sm_drake.blocks.filters import butterworth2_matrices
+from sm_drake.robot.kinematics import RobotKinematics, right_pseudo_inverse
 
 T = 0.0005
 ALPHA = 20.0

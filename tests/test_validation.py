@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
+from sm_drake.apps.simulate import ScenarioWarning, simulate
 from sm_drake.scenario import LoadScenario, ScenarioError, ValidateScenario
-from sm_drake.simulate import ScenarioWarning, simulate
 
 BAD = [
     ("simulation.algorithm_period=0", "simulation.algorithm_period = 0.0: expected a finite number > 0 (s)"),
@@ -142,7 +142,7 @@ def test_yaml_syntax_and_size_errors_are_one_line_and_exit_2(tmp_path, args, mes
 
 def test_a_model_without_actuators_is_refused_in_one_line(tmp_path):
     """Issue 14, item 4: a URDF without transmissions was a Drake traceback."""
-    from sm_drake.models import models_dir
+    from sm_drake.robot.models import models_dir
 
     urdf = (models_dir() / "puma560" / "puma560.urdf").read_text()
     bare = re.sub(r"<transmission.*?</transmission>", "", urdf, flags=re.DOTALL)

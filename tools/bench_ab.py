@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 ONE_RUN = """
 import sys, time, types, warnings
 warnings.simplefilter("ignore")
-import sm_drake.simulate as simulate
+import sm_drake.apps.simulate as simulate
 from sm_drake.scenario import LoadScenario
 scenario = LoadScenario(overrides=["simulation.duration_max=4.0", "simulation.trap_time=0"])
 offline = sys.argv[1] == "offline"

@@ -18,16 +18,16 @@ import tempfile
 import warnings
 from pathlib import Path
 
-from sm_drake.joint_controller import JointController
-from sm_drake.kinematic_controller import KinematicController
-from sm_drake.path_conditioning import PathConditioning
-from sm_drake.path_source import PathSource
-from sm_drake.redundancy_resolution import RedundancyResolution
+from sm_drake.apps.simulate import simulate
+from sm_drake.blocks.joint_controller import JointController
+from sm_drake.blocks.kinematic_controller import KinematicController
+from sm_drake.blocks.path_conditioning import PathConditioning
+from sm_drake.blocks.path_source import PathSource
+from sm_drake.blocks.redundancy_resolution import RedundancyResolution
+from sm_drake.blocks.sensor_hold import SensorHold
+from sm_drake.blocks.speed_auto_regulation import SpeedAutoRegulation
+from sm_drake.blocks.spray_gun import SprayGun
 from sm_drake.scenario import LoadScenario
-from sm_drake.sensor_hold import SensorHold
-from sm_drake.simulate import simulate
-from sm_drake.speed_auto_regulation import SpeedAutoRegulation
-from sm_drake.spray_gun import SprayGun
 
 BLOCKS = (PathSource, SpeedAutoRegulation, PathConditioning, KinematicController, RedundancyResolution)
 BLOCKS += (SensorHold, SprayGun)

@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from sm_drake.kinematics import (
+from sm_drake.robot.kinematics import (
     RobotKinematics,
     null_space_basis,
     null_space_projector,

@@ -17,8 +17,8 @@ import statistics
 import tempfile
 from pathlib import Path
 
+from sm_drake.apps.simulate import simulate
 from sm_drake.scenario import DEFAULT_SCENARIO, LoadScenario
-from sm_drake.simulate import simulate
 
 
 def main() -> None:

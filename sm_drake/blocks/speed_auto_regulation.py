@@ -28,10 +28,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from sm_drake.blocks.filters import first_order_factor
+from sm_drake.blocks.path_source import ALGORITHM_PERIOD_S
+from sm_drake.blocks.signals import SignalLayout, TickSystem
 from sm_drake.constraints import SpeedConstraint
-from sm_drake.filters import first_order_factor
-from sm_drake.path_source import ALGORITHM_PERIOD_S
-from sm_drake.signals import SignalLayout, TickSystem
 
 
 class SpeedAutoRegulation(TickSystem):

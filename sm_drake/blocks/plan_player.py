@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from sm_drake.joint_controller import ROBOT_PERIOD_S
-from sm_drake.signals import SignalLayout, TickSystem
+from sm_drake.blocks.joint_controller import ROBOT_PERIOD_S
+from sm_drake.blocks.signals import SignalLayout, TickSystem
 
 
 class PlanPlayer(TickSystem):

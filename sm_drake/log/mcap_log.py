@@ -34,7 +34,7 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import Writer
 from pydrake.systems.framework import LeafSystem
 
-from sm_drake.signals import SignalLayout
+from sm_drake.blocks.signals import SignalLayout
 
 BATCH_TICKS = 200  # ticks serialised together (0.1 s at 0.5 ms)
 # zstd without extra threads: on 2 cores, compression threads slow the

@@ -4,7 +4,7 @@ The models live in the ``models/`` directory of the repository, registered as
 the package ``sm_drake`` (``models/package.xml``), so they load by URL::
 
     from pydrake.multibody.plant import MultibodyPlant
-    from sm_drake.models import AddModel, PUMA560_URL
+    from sm_drake.robot.models import AddModel, PUMA560_URL
 
     plant = MultibodyPlant(time_step=0.0)
     puma = AddModel(plant, PUMA560_URL)
@@ -56,11 +56,11 @@ def models_dir() -> Path:
     In a source checkout or an editable install it is ``<repo>/models``; a
     built wheel carries it as ``sm_drake/models``.
     """
-    here = Path(__file__).resolve().parent
-    for candidate in (here / "models", here.parent / "models"):
+    package = Path(__file__).resolve().parent.parent  # sm_drake/
+    for candidate in (package / "models", package.parent / "models"):
         if (candidate / "package.xml").is_file():
             return candidate
-    raise ModelError(f"the sm_drake models directory (with package.xml) is missing next to {here}")
+    raise ModelError(f"the sm_drake models directory (with package.xml) is missing next to {package}")
 
 
 def ConfigureParser(parser: Parser) -> Parser:

@@ -50,7 +50,7 @@ from pydrake.multibody.tree import (
     ModelInstanceIndex,
 )
 
-from sm_drake.models import (
+from sm_drake.robot.models import (
     PUMA560_CHARACTERISTIC_FRAMES,
     PUMA560_TASK_JOINTS,
     PUMA560_TCP_FRAME,

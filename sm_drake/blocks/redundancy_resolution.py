@@ -53,6 +53,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from sm_drake.blocks.filters import first_order_factor
+from sm_drake.blocks.path_source import ALGORITHM_PERIOD_S
+from sm_drake.blocks.signals import SignalLayout, TickSystem
 from sm_drake.constraints import (
     CheckBoundFactor,
     ConfigurationConstraint,
@@ -62,10 +65,7 @@ from sm_drake.constraints import (
     SwitchingDirection,
     min_eigenvalue,
 )
-from sm_drake.filters import first_order_factor
-from sm_drake.kinematics import RobotKinematics, damped_pseudo_inverse_and_projector
-from sm_drake.path_source import ALGORITHM_PERIOD_S
-from sm_drake.signals import SignalLayout, TickSystem
+from sm_drake.robot.kinematics import RobotKinematics, damped_pseudo_inverse_and_projector
 
 
 class RedundancyResolution(TickSystem):

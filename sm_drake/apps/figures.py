@@ -5,7 +5,7 @@ channel and its ``scenario`` metadata (for the limits to draw), and writes
 one PNG per figure and an ``index.html`` that shows them with captions.
 Nothing is recomputed from a model: what is drawn is what the run logged.
 Each figure's caption states the result the paper's text claims for it and
-whether this log shows it, within the tolerances of ``sm_drake.summary``.
+whether this log shows it, within the tolerances of ``sm_drake.apps.summary``.
 """
 
 from __future__ import annotations
@@ -23,8 +23,9 @@ import numpy as np
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
+from sm_drake.apps.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
 from sm_drake.diagram import JointSpeedLimits
-from sm_drake.mcap_log import LogReadError, ReadJsonLog
+from sm_drake.log.mcap_log import LogReadError, ReadJsonLog
 from sm_drake.scenario import (
     Canvas,
     JointRange,
@@ -35,7 +36,6 @@ from sm_drake.scenario import (
     ScenarioError,
     Walls,
 )
-from sm_drake.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
 
 DPI = 110
 

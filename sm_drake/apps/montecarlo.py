@@ -32,7 +32,7 @@ NOISE_QDOT_RAD_S = 2e-3  # of the velocity estimate's noise
 
 def SampleScenarios(base: Scenario, runs: int, seed: int) -> list[Scenario]:
     """``runs`` copies of ``base`` with seeded random perturbations."""
-    from sm_drake.models import MakePlant
+    from sm_drake.robot.models import MakePlant
 
     plant, robot = MakePlant(base.robot.model)
     bodies = len(plant.GetBodyIndices(robot))
@@ -54,7 +54,7 @@ def SampleScenarios(base: Scenario, runs: int, seed: int) -> list[Scenario]:
 
 def RunOne(scenario: Scenario) -> dict:
     """One perturbed run, reduced to what the study reports (runs on a Dask worker)."""
-    from sm_drake.simulate import NonFiniteError, TrappedError, simulate
+    from sm_drake.apps.simulate import NonFiniteError, TrappedError, simulate
 
     p = scenario.perturbation
     row = {

@@ -20,9 +20,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from sm_drake.joint_controller import ROBOT_PERIOD_S
-from sm_drake.path_source import ALGORITHM_PERIOD_S
-from sm_drake.signals import SignalLayout, TickSystem
+from sm_drake.blocks.joint_controller import ROBOT_PERIOD_S
+from sm_drake.blocks.path_source import ALGORITHM_PERIOD_S
+from sm_drake.blocks.signals import SignalLayout, TickSystem
 
 
 def ticks_per_sample(sample_period: float, period: float) -> int:

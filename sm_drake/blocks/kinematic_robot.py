@@ -34,8 +34,8 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 
-from sm_drake.joint_controller import ROBOT_PERIOD_S
-from sm_drake.signals import SignalLayout, TickSystem
+from sm_drake.blocks.joint_controller import ROBOT_PERIOD_S
+from sm_drake.blocks.signals import SignalLayout, TickSystem
 
 
 class KinematicRobot(TickSystem):

@@ -21,7 +21,7 @@ from pydrake.systems.framework import EventStatus
 
 from sm_drake.constraints import SigmaAlong
 from sm_drake.diagram import MakeTrackingDiagram, TrackingHandles
-from sm_drake.mcap_log import CheckLogPath, RunLog
+from sm_drake.log.mcap_log import CheckLogPath, RunLog
 from sm_drake.scenario import DumpScenario, Scenario, ScenarioError, ValidateScenario
 
 
@@ -114,12 +114,12 @@ def simulate(
         log_path: if given, every signal of every tick is also written to
             this MCAP file (docs/log.md); it is closed whatever happens.
         overwrite: replace an existing ``log_path``; otherwise an existing
-            file is an error (:class:`~sm_drake.mcap_log.LogExistsError`)
+            file is an error (:class:`~sm_drake.log.mcap_log.LogExistsError`)
             raised before anything runs.
         meshcat: a ``pydrake.geometry.Meshcat`` to draw the run in (live,
             and recorded for ``meshcat.StaticHtml()`` after the run).
         offline: run against Section 6's integrator robot instead of the
-            plant (``sm_drake.plan`` makes plans this way).
+            plant (``sm_drake.apps.plan`` makes plans this way).
         log_extras: called as ``log_extras(result, mcap_context, writer)``
             after a run that ended normally, before the log is closed, to
             add channels or metadata to it.

@@ -34,6 +34,8 @@ from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
+from sm_drake.apps.simulate import RunToLambdaEnd
+from sm_drake.blocks.signals import SignalLayout, TickSystem
 from sm_drake.constraints import EvaluateAll, SigmaAlong
 from sm_drake.diagram import (
     AddRobotLoop,
@@ -42,10 +44,8 @@ from sm_drake.diagram import (
     MakeKinematics,
     MakeWorkspaceConstraints,
 )
-from sm_drake.kinematics import RobotKinematics
+from sm_drake.robot.kinematics import RobotKinematics
 from sm_drake.scenario import Scenario
-from sm_drake.signals import SignalLayout, TickSystem
-from sm_drake.simulate import RunToLambdaEnd
 
 DAMPING = 1e-4  # eps of the cost: keeps the QP strictly convex near singularities
 

@@ -38,8 +38,12 @@ import orjson
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
+from sm_drake.apps.simulate import FLUSH_INTERVAL_S, RunDiagram, SimulationResult, simulate
+from sm_drake.apps.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE, RunSummary, summarize
+from sm_drake.blocks.plan_player import PlanPlayer
+from sm_drake.blocks.sensor_hold import ticks_per_sample
 from sm_drake.diagram import AddPlantAndJointController, MakeKinematics
-from sm_drake.mcap_log import (
+from sm_drake.log.mcap_log import (
     CheckLogPath,
     LogReadError,
     McapLogger,
@@ -47,12 +51,8 @@ from sm_drake.mcap_log import (
     RunLog,
     robot_layout,
 )
-from sm_drake.models import MakePlant
-from sm_drake.plan_player import PlanPlayer
+from sm_drake.robot.models import MakePlant
 from sm_drake.scenario import DumpScenario, ParseScenario, Scenario, ScenarioError, ValidateScenario
-from sm_drake.sensor_hold import ticks_per_sample
-from sm_drake.simulate import FLUSH_INTERVAL_S, RunDiagram, SimulationResult, simulate
-from sm_drake.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE, RunSummary, summarize
 
 PLAN_FORMAT = "sm-drake plan 1"
 PLAN_TOPIC = "/plan"
@@ -140,7 +140,7 @@ def CheckRun(result: SimulationResult, summary: RunSummary | None = None) -> lis
     Task completed; the workspace (PCA) and configuration (RRS) constraints
     held within :data:`CONSTRAINT_TOLERANCE`; the tcp and joint speeds within
     their limits + :data:`SPEED_TOLERANCE` after the transient. A trap stops
-    the run before any check (:class:`~sm_drake.simulate.TrappedError`).
+    the run before any check (:class:`~sm_drake.apps.simulate.TrappedError`).
     """
     summary = summary or summarize(result)
     checks = [
@@ -242,11 +242,11 @@ def MakePlan(
     """Runs ``scenario`` offline and writes the plan to ``out`` (MCAP) and ``csv_path``.
 
     Neither file is touched if either exists and ``overwrite`` is False
-    (:class:`~sm_drake.mcap_log.LogExistsError`), nor if the run does not end
+    (:class:`~sm_drake.log.mcap_log.LogExistsError`), nor if the run does not end
     normally: the offline run records to ``out`` + ``.partial``, renamed to
     ``out`` once its plan is written. The plan is written whether or not it
     passes its check; a trapped or non-finite run raises as
-    :func:`~sm_drake.simulate.simulate` does and leaves the partial log (valid
+    :func:`~sm_drake.apps.simulate.simulate` does and leaves the partial log (valid
     up to the stop, without ``/plan``) for a look, and any earlier plan as it was.
     """
     out = Path(out)
@@ -314,7 +314,7 @@ def _plan_metadata(plan: Plan, role: str) -> dict[str, str]:
 
 
 PLAN_SCHEMA = {
-    "title": "sm_drake.plan",
+    "title": "sm_drake.apps.plan",
     "description": "Sample k of an offline plan: q_k at t_k, qdot_d_k held over [t_k, t_k + T_R)",
     "type": "object",
     "properties": {

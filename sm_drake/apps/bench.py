@@ -23,14 +23,14 @@ from pathlib import Path
 import numpy as np
 
 from sm_drake import __version__
-from sm_drake.baselines import MakeBaselineDiagram, QpResolvedRate, SimulateBaseline
+from sm_drake.apps.baselines import MakeBaselineDiagram, QpResolvedRate, SimulateBaseline
+from sm_drake.apps.plan import MakePlan
+from sm_drake.apps.simulate import RunToLambdaEnd, SimulationResult, simulate
+from sm_drake.blocks.redundancy_resolution import RedundancyResolution
 from sm_drake.constraints import JointLimits, PointPlanes, ToolCone, WorkspacePlanes
 from sm_drake.diagram import JointSpeedLimits, MakeTrackingDiagram
-from sm_drake.kinematics import RobotKinematics
-from sm_drake.plan import MakePlan
-from sm_drake.redundancy_resolution import RedundancyResolution
+from sm_drake.robot.kinematics import RobotKinematics
 from sm_drake.scenario import LoadScenario, Scenario
-from sm_drake.simulate import RunToLambdaEnd, SimulationResult, simulate
 
 PAPER_US = {"speed_auto_regulation": 0.03, "path_conditioning": 0.6, "redundancy_resolution": 0.95}
 

@@ -1,6 +1,6 @@
 """The 3D scene of a run, for Foxglove's 3D panel: /tf and /scene.
 
-:class:`SceneLogger` is a publishing sink beside :class:`~sm_drake.mcap_log.McapLogger`:
+:class:`SceneLogger` is a publishing sink beside :class:`~sm_drake.log.mcap_log.McapLogger`:
 
 - ``/tf`` (``foxglove.FrameTransforms``), every 10 ms: world to every body of
   the robot, and the body to each named frame (``nozzle``, ``tcp``);

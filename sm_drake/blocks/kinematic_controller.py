@@ -27,8 +27,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from sm_drake.kinematics import RobotKinematics
-from sm_drake.signals import SignalLayout, TickSystem
+from sm_drake.blocks.signals import SignalLayout, TickSystem
+from sm_drake.robot.kinematics import RobotKinematics
 
 
 class KinematicController(TickSystem):

@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import math
 
-from sm_drake.path_source import ALGORITHM_PERIOD_S
-from sm_drake.signals import SignalLayout, TickSystem
+from sm_drake.blocks.path_source import ALGORITHM_PERIOD_S
+from sm_drake.blocks.signals import SignalLayout, TickSystem
 
 
 class SprayGun(TickSystem):

@@ -24,7 +24,7 @@ from __future__ import annotations
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, MultibodyForces, SpatialInertia
 
-from sm_drake.signals import SignalLayout, TickSystem
+from sm_drake.blocks.signals import SignalLayout, TickSystem
 
 ROBOT_PERIOD_S = 0.005  # T_R: joint controllers and sensors, Section 7.3 (i)
 

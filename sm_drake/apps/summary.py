@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sm_drake.apps.simulate import SimulationResult
 from sm_drake.diagram import JointSpeedLimits
-from sm_drake.simulate import SimulationResult
 
 # What "within the limits" means for a run's results (the tests, the plan check, the figures):
 CONSTRAINT_TOLERANCE = 1e-3  # the chattering band: largest sigma accepted, in its unit (m, 1, rad)

@@ -38,6 +38,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from sm_drake.blocks.filters import butterworth2_matrices
+from sm_drake.blocks.path_source import ALGORITHM_PERIOD_S
+from sm_drake.blocks.signals import SignalLayout, TickSystem
 from sm_drake.constraints import (
     CheckBoundFactor,
     EvaluateAll,
@@ -47,9 +50,6 @@ from sm_drake.constraints import (
     WorkspaceConstraint,
     min_eigenvalue,
 )
-from sm_drake.filters import butterworth2_matrices
-from sm_drake.path_source import ALGORITHM_PERIOD_S
-from sm_drake.signals import SignalLayout, TickSystem
 
 
 class PathConditioning(TickSystem):

@@ -31,7 +31,7 @@ from typing import Protocol
 import numpy as np
 from pydrake.systems.framework import EventStatus
 
-from sm_drake.signals import SignalLayout, TickSystem
+from sm_drake.blocks.signals import SignalLayout, TickSystem
 
 ALGORITHM_PERIOD_S = 0.0005  # T_s of all three algorithms, Section 7.3 (viii)
 

@@ -1,0 +1,1 @@
+"""The robot: loading its model (``models``) and its kinematics (``kinematics``)."""
