@@ -224,8 +224,17 @@ class SceneLogger(LeafSystem):
         self._piece = 0
         self._gun_on = False
         self.DeclareInitializationPublishEvent(self._PublishStatic)
-        self.DeclarePeriodicPublishEvent(TF_PERIOD_S, 0.0, self._PublishTf)
-        self.DeclarePeriodicPublishEvent(PATH_PERIOD_S, PATH_PERIOD_S, self._PublishPath)
+        # One event: a second one at 0.1 s would fire at k * 0.1 s, times that are not all the
+        # ticks' own (3 * 0.1 > 600 * 0.0005), and each would add a step to the plant's integration.
+        self._tf_per_path = round(PATH_PERIOD_S / TF_PERIOD_S)
+        self._tf_count = 0
+        self.DeclarePeriodicPublishEvent(TF_PERIOD_S, 0.0, self._Publish)
+
+    def _Publish(self, context):
+        self._PublishTf(context)
+        self._tf_count += 1
+        if self._tf_count % self._tf_per_path == 1 and self._tf_count > 1:
+            self._PublishPath(context)
 
     def _PublishStatic(self, context):
         self._scene.log(SceneUpdate(entities=self._static), log_time=round(context.get_time() * 1e9))
