@@ -54,7 +54,7 @@ class _ResolvedRate(TickSystem):
     """Common ports and bookkeeping of the baselines."""
 
     def __init__(
-        self, kinematics: RobotKinematics, K_p: float, extra_fields: Sequence[tuple[str, int | None]]
+        self, kinematics: RobotKinematics, K_p: float, extra_fields: Sequence[tuple[str, int | None, str]]
     ):
         super().__init__()
         self._kinematics = kinematics
@@ -66,11 +66,17 @@ class _ResolvedRate(TickSystem):
         self._q = self.DeclareVectorInputPort("q", nq)
         self._qdot = self.DeclareVectorInputPort("qdot", nv)
         layout = SignalLayout(
-            [("qdot_d", nv), ("p", 3), ("e_p", 3), ("p_dot_d", 3), ("solve_time", None), *extra_fields]
+            [
+                ("qdot_d", nv, "rad/s"),
+                ("p", 3, "m"),
+                ("e_p", 3, "m"),
+                ("p_dot_d", 3, "m/s"),
+                ("solve_time", None, "s"),
+                *extra_fields,
+            ]
         )
         self._DeclareSignals(layout, self._CalcSignals)
         self._at = layout.slices
-        self._DeclareSignalOutput("qdot_d")
         self._version = None
 
     def _sample(self, q, qdot):
@@ -129,7 +135,11 @@ class QpResolvedRate(_ResolvedRate):
         )
         h_pc = sum(len(c.names) for c in self.workspace_constraints)
         h_rr = sum(len(c.names) for c in self.configuration_constraints)
-        super().__init__(kinematics, K_p, [("sigma_pc", h_pc), ("sigma_rr", h_rr), ("status", None)])
+        super().__init__(
+            kinematics,
+            K_p,
+            [("sigma_pc", h_pc, "m"), ("sigma_rr", h_rr, "m, 1 or rad"), ("status", None, "1")],
+        )
         n = kinematics.n
         self._K_pc = np.concatenate([c.K for c in self.workspace_constraints]) if h_pc else np.zeros(0)
         self._K_rr = np.concatenate([c.K for c in self.configuration_constraints]) if h_rr else np.zeros(0)
@@ -190,7 +200,7 @@ class DiffIkResolvedRate(_ResolvedRate):
     def __init__(
         self, kinematics: RobotKinematics, *, q_lower, q_upper, qdot_max, period: float, K_p: float = 20.0
     ):
-        super().__init__(kinematics, K_p, [("status", None)])
+        super().__init__(kinematics, K_p, [("status", None, "1")])
         n = kinematics.n
         self._parameters = DifferentialInverseKinematicsParameters(n, n)
         self._parameters.set_time_step(period)

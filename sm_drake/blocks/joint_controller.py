@@ -8,15 +8,16 @@ the inverse dynamics of its own model of the robot (rotor inertia and joint
 damping included). tau is held until the next sample (zero-order hold), so
 the plant sees the torque computed at t_k from t_k on: no extra delay.
 
-=================  =======  =====  ========================================
-port               size     units  meaning
-=================  =======  =====  ========================================
-in  ``qdot_d``     nv       rad/s  desired joint velocities (RRS)
-in  ``state``      nq + nv         the robot's state [q; qdot]
-out ``tau``        nv       N m    joint torques, held for T_R
-out ``signals``                    qdot_d, qdd_d, tau, all as sampled at the
-                                   last T_R instant
-=================  =======  =====  ========================================
+===============  =====  ==========  =======================================
+port             size   units       meaning
+===============  =====  ==========  =======================================
+in  ``qdot_d``   nv     rad/s       desired joint velocities
+in  ``state``    nq+nv  rad, rad/s  the robot's state [q; qdot]
+out ``qdot_d``   nv     rad/s       qdot_d at the last sample
+out ``qdd_d``    nv     rad/s^2     K_dj (qdot_d - qdot) at the last sample
+out ``tau``      nv     N m         joint torques, held between samples
+out ``signals``  3 nv               all of the above, in this order
+===============  =====  ==========  =======================================
 """
 
 from __future__ import annotations
@@ -78,9 +79,8 @@ class JointController(TickSystem):
         self._state_in = self.DeclareVectorInputPort("state", nq + nv)
         # State: the sample [qdot_d, qdd_d, tau] of the last T_R instant.
         self._held = self.DeclareDiscreteState(3 * nv)
-        layout = SignalLayout([("qdot_d", nv), ("qdd_d", nv), ("tau", nv)])
+        layout = SignalLayout([("qdot_d", nv, "rad/s"), ("qdd_d", nv, "rad/s^2"), ("tau", nv, "N m")])
         self._DeclareSignals(layout, self._CalcSignals, prerequisites={self.xd_ticket()})
-        self._DeclareSignalOutput("tau")
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._Update)
 
     def _CalcSignals(self, context, s):

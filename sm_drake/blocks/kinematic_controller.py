@@ -8,19 +8,20 @@ reference's rate plus a proportional correction (C_p = K_p, 7.3 iii):
 It keeps no state (C_p = K_p is static), so its output is computed within
 the tick from this tick's p*_ref and the sampled q.
 
-=====================  ====  =====  ===========================================
-port                   size  units  meaning
-=====================  ====  =====  ===========================================
-in  ``p_ref_star``     3     m      modified reference (PCA)
-in  ``p_ref_star_dot`` 3     m/s    its rate (PCA)
-in  ``q``              nq    rad    sampled joint positions
-in  ``qdot``           nv    rad/s  sampled joint velocities
-out ``p_dot_d``        3     m/s    desired workspace velocity
-out ``p_dot_d_sat``    3     m/s    the same, its norm capped at p_dot_max (if given)
-out ``e_p``            3     m      tracking error p*_ref - p
-out ``p_dot``          3     m/s    the tcp's velocity J(q) qdot at the sampled state
-out ``signals``                     p, e_p, p_dot_d, p_dot_d_sat, p_dot
-=====================  ====  =====  ===========================================
+======================  ====  =====  =================================================
+port                    size  units  meaning
+======================  ====  =====  =================================================
+in  ``p_ref_star``      3     m      modified reference (PCA)
+in  ``p_ref_star_dot``  3     m/s    its rate (PCA)
+in  ``q``               nq    rad    sampled joint positions
+in  ``qdot``            nv    rad/s  sampled joint velocities
+out ``p``               3     m      the tcp l(q) at the sampled q
+out ``e_p``             3     m      tracking error p*_ref - p
+out ``p_dot_d``         3     m/s    desired workspace velocity
+out ``p_dot_d_sat``     3     m/s    the same, its norm capped at p_dot_max (if given)
+out ``p_dot``           3     m/s    the tcp's velocity J(q) qdot at the sampled state
+out ``signals``         15           all of the above, in this order
+======================  ====  =====  =================================================
 """
 
 from __future__ import annotations
@@ -51,13 +52,17 @@ class KinematicController(TickSystem):
         self._q = self.DeclareVectorInputPort("q", kinematics.num_positions)
         self._qdot = self.DeclareVectorInputPort("qdot", kinematics.num_velocities)
         self._DeclareSignals(
-            SignalLayout([("p", 3), ("e_p", 3), ("p_dot_d", 3), ("p_dot_d_sat", 3), ("p_dot", 3)]),
+            SignalLayout(
+                [
+                    ("p", 3, "m"),
+                    ("e_p", 3, "m"),
+                    ("p_dot_d", 3, "m/s"),
+                    ("p_dot_d_sat", 3, "m/s"),
+                    ("p_dot", 3, "m/s"),
+                ]
+            ),
             self._CalcSignals,
         )
-        self._DeclareSignalOutput("p_dot")
-        self._DeclareSignalOutput("p_dot_d")
-        self._DeclareSignalOutput("p_dot_d_sat")
-        self._DeclareSignalOutput("e_p")
 
     def _CalcSignals(self, context, s):
         q = self._q.Eval(context)

@@ -16,14 +16,15 @@ online diagram read it unchanged; ``body_poses`` has the layout of
 MultibodyPlant's port of that name (indexed by BodyIndex), from a model of the
 robot that is only drawn, never simulated.
 
-=================  =======  =====  ========================================
-port               size     units  meaning
-=================  =======  =====  ========================================
-in  ``qdot_d``     nv       rad/s  desired joint velocities (RRS)
-out ``state``      nq + nv         [q(t); qdot(t)], as the plant's state port
-out ``body_poses``                 every body's pose in the world, X_WB
-out ``signals``                    qdot_d as sampled at the last T_R instant
-=================  =======  =====  ========================================
+==================  =====  ==========  =========================================
+port                size   units       meaning
+==================  =====  ==========  =========================================
+in  ``qdot_d``      nv     rad/s       the command
+out ``qdot_d``      nv     rad/s       the command held since the last sample
+out ``state``       nq+nv  rad, rad/s  [q; qdot], q integrated exactly
+out ``body_poses``                     every body's pose (abstract), for drawing
+out ``signals``     nv                 qdot_d
+==================  =====  ==========  =========================================
 """
 
 from __future__ import annotations
@@ -71,7 +72,7 @@ class KinematicRobot(TickSystem):
         self._qdot_d = self.DeclareVectorInputPort("qdot_d", nv)
         # State, one vector (one read per evaluation): [q_k, the held qdot_d(t_k), t_k].
         self._x = self.DeclareDiscreteState(np.concatenate([q0, qdot0, [0.0]]))
-        layout = SignalLayout([("qdot_d", nv)])
+        layout = SignalLayout([("qdot_d", nv, "rad/s")])
         self._DeclareSignals(layout, self._CalcSignals, prerequisites={self.xd_ticket()})
         self._state = self.DeclareVectorOutputPort(
             "state", nq + nv, self._CalcState, prerequisites_of_calc={self.time_ticket(), self.xd_ticket()}

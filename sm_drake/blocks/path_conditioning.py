@@ -15,18 +15,24 @@ amplitude of 0.15 it can only mean ``-|u_SMp| k/|k|``, see docs/choices.md).
 The lower bound (22)-(23) on u+_PC is computed every tick beside the u+_PC
 the normalised law implies, u+ = A / |k|.
 
-=====================  ====  =====  =============================================
-port                   size  units  meaning
-=====================  ====  =====  =============================================
-in  ``p_ref``          3     m      original reference (path source)
-in  ``p_ref_dot``      3     m/s    its rate, for bound (22)
-in  ``p_ref_ddot``     3     m/s^2  its acceleration, for bound (22)
-out ``p_ref_star``     3     m      modified reference p*_ref
-out ``p_ref_star_dot`` 3     m/s    its discrete derivative
-out ``signals``                     p_ref_star, p_ref_star_dot, f_pc, f_pc_dot,
-                                    u_pc, sigma [h], phi [h], active [h],
-                                    u_plus, u_plus_bound
-=====================  ====  =====  =============================================
+======================  ====  =====  ==================================================
+port                    size  units  meaning
+======================  ====  =====  ==================================================
+in  ``p_ref``           3     m      original reference (path source)
+in  ``p_ref_dot``       3     m/s    its rate, for bound (22)
+in  ``p_ref_ddot``      3     m/s^2  its acceleration, for bound (22)
+out ``p_ref_star``      3     m      modified reference p*_ref (18)
+out ``p_ref_star_dot``  3     m/s    its discrete derivative
+out ``f_pc``            3     m      the filter output f_PC (19)
+out ``f_pc_dot``        3     m/s    its rate
+out ``u_pc``            3     m      the switching law u_PC (20)-(21)
+out ``sigma``           h     m      per constraint, at p*_{k-1}
+out ``phi``             h     m      per constraint (17)
+out ``active``          h     1      per constraint: phi >= 0
+out ``u_plus``          1     m      u+_PC = A / abs(k)
+out ``u_plus_bound``    1     m      its lower bound (22) (infinite: no transversality)
+out ``signals``                      all of the above, in this order
+======================  ====  =====  ==================================================
 
 sigma and phi are the values this tick's switching law used (at p*_{k-1}).
 """
@@ -100,22 +106,20 @@ class PathConditioning(TickSystem):
         h = len(self.names)
         layout = SignalLayout(
             [
-                ("p_ref_star", 3),
-                ("p_ref_star_dot", 3),
-                ("f_pc", 3),
-                ("f_pc_dot", 3),
-                ("u_pc", 3),
-                ("sigma", h),
-                ("phi", h),
-                ("active", h),
-                ("u_plus", None),
-                ("u_plus_bound", None),
+                ("p_ref_star", 3, "m"),
+                ("p_ref_star_dot", 3, "m/s"),
+                ("f_pc", 3, "m"),
+                ("f_pc_dot", 3, "m/s"),
+                ("u_pc", 3, "m"),
+                ("sigma", h, "m"),
+                ("phi", h, "m"),
+                ("active", h, "1"),
+                ("u_plus", None, "m"),
+                ("u_plus_bound", None, "m"),
             ]
         )
         self._DeclareSignals(layout, self._CalcSignals)
         self._at = layout.slices
-        self._DeclareSignalOutput("p_ref_star")
-        self._DeclareSignalOutput("p_ref_star_dot")
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._Update)
 
     def _CalcSignals(self, context, s):

@@ -11,16 +11,18 @@ lambda_{k-1}) / T, and every tick after it a rate of 0, so p_ref_dot and
 p_ref_ddot say the reference has stopped. A tracking diagram ends the run
 at that tick (``terminate_at_end``).
 
-=================  ====  =====  ================================================
-port               size  units  meaning
-=================  ====  =====  ================================================
-in  ``lambda_dot``  1    1/s    lambda_dot from the SAA (its previous tick)
-out ``lambda``      1    1      lambda_k
-out ``p_ref``       3    m      v(lambda_k), eq. (3)
-out ``p_ref_dot``   3    m/s    v'(lambda) lambda_dot
-out ``p_ref_ddot``  3    m/s^2  v'' lambda_dot^2 + v' lambda_ddot (for bound (22))
-out ``signals``     11          lambda, lambda_dot, lambda_ddot, p_ref, p_ref_dot, p_ref_ddot
-=================  ====  =====  ================================================
+===================  ====  =====  ==================================================
+port                 size  units  meaning
+===================  ====  =====  ==================================================
+in  ``lambda_dot``   1     1/s    lambda_dot from the SAA (its previous tick)
+out ``lambda``       1     1      lambda_k
+out ``lambda_dot``   1     1/s    the rate integrated at this tick
+out ``lambda_ddot``  1     1/s^2  its backward difference
+out ``p_ref``        3     m      v(lambda_k), eq. (3)
+out ``p_ref_dot``    3     m/s    v'(lambda) lambda_dot
+out ``p_ref_ddot``   3     m/s^2  v'' lambda_dot^2 + v' lambda_ddot (for bound (22))
+out ``signals``      12           all of the above, in this order
+===================  ====  =====  ==================================================
 """
 
 from __future__ import annotations
@@ -117,17 +119,15 @@ class PathSource(TickSystem):
         self._state = self.DeclareDiscreteState(np.array([lambda_start, 0.0]))
         layout = SignalLayout(
             [
-                ("lambda", None),
-                ("lambda_dot", None),
-                ("lambda_ddot", None),
-                ("p_ref", 3),
-                ("p_ref_dot", 3),
-                ("p_ref_ddot", 3),
+                ("lambda", None, "1"),
+                ("lambda_dot", None, "1/s"),
+                ("lambda_ddot", None, "1/s^2"),
+                ("p_ref", 3, "m"),
+                ("p_ref_dot", 3, "m/s"),
+                ("p_ref_ddot", 3, "m/s^2"),
             ]
         )
         self._DeclareSignals(layout, self._CalcSignals)
-        for name in ("lambda", "p_ref", "p_ref_dot", "p_ref_ddot"):
-            self._DeclareSignalOutput(name)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._Update)
 
     def _CalcSignals(self, context, s):

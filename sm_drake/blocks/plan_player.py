@@ -9,12 +9,13 @@ comparing floating-point times. (Like every held sample here, the count moves
 on at t_k itself, so between two instants the port already shows the next
 sample; only the instants are read by the joint controller.)
 
-=================  =======  =====  ========================================
-port               size     units  meaning
-=================  =======  =====  ========================================
-out ``qdot_d``     nv       rad/s  the plan's desired joint velocities
-out ``signals``                    qdot_d, q_plan (the plan's q_k)
-=================  =======  =====  ========================================
+===============  =====  =====  =======================================
+port             size   units  meaning
+===============  =====  =====  =======================================
+out ``qdot_d``   nv     rad/s  the plan's qdot_d of the current sample
+out ``q_plan``   nq     rad    the plan's q at that sample
+out ``signals``  nv+nq         qdot_d, q_plan
+===============  =====  =====  =======================================
 """
 
 from __future__ import annotations
@@ -43,9 +44,8 @@ class PlanPlayer(TickSystem):
         self._rows = np.vstack([np.hstack([qdot_d, q]), np.hstack([np.zeros(nv), q[-1]])])
         self.period = float(period)
         self._sample = self.DeclareDiscreteState(1)  # the sample to output now
-        layout = SignalLayout([("qdot_d", nv), ("q_plan", nq)])
+        layout = SignalLayout([("qdot_d", nv, "rad/s"), ("q_plan", nq, "rad")])
         self._DeclareSignals(layout, self._CalcSignals, prerequisites={self.xd_ticket()})
-        self._DeclareSignalOutput("qdot_d")
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._Update)
 
     @property

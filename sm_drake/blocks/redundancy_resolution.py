@@ -28,19 +28,25 @@ in the step); nothing depends on which basis an SVD returns.
 The lower bound (30)-(31) on u+_RR is computed every tick, with J+ where
 (31) prints J^T (docs/choices.md).
 
-=================  ====  =====  ===============================================
-port               size  units  meaning
-=================  ====  =====  ===============================================
-in  ``p_dot_d``    3     m/s    kinematic controller's output
-in  ``q``          nq    rad    sampled joint positions
-in  ``qdot``       nv    rad/s  sampled joint velocities
-out ``qdot_d``     nv    rad/s  desired joint velocities (0 for non-task joints)
-out ``qdot_d_sat`` nv    rad/s  the same, scaled within qdot_max (if given)
-out ``signals``                 qdot_d [nv], sigma [h], phi [h], active [h],
-                                u_rr [n], f_rr [n], u_plus, u_plus_bound,
-                                points [3k] (p_1..p_k at the sampled q, x y z each),
-                                sigma_min (J's smallest singular value, m/rad)
-=================  ====  =====  ===============================================
+====================  ====  ===========  ================================================================
+port                  size  units        meaning
+====================  ====  ===========  ================================================================
+in  ``p_dot_d``       3     m/s          kinematic controller's output
+in  ``q``             nq    rad          sampled joint positions
+in  ``qdot``          nv    rad/s        sampled joint velocities
+out ``qdot_d``        nv    rad/s        desired joint velocities (5) (0 for non-task joints)
+out ``sigma``         h     m, 1 or rad  per constraint (a plane, a joint range, the cone)
+out ``phi``           h     m, 1 or rad  per constraint (25)
+out ``active``        h     1            per constraint: phi >= 0
+out ``u_rr``          n     rad/s        B u_RR (28)-(29) over the task joints
+out ``f_rr``          n     rad/s        g = B f_RR (27) over the task joints
+out ``u_plus``        1     rad/s        u+_RR = A / abs(B^T k) (or following its bound)
+out ``u_plus_bound``  1     rad/s        its lower bound (30) (infinite: no transversality)
+out ``points``        3k    m            p_1..p_k at the sampled q, x y z each
+out ``sigma_min``     1     m/rad        J's smallest singular value
+out ``qdot_d_sat``    nv    rad/s        what the robot is sent: qdot_d scaled within qdot_max (if given)
+out ``signals``                          all of the above, in this order
+====================  ====  ===========  ================================================================
 
 sigma and phi are per constraint; u_rr (= B u_RR) and f_rr (= g) are over the
 n task joints. The state is g and the previous tick's qdot_d (for
@@ -144,23 +150,21 @@ class RedundancyResolution(TickSystem):
         h = len(self.names)
         layout = SignalLayout(
             [
-                ("qdot_d", nv),
-                ("sigma", h),
-                ("phi", h),
-                ("active", h),
-                ("u_rr", n),
-                ("f_rr", n),
-                ("u_plus", None),
-                ("u_plus_bound", None),
-                ("points", 3 * kinematics.k),
-                ("sigma_min", None),
-                ("qdot_d_sat", nv),
+                ("qdot_d", nv, "rad/s"),
+                ("sigma", h, "m, 1 or rad"),  # per constraint: a plane, a joint range, the cone
+                ("phi", h, "m, 1 or rad"),
+                ("active", h, "1"),
+                ("u_rr", n, "rad/s"),
+                ("f_rr", n, "rad/s"),
+                ("u_plus", None, "rad/s"),
+                ("u_plus_bound", None, "rad/s"),
+                ("points", 3 * kinematics.k, "m"),
+                ("sigma_min", None, "m/rad"),
+                ("qdot_d_sat", nv, "rad/s"),
             ]
         )
         self._DeclareSignals(layout, self._CalcSignals)
         self._at = layout.slices
-        self._DeclareSignalOutput("qdot_d")
-        self._DeclareSignalOutput("qdot_d_sat")
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._Update)
         # A memo, not state: J+, N and the constraints are a pure function of
         # the sampled (q, qdot), which the sensors hold for 10 ticks.

@@ -6,14 +6,14 @@ state at this very tick, so the Main Loop's GetSensorReadings() sees fresh
 readings with no extra delay. Sampling is decided by an integer tick count,
 not by comparing floating-point times.
 
-=================  =======  =====  ========================================
-port               size     units  meaning
-=================  =======  =====  ========================================
-in  ``state``      nq + nv         the robot's state [q; qdot] (the plant)
-out ``q``          nq       rad    sampled joint positions
-out ``qdot``       nv       rad/s  sampled joint velocities
-out ``signals``                    q, qdot
-=================  =======  =====  ========================================
+===============  =====  ==========  ================================
+port             size   units       meaning
+===============  =====  ==========  ================================
+in  ``state``    nq+nv  rad, rad/s  the robot's true state [q; qdot]
+out ``q``        nq     rad         the last sample of q
+out ``qdot``     nv     rad/s       the last sample of qdot
+out ``signals``  nq+nv              q, qdot
+===============  =====  ==========  ================================
 """
 
 from __future__ import annotations
@@ -75,10 +75,8 @@ class SensorHold(TickSystem):
         # One state vector (one read per tick): [ticks since t = 0, the held sample,
         # the input one tick ago (for the latency)].
         self._x = self.DeclareDiscreteState(1 + 2 * self._n)
-        layout = SignalLayout([("q", num_positions), ("qdot", num_velocities)])
+        layout = SignalLayout([("q", num_positions, "rad"), ("qdot", num_velocities, "rad/s")])
         self._DeclareSignals(layout, self._CalcSignals)
-        self._DeclareSignalOutput("q")
-        self._DeclareSignalOutput("qdot")
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._Update)
 
     def _CalcSignals(self, context, s):

@@ -11,15 +11,21 @@ lambda_dot_k is what the path source integrates at the next tick (Main Loop
 line 11 then line 3), so the ``lambda_dot`` port is computed from the state
 alone: it does not feed through, and closes the loop p_ref -> ... -> SAA.
 
-=================  ======  =====  ===========================================
-port               size    units  meaning
-=================  ======  =====  ===========================================
-in  ``p_dot_d``    3       m/s    kinematic controller's output
-in  ``qdot_d``     nv      rad/s  redundancy resolution's output
-out ``lambda_dot`` 1       1/s    lambda_dot_d prod f_g (state; previous tick)
-out ``signals``            u_<g>, f_<g>, sigma_<g> (max over the group) per
-                                  group g (lower-case name), then lambda_dot_k
-=================  ======  =====  ===========================================
+=======================  ====  =====  ======================================================
+port                     size  units  meaning
+=======================  ====  =====  ======================================================
+in  ``p_dot_d``          3     m/s    kinematic controller's output
+in  ``qdot_d``           nv    rad/s  redundancy resolution's output
+out ``u_w``              1     1      switch (13) of group W (workspace speed, eq. (11))
+out ``f_w``              1     1      its filter output (15)
+out ``sigma_w``          1     m/s    the group's largest sigma
+out ``u_j``              1     1      switch (13) of group J (joint speeds, eq. (12))
+out ``f_j``              1     1      its filter output (15)
+out ``sigma_j``          1     rad/s  the group's largest sigma
+out ``lambda_dot_next``  1     1/s    lambda_dot_k = lambda_dot_d prod f_g (14), this tick's
+out ``lambda_dot``       1     1/s    the same one tick later (state), for the path source
+out ``signals``                       u_<g>, f_<g>, sigma_<g> per group g, then lambda_dot_k
+=======================  ====  =====  ======================================================
 """
 
 from __future__ import annotations
@@ -68,10 +74,13 @@ class SpeedAutoRegulation(TickSystem):
         groups = len(self.constraints)
         self._f = self.DeclareDiscreteState(np.full(groups, float(f_initial)))
         fields = []
-        for name in names:
-            fields += [(f"u_{name}", None), (f"f_{name}", None), (f"sigma_{name}", None)]
-        fields.append(("lambda_dot", None))
-        self._DeclareSignals(SignalLayout(fields), self._CalcSignals)
+        for name, c in zip(names, self.constraints, strict=True):
+            fields += [(f"u_{name}", None, "1"), (f"f_{name}", None, "1"), (f"sigma_{name}", None, c.unit)]
+        fields.append(("lambda_dot", None, "1/s"))
+        # The signal lambda_dot_k is the port lambda_dot_next: lambda_dot is the state, one tick later.
+        self._DeclareSignals(
+            SignalLayout(fields), self._CalcSignals, port_names={"lambda_dot": "lambda_dot_next"}
+        )
         self._u_index = np.arange(groups) * 3
         self.DeclareVectorOutputPort(
             "lambda_dot", 1, self._CalcLambdaDot, prerequisites_of_calc={self.xd_ticket()}

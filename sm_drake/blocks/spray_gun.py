@@ -6,14 +6,17 @@ below ``error_threshold``. Its flow is 1 when on, or, with
 point of the path gets the same paint (7.1.1). The block integrates the
 painted length (the tcp's path length while on) and the time off.
 
-=================  ====  =====  ==============================================
-port               size  units  meaning
-=================  ====  =====  ==============================================
-in  ``e_p``        3     m      tracking error (kinematic controller)
-in  ``p_dot``      3     m/s    the tcp's actual velocity, J(q) qdot (sampled)
-out ``on``         1     0/1    the gun is on
-out ``signals``                 on, flow, painted_length (m), time_off (s)
-=================  ====  =====  ==============================================
+======================  ====  =====  ===========================================================
+port                    size  units  meaning
+======================  ====  =====  ===========================================================
+in  ``e_p``             3     m      tracking error
+in  ``p_dot``           3     m/s    tcp velocity
+out ``on``              1     1      1 while abs(e_p) < error_threshold
+out ``flow``            1     1      1 when on, or abs(p_dot) / p_dot_max with proportional flow
+out ``painted_length``  1     m      the tcp's path while on, so far
+out ``time_off``        1     s      the time the gun was off, so far
+out ``signals``         4            all of the above, in this order
+======================  ====  =====  ===========================================================
 """
 
 from __future__ import annotations
@@ -50,9 +53,10 @@ class SprayGun(TickSystem):
         self._e_p = self.DeclareVectorInputPort("e_p", 3)
         self._p_dot = self.DeclareVectorInputPort("p_dot", 3)
         self._state = self.DeclareDiscreteState(2)  # painted length, time off, up to tick k-1
-        layout = SignalLayout([("on", None), ("flow", None), ("painted_length", None), ("time_off", None)])
+        layout = SignalLayout(
+            [("on", None, "1"), ("flow", None, "1"), ("painted_length", None, "m"), ("time_off", None, "s")]
+        )
         self._DeclareSignals(layout, self._CalcSignals)
-        self._DeclareSignalOutput("on")
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._Update)
 
     def _CalcSignals(self, context, s):

@@ -393,7 +393,7 @@ def WriteRunMetadata(writer, constraint_names: dict[str, tuple[str, ...]], scena
 
 
 def robot_layout(num_positions: int, num_velocities: int) -> SignalLayout:
-    return SignalLayout([("q", num_positions), ("qdot", num_velocities)])
+    return SignalLayout([("q", num_positions, "rad"), ("qdot", num_velocities, "rad/s")])
 
 
 class LogReadError(RuntimeError):

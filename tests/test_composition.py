@@ -1,0 +1,93 @@
+"""The blocks composed into a user's own diagram: named ports, documented, and a diagram a plain Simulator
+runs exactly as ``simulate`` does."""
+
+from __future__ import annotations
+
+import importlib
+import re
+
+import numpy as np
+import pytest
+from pydrake.systems.framework import DiagramBuilder, PortDataType
+
+from sm_drake.blocks.plan_player import PlanPlayer
+from sm_drake.diagram import AddTrackingControl
+from sm_drake.scenario import LoadScenario
+
+
+def _table(module_name: str) -> dict[tuple[str, str], tuple[str, str]]:
+    """(direction, port) -> (size, units) from a block module's docstring table (reST, by its columns)."""
+    lines = importlib.import_module(module_name).__doc__.splitlines()
+    rule = next(line for line in lines if re.fullmatch(r"=+( +=+){3}", line))
+    columns = [match.span() for match in re.finditer("=+", rule)]
+    rows = {}
+    for line in lines:
+        match = re.match(r"^(in|out)\s+``(\w+)``", line)
+        if match:
+            size, units = (line[start:end].strip() for start, end in columns[1:3])
+            rows[(match.group(1), match.group(2))] = (size, units)
+    return rows
+
+
+def _sizes(handles) -> dict[str, int]:
+    plant, robot = handles.plant, handles.robot
+    return {
+        "nq": plant.num_positions(robot),
+        "nv": plant.num_velocities(robot),
+        "n": handles.kinematics.n,
+        "k": handles.kinematics.k,
+    }
+
+
+def _blocks():
+    online, offline = DiagramBuilder(), DiagramBuilder()
+    handles = AddTrackingControl(online, LoadScenario())
+    spare = AddTrackingControl(offline, LoadScenario(), offline=True)
+    blocks = dict(handles.blocks())
+    blocks["kinematic_robot"] = spare.kinematic_robot
+    blocks["plan_player"] = PlanPlayer(np.zeros((3, 6)), np.zeros((3, 6)))
+    return handles, blocks
+
+
+HANDLES, BLOCKS = _blocks()
+
+
+@pytest.mark.parametrize("name", sorted(BLOCKS))
+def test_every_port_of_a_block_is_in_its_documented_table_with_its_size_and_unit(name):
+    block = BLOCKS[name]
+    table = _table(type(block).__module__)
+    sizes = _sizes(HANDLES)
+    if hasattr(block, "names"):
+        sizes["h"] = len(block.names)
+    ports = [("in", block.get_input_port(i)) for i in range(block.num_input_ports())]
+    ports += [("out", block.get_output_port(i)) for i in range(block.num_output_ports())]
+    for direction, port in ports:
+        key = (direction, port.get_name())
+        assert key in table, f"{name}: {direction} port {port.get_name()!r} is not in its module's table"
+        size = table[key][0]
+        if port.get_data_type() == PortDataType.kVectorValued and size:
+            expression = size.replace("3k", "3*k").replace("3 nv", "3*nv")
+            assert eval(expression, {}, sizes) == port.size(), f"{name}.{port.get_name()}: size {size}"
+    layout = block.signal_layout
+    for signal, port_name in block.signal_ports.items():
+        assert block.HasOutputPort(port_name), f"{name}: no port for signal {signal!r}"
+        assert block.GetOutputPort(port_name).size() == layout.sizes[signal]
+        assert layout.units[signal], f"{name}.{signal} has no unit"
+        assert table[("out", port_name)][1] == layout.units[signal], f"{name}.{signal}: documented unit"
+    documented = {port for direction, port in table if direction == "out"}
+    assert documented == {block.get_output_port(i).get_name() for i in range(block.num_output_ports())}
+
+
+def test_a_signal_port_carries_the_same_values_as_its_slice_of_signals():
+    """Tapping ``sigma`` directly gives what a log of ``signals`` unpacks (one context, one tick)."""
+    builder = DiagramBuilder()
+    handles = AddTrackingControl(builder, LoadScenario())
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    for block in handles.blocks().values():
+        block_context = block.GetMyContextFromRoot(context)
+        unpacked = block.signal_layout.unpack(block.GetOutputPort("signals").Eval(block_context))
+        for signal, port in block.signal_ports.items():
+            np.testing.assert_array_equal(
+                block.GetOutputPort(port).Eval(block_context), np.atleast_1d(unpacked[signal])
+            )
