@@ -391,7 +391,7 @@ class _StopOnSignal:
 
 def _montecarlo(args) -> int:
     from sm_drake.apps.montecarlo import CheckStudy, RunStudy
-    from sm_drake.scenario import ValidateScenario
+    from sm_drake.diagram import ValidateScenario
 
     CheckStudy(args.runs, args.seed, args.scheduler, args.workers)
     scenario = LoadScenario(args.scenario, args.overrides)
@@ -460,7 +460,9 @@ def _plan(args) -> int:
 
 
 def _make_plan(args, scenario, out: Path) -> int:
-    from sm_drake.apps.plan import MakePlan, PartialPath, RemedyHint
+    from sm_drake.apps.offline import MakePlan
+    from sm_drake.apps.plan import RemedyHint
+    from sm_drake.apps.plan_file import PartialPath
     from sm_drake.apps.summary import summarize
 
     progress = _Progress(scenario.path.lambda_start, scenario.path.lambda_end)
@@ -494,7 +496,7 @@ def _make_plan(args, scenario, out: Path) -> int:
 
 def _open_loop(args, scenario, plan, log_path) -> int:
     """run --plan FILE --open-loop: the plan's qdot_d to the joint controller, no scheme."""
-    from sm_drake.apps.plan import ReplayOpenLoop
+    from sm_drake.apps.plan_execution import ReplayOpenLoop
 
     progress = None
     with _StopOnSignal() as stop:
@@ -521,7 +523,7 @@ def _open_loop(args, scenario, plan, log_path) -> int:
 
 
 def _run(args) -> int:
-    from sm_drake.apps.plan import LoadPlan
+    from sm_drake.apps.plan_file import LoadPlan
 
     plan = LoadPlan(args.plan) if args.plan else None
     if plan is not None and args.scenario is None:  # the plan's own scenario, --set on top
@@ -551,7 +553,8 @@ def _run(args) -> int:
 
 def _run_scheme(args, scenario, plan, log_path: Path | None, html: Path | None) -> int:
     """run, online or hybrid: the scheme on the plant, its summary and exit code."""
-    from sm_drake.apps.plan import CheckRun, ExecuteHybrid
+    from sm_drake.apps.plan import CheckRun
+    from sm_drake.apps.plan_execution import ExecuteHybrid
     from sm_drake.apps.simulate import simulate
     from sm_drake.apps.summary import summarize
 

@@ -36,7 +36,7 @@ from typing import Protocol
 
 import numpy as np
 
-from sm_drake.robot.kinematics import RobotKinematics
+from sm_drake.robot.kinematics import CanvasNormal, RobotKinematics
 
 
 class WorkspaceConstraint(Protocol):
@@ -333,23 +333,25 @@ class JointLimits:
 class ToolCone:
     """Tool orientation, eq. (39): sigma = beta - beta_max <= 0.
 
-    beta is the angle between the tool axis and the canvas normal, as the
-    kinematics defines them (``RobotKinematics(tool_axis=..., canvas_normal=...)``).
+    beta is the angle between the tool axis (``RobotKinematics(tool_axis=...)``)
+    and this constraint's ``canvas_normal`` (in world).
     """
 
     unit = "rad"  # of sigma
 
-    def __init__(self, beta_max: float, K: float, name: str = "or"):
+    def __init__(self, beta_max: float, K: float, name: str = "or", canvas_normal=(1.0, 0.0, 0.0)):
         beta_max = _numbers(beta_max, "ToolCone: beta_max", ())
         if not 0 < beta_max < np.pi:
             raise ValueError(f"ToolCone: beta_max must be in (0, pi) rad, got {beta_max}")
         self.beta_max = float(_numbers(beta_max, "ToolCone: beta_max", ()))
         self.names = (name,)
         self.K = _approach(K, 1, "ToolCone")
+        self.canvas_normal = CanvasNormal(canvas_normal)
 
     def evaluate(self, kinematics: RobotKinematics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        sigma = np.array([kinematics.beta() - self.beta_max])
-        return sigma, kinematics.beta_gradient()[None, :], np.array([kinematics.beta_curvature()])
+        n = self.canvas_normal
+        sigma = np.array([kinematics.beta(n) - self.beta_max])
+        return sigma, kinematics.beta_gradient(n)[None, :], np.array([kinematics.beta_curvature(n)])
 
 
 def _margin(margin, where: str) -> float:

@@ -16,6 +16,7 @@ import reprlib
 from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
 
+import numpy as np
 import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
@@ -29,9 +30,16 @@ from sm_drake.robot.models import (
 SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
 DEFAULT_SCENARIO = "puma560_spray_painting"
 
+ALGORITHM_PERIOD_S = 0.0005  # T of all three algorithms (SAA, PCA, RRS), Section 7.3 (viii)
+ROBOT_PERIOD_S = 0.005  # T_R: the joint controllers and the sensors, Section 7.3 (i)
+
 
 class ScenarioError(ValueError):
     """A scenario file, name or override is wrong; the message is one line."""
+
+
+class ScenarioWarning(UserWarning):
+    """A scenario value that runs but is probably not what was meant."""
 
 
 @dataclass
@@ -45,6 +53,24 @@ class RobotConfig:
     tool_axis: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.0])  # in tcp_frame, 1
     q0: list[float] = field(default_factory=lambda: [-0.316, 1.368, -3.821, -0.401, 0.923, 0.0])  # rad
     qdot0: list[float] = field(default_factory=lambda: [0.0] * 6)  # rad/s
+
+
+@dataclass
+class LimitsConfig:
+    """The robot's speed limits, Section 7.3 (v), shared by the blocks that use them.
+
+    The SAA keeps both (its groups W and J, eqs. (11)-(12)); with
+    ``saturate_commands`` the kinematic controller caps p_dot_d and the RRS
+    qdot_d at them; the spray gun's proportional flow is relative to
+    ``p_dot_max``; the run's summary and the figures check both.
+    """
+
+    p_dot_max: float = 0.6  # the tcp's speed limit, m/s
+    # One per velocity of the robot, or one for all of them, rad/s.
+    qdot_max: list[float] = field(default_factory=lambda: [1.0] * 6)
+    # Section 6's remedy for the initial transient: cap p_dot_d and qdot_d at the
+    # limits before the RRS and the joint controller. Off: the paper's figures.
+    saturate_commands: bool = False
 
 
 @dataclass
@@ -65,17 +91,13 @@ class SpeedAutoRegulationConfig:
 
     alpha: float = 20.0  # filter cut-off alpha_SA, rad/s
     lambda_dot_d: float = 1.0  # desired motion rate, 1/s
-    p_dot_max: float = 0.6  # workspace speed limit, m/s
-    qdot_max: list[float] = field(default_factory=lambda: [1.0] * 6)  # joint speed limits, rad/s
     f_initial: float = 0.0  # f_SA at t = 0, 1
     # Section 6's chattering safety margins: the SAA holds |p_dot_d| within
-    # (1 - p_dot_margin) p_dot_max and each |qdot_d,i| within (1 - qdot_margin)
-    # qdot_max,i, so that its chattering stays within the limits (docs/choices.md).
+    # (1 - p_dot_margin) limits.p_dot_max and each |qdot_d,i| within
+    # (1 - qdot_margin) limits.qdot_max,i, so that its chattering stays within
+    # the limits (docs/choices.md).
     p_dot_margin: float = 0.0  # 1, a fraction of p_dot_max
     qdot_margin: float = 0.2  # 1, a fraction of each qdot_max,i
-    # Section 6's remedy for the initial transient: cap p_dot_d and qdot_d at the
-    # limits before the RRS and the joint controller. Off: the paper's figures.
-    saturate_commands: bool = False
 
 
 @dataclass
@@ -182,7 +204,7 @@ class JointControllerConfig:
     """Section 7.3 (i)."""
 
     K_dj: float = 100.0  # velocity gain, 1/s
-    period: float = 0.005  # T_R, also the sensors' sampling period, s
+    period: float = ROBOT_PERIOD_S  # T_R, also the sensors' sampling period, s
 
 
 @dataclass
@@ -212,7 +234,7 @@ class PerturbationConfig:
 class SimulationConfig:
     """How the run is simulated."""
 
-    algorithm_period: float = 0.0005  # T of SAA, PCA, RRS, 7.3 (viii), s
+    algorithm_period: float = ALGORITHM_PERIOD_S  # T of SAA, PCA, RRS, 7.3 (viii), s
     duration_max: float = 30.0  # stop here if lambda has not reached lambda_end, s
     integrator_accuracy: float = 1e-6  # the plant's error-controlled RK3 integrator, 1
     transient: float = 1.0  # the initial transient, excluded from tracking statistics, s
@@ -225,6 +247,7 @@ class Scenario:
 
     name: str = DEFAULT_SCENARIO
     robot: RobotConfig = field(default_factory=RobotConfig)
+    limits: LimitsConfig = field(default_factory=LimitsConfig)
     path: PathConfig = field(default_factory=PathConfig)
     speed_auto_regulation: SpeedAutoRegulationConfig = field(default_factory=SpeedAutoRegulationConfig)
     path_conditioning: PathConditioningConfig = field(default_factory=PathConditioningConfig)
@@ -388,7 +411,13 @@ _SHORT = reprlib.Repr()
 _SHORT.maxlist, _SHORT.maxstring, _SHORT.maxother = 8, 60, 60
 
 
-class _Checker:
+class Checker:
+    """The rules a configuration's fields are held to; each raises :class:`ScenarioError` in one line.
+
+    ``path`` names the field as a scenario names it (``speed_auto_regulation.alpha``);
+    the ``Check*Config`` functions beside each block take the prefix as ``where``.
+    """
+
     def require(self, path: str, value, ok: bool, expected: str) -> None:
         if not ok:  # a value shown in full would make no one line of a 2-million-element list
             raise ScenarioError(f"{path} = {_SHORT.repr(value)}: expected {expected}")
@@ -398,6 +427,12 @@ class _Checker:
 
     def number(self, path: str, value, unit: str) -> None:
         self.require(path, value, _finite(value), f"a finite number ({unit})")
+
+    def at_least(self, path: str, value, low: float, expected: str) -> None:
+        self.require(path, value, _finite(value) and float(value) >= low, expected)
+
+    def fraction(self, path: str, value, expected: str = "a fraction in [0, 1) of the limit") -> None:
+        self.require(path, value, _finite(value) and 0 <= float(value) < 1, expected)
 
     def vector(self, path: str, value, size: int | None, unit: str, nonzero: bool = False) -> None:
         if isinstance(value, list) and len(value) > MAX_VECTOR:
@@ -427,201 +462,85 @@ class _Checker:
             f"alpha T << pi (at most {0.1 * math.pi / period:.4g} rad/s)",
         )
 
+    def multiple(self, path: str, value, period: float, what: str) -> None:
+        """A whole multiple (>= 1) of ``period``, named ``what``."""
+        self.positive(path, value, "s")
+        ratio = float(value) / period
+        self.require(
+            path,
+            value,
+            math.isfinite(ratio) and round(ratio) >= 1 and abs(ratio - round(ratio)) <= 1e-9 * ratio,
+            f"a whole multiple of {what} = {period} s",
+        )
 
-def ValidateScenario(scenario: Scenario) -> None:
-    """Checks every field before anything is built (q0 against the model is checked once it is loaded).
 
-    Raises:
-        ScenarioError: one line naming the field, its value and what was expected.
-    """
-    c = _Checker()
-    c.name("name", scenario.name)
-    sim = scenario.simulation
-    c.positive("simulation.algorithm_period", sim.algorithm_period, "s")
+def CheckName(name: str, where: str = "name") -> None:
+    """A scenario's name: also the default log's file name."""
+    Checker().name(where, name)
+
+
+def CheckSimulationConfig(sim: SimulationConfig, where: str = "simulation") -> None:
+    """The run's periods and durations (the algorithm period every block runs at)."""
+    c = Checker()
+    c.positive(f"{where}.algorithm_period", sim.algorithm_period, "s")
     T = float(sim.algorithm_period)
-    c.positive("simulation.duration_max", sim.duration_max, "s")
+    c.positive(f"{where}.duration_max", sim.duration_max, "s")
     c.require(
-        "simulation.duration_max",
+        f"{where}.duration_max",
         sim.duration_max,
         sim.duration_max / T <= MAX_TICKS,
-        f"at most {MAX_TICKS:,} ticks of simulation.algorithm_period = {T:g} s "
+        f"at most {MAX_TICKS:,} ticks of {where}.algorithm_period = {T:g} s "
         f"(about {MAX_TICKS * 200e-6 / 60:.0f} minutes of computing at 200 us a tick)",
     )
+    c.at_least(f"{where}.trap_time", sim.trap_time, 0, "a number >= 0 (s; 0 turns trap detection off)")
     c.require(
-        "simulation.trap_time",
-        sim.trap_time,
-        _finite(sim.trap_time) and sim.trap_time >= 0,
-        "a number >= 0 (s; 0 turns trap detection off)",
-    )
-    c.require(
-        "simulation.integrator_accuracy",
+        f"{where}.integrator_accuracy",
         sim.integrator_accuracy,
         _finite(sim.integrator_accuracy) and 0 < float(sim.integrator_accuracy) < 1,
         "a number in (0, 1)",
     )
-    c.require(
-        "simulation.transient",
-        sim.transient,
-        _finite(sim.transient) and sim.transient >= 0,
-        "a number >= 0 (s)",
-    )
+    c.at_least(f"{where}.transient", sim.transient, 0, "a number >= 0 (s)")
 
-    jc = scenario.joint_controller
-    c.positive("joint_controller.period", jc.period, "s")
-    ratio = float(jc.period) / T
-    c.require(
-        "joint_controller.period",
-        jc.period,
-        math.isfinite(ratio) and round(ratio) >= 1 and abs(ratio - round(ratio)) <= 1e-9 * ratio,
-        f"a whole multiple of simulation.algorithm_period = {T} s",
-    )
-    c.positive("joint_controller.K_dj", jc.K_dj, "1/s")
-    c.positive("kinematic_controller.K_p", scenario.kinematic_controller.K_p, "1/s")
 
-    saa = scenario.speed_auto_regulation
-    c.cut_off("speed_auto_regulation.alpha", saa.alpha, T)
-    c.positive("speed_auto_regulation.lambda_dot_d", saa.lambda_dot_d, "1/s")
-    span = scenario.path.lambda_end - scenario.path.lambda_start if _finite(scenario.path.lambda_end) else 0
-    c.require(
-        "speed_auto_regulation.lambda_dot_d",
-        saa.lambda_dot_d,
-        not _finite(span) or span <= 0 or saa.lambda_dot_d * T <= span / MIN_TICKS_PER_PATH,
-        f"at most {span / MIN_TICKS_PER_PATH / T:.4g} 1/s, so that the path from path.lambda_start to "
-        f"path.lambda_end lasts {MIN_TICKS_PER_PATH} ticks or more at the desired rate (the SAA needs them)",
-    )
-    c.positive("speed_auto_regulation.p_dot_max", saa.p_dot_max, "m/s")
-    c.vector("speed_auto_regulation.qdot_max", saa.qdot_max, None, "rad/s")
-    for i, value in enumerate(saa.qdot_max):
-        c.positive(f"speed_auto_regulation.qdot_max[{i}]", value, "rad/s")
-    for name in ("p_dot_margin", "qdot_margin"):
-        value = getattr(saa, name)
-        c.require(
-            f"speed_auto_regulation.{name}",
-            value,
-            _finite(value) and 0 <= value < 1,
-            "a fraction in [0, 1) of the limit",
-        )
-    c.require(
-        "speed_auto_regulation.f_initial",
-        saa.f_initial,
-        _finite(saa.f_initial) and 0 <= saa.f_initial <= 1,
-        "a number in [0, 1]",
-    )
-
-    path = scenario.path
-    c.vector("path.centre", path.centre, 3, "m")
-    c.positive("path.radius", path.radius, "m")
-    c.number("path.frequency", path.frequency, "1")
-    c.number("path.phase", path.phase, "rad")
-    c.number("path.lambda_start", path.lambda_start, "1")
-    c.number("path.lambda_end", path.lambda_end, "1")
-    c.require("path.lambda_end", path.lambda_end, path.lambda_end > path.lambda_start, "> path.lambda_start")
-
-    pca = scenario.path_conditioning
-    c.cut_off("path_conditioning.alpha", pca.alpha, T)
-    c.positive("path_conditioning.amplitude", pca.amplitude, "m")
-    c.bound_factor("path_conditioning.amplitude_bound_factor", pca.amplitude_bound_factor)
-    for i, k in enumerate(pca.constraints):
-        where = f"path_conditioning.constraints[{i}]"
-        c.positive(f"{where}.K", k.K, "s")
-        if isinstance(k, Canvas):
-            for name in ("y_a", "y_b", "z_c", "z_d"):
-                c.number(f"{where}.{name}", getattr(k, name), "m")
-            c.require(f"{where}.y_a", k.y_a, k.y_a > k.y_b, f"> y_b = {k.y_b} (the planes ordered)")
-            c.require(f"{where}.z_c", k.z_c, k.z_c > k.z_d, f"> z_d = {k.z_d} (the planes ordered)")
-        else:
-            c.name(f"{where}.name", k.name)
-            c.vector(f"{where}.normal", k.normal, 3, "1", nonzero=True)
-            c.number(f"{where}.offset", k.offset, "m")
-
-    rrs = scenario.redundancy_resolution
-    c.cut_off("redundancy_resolution.alpha", rrs.alpha, T)
-    c.positive("redundancy_resolution.amplitude", rrs.amplitude, "rad/s")
-    c.bound_factor("redundancy_resolution.amplitude_bound_factor", rrs.amplitude_bound_factor)
-    c.require(
-        "redundancy_resolution.singular_threshold",
-        rrs.singular_threshold,
-        _finite(rrs.singular_threshold) and rrs.singular_threshold >= 0,
-        "a number >= 0 (m/rad)",
-    )
-    c.positive("redundancy_resolution.max_damping", rrs.max_damping, "m/rad")
-    c.require(
-        "redundancy_resolution.phi_velocity",
-        rrs.phi_velocity,
-        rrs.phi_velocity in ("commanded", "measured"),
-        '"commanded" or "measured"',
-    )
-    k_points = len(scenario.robot.characteristic_frames)
-    for i, k in enumerate(rrs.constraints):
-        where = f"redundancy_resolution.constraints[{i}]"
-        c.positive(f"{where}.K", k.K, "s")
-        if isinstance(k, PointPlane):
-            c.name(f"{where}.name", k.name)
-        if isinstance(k, Walls | PointPlane):
-            c.require(
-                f"{where}.points",
-                k.points,
-                len(k.points) > 0 and all(isinstance(p, int) and 1 <= p <= k_points for p in k.points),
-                f"1-based indices of the {k_points} robot.characteristic_frames",
-            )
-        if isinstance(k, Walls):
-            c.number(f"{where}.y_e", k.y_e, "m")
-            c.number(f"{where}.y_f", k.y_f, "m")
-            c.require(f"{where}.y_e", k.y_e, k.y_e > k.y_f, f"> y_f = {k.y_f} (the planes ordered)")
-        elif isinstance(k, PointPlane):
-            c.vector(f"{where}.normal", k.normal, 3, "1", nonzero=True)
-            c.number(f"{where}.offset", k.offset, "m")
-        elif isinstance(k, JointRange):
-            n = len(scenario.robot.task_joints)
-            c.vector(f"{where}.q_mid", k.q_mid, n, "rad, one per robot.task_joints")
-            c.vector(f"{where}.dq_max", k.dq_max, n, "rad, one per robot.task_joints")
-            for j, value in enumerate(k.dq_max):
-                c.positive(f"{where}.dq_max[{j}]", value, "rad")
-        elif isinstance(k, ToolOrientation):
-            c.require(
-                f"{where}.beta_max",
-                k.beta_max,
-                _finite(k.beta_max) and 0 < k.beta_max < math.pi,
-                "an angle in (0, pi) (rad)",
-            )
-            c.vector(f"{where}.canvas_normal", k.canvas_normal, 3, "1", nonzero=True)
-
-    robot = scenario.robot
-    c.vector("robot.q0", robot.q0, None, "rad")
-    c.vector("robot.qdot0", robot.qdot0, None, "rad/s")
-    c.vector("robot.tool_axis", robot.tool_axis, 3, "1", nonzero=True)
-    c.require("robot.task_joints", robot.task_joints, len(robot.task_joints) > 0, "at least one joint")
+def CheckRobotConfig(robot: RobotConfig, where: str = "robot") -> None:
+    """The robot's fields that need no model (its sizes are checked once the model is loaded)."""
+    c = Checker()
+    c.vector(f"{where}.q0", robot.q0, None, "rad")
+    c.vector(f"{where}.qdot0", robot.qdot0, None, "rad/s")
+    c.vector(f"{where}.tool_axis", robot.tool_axis, 3, "1", nonzero=True)
+    c.require(f"{where}.task_joints", robot.task_joints, len(robot.task_joints) > 0, "at least one joint")
     for name in ("task_joints", "characteristic_frames"):
         names = getattr(robot, name)
-        c.require(f"robot.{name}", names, len(set(names)) == len(names), "names given once each")
+        c.require(f"{where}.{name}", names, len(set(names)) == len(names), "names given once each")
     c.require(
-        "robot.qdot0",
+        f"{where}.qdot0",
         robot.qdot0,
         all(_finite(x) and abs(float(x)) <= MAX_JOINT_SPEED for x in robot.qdot0),
         f"speeds of at most {MAX_JOINT_SPEED:g} rad/s",
     )
-    c.positive("spray_gun.error_threshold", scenario.spray_gun.error_threshold, "m")
-    perturbation = scenario.perturbation
-    for i, value in enumerate(perturbation.mass_scales):
-        c.positive(f"perturbation.mass_scales[{i}]", value, "1")
-    for name in ("sensor_noise_q", "sensor_noise_qdot"):
-        value = getattr(perturbation, name)
-        c.require(f"perturbation.{name}", value, _finite(value) and value >= 0, "a number >= 0")
-    c.require(
-        "perturbation.gain_error",
-        perturbation.gain_error,
-        _finite(perturbation.gain_error) and perturbation.gain_error > -1,
-        "a fraction > -1",
+
+
+def CheckLimitsConfig(limits: LimitsConfig, where: str = "limits") -> None:
+    """The speed limits' values (their count against the robot: :func:`JointSpeedLimits`)."""
+    c = Checker()
+    c.positive(f"{where}.p_dot_max", limits.p_dot_max, "m/s")
+    c.vector(f"{where}.qdot_max", limits.qdot_max, None, "rad/s")
+    for i, value in enumerate(limits.qdot_max):
+        c.positive(f"{where}.qdot_max[{i}]", value, "rad/s")
+
+
+def JointSpeedLimits(limits: LimitsConfig, num_velocities: int, where: str = "limits") -> np.ndarray:
+    """``limits.qdot_max`` for every velocity of the robot, rad/s: the one place it is read.
+
+    Raises:
+        ScenarioError: a bad value, or neither one speed nor one per velocity.
+    """
+    CheckLimitsConfig(limits, where)
+    qdot_max = np.asarray(limits.qdot_max, dtype=float)
+    Checker().require(
+        f"{where}.qdot_max",
+        limits.qdot_max,
+        qdot_max.size in (1, num_velocities),
+        f"one speed, or {num_velocities}, one per velocity of the robot (rad/s)",
     )
-    c.require(
-        "perturbation.seed",
-        perturbation.seed,
-        isinstance(perturbation.seed, int) and 0 <= perturbation.seed < 2**63,
-        "a whole number >= 0",
-    )
-    c.require(
-        "perturbation.latency_ticks",
-        perturbation.latency_ticks,
-        perturbation.latency_ticks in (0, 1),
-        "0 or 1",
-    )
+    return np.broadcast_to(qdot_max.ravel(), (num_velocities,)).copy()

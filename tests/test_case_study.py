@@ -112,7 +112,7 @@ def _check_the_paper_s_claims(run):
     assert run.completed
     summary = summarize(run)
     after = run.t > 1.0
-    limits = np.asarray(run.scenario.speed_auto_regulation.qdot_max)
+    limits = np.asarray(run.scenario.limits.qdot_max)
     qdot = np.abs(run.qdot[after])
     # Every joint within its own limit + 5 % after the start (Fig. 12c) ...
     assert np.all(qdot.max(axis=0) <= limits * 1.05), qdot.max(axis=0)
@@ -122,10 +122,7 @@ def _check_the_paper_s_claims(run):
     # PCA on p*_ref and RRS on the true robot state within the chattering band (1 mm, 1e-3, 1 mrad).
     assert run.signals["path_conditioning"]["sigma"].max(initial=-1) <= 1e-3
     assert run.configuration_sigma()[after].max(initial=-1) <= 1e-3
-    assert (
-        np.linalg.norm(run.tcp_velocity(), axis=1)[after].max()
-        <= run.scenario.speed_auto_regulation.p_dot_max * 1.05
-    )
+    assert np.linalg.norm(run.tcp_velocity(), axis=1)[after].max() <= run.scenario.limits.p_dot_max * 1.05
     task_time, error_max, error_rms = BEFORE[run.scenario.name]
     assert run.task_time == pytest.approx(task_time, rel=0.10)
     assert summary.error_max == pytest.approx(error_max, rel=0.10)
@@ -191,9 +188,7 @@ def test_the_joint_speed_summary_weighs_each_joint_against_its_own_limit(short_r
     import dataclasses
 
     limits = [3.0, 3.0, 3.0, 0.5, 3.0, 3.0]
-    scenario = LoadScenario(
-        overrides=[f"speed_auto_regulation.qdot_max={limits}", "simulation.duration_max=3.0"]
-    )
+    scenario = LoadScenario(overrides=[f"limits.qdot_max={limits}", "simulation.duration_max=3.0"])
     summary = summarize(dataclasses.replace(short_run, scenario=scenario))
     speeds = np.abs(short_run.qdot[short_run.t > scenario.simulation.transient]).max(axis=0)
     worst = int(np.argmax(speeds / limits))

@@ -16,8 +16,9 @@ from sm_drake.constraints import (
     WorkspacePlanes,
     WorkspaceSpeed,
 )
+from sm_drake.diagram import ValidateScenario
 from sm_drake.robot.kinematics import RobotKinematics
-from sm_drake.scenario import LoadScenario, ScenarioError, ValidateScenario
+from sm_drake.scenario import LoadScenario, ScenarioError
 
 HOSTILE_SCALARS = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
@@ -34,7 +35,7 @@ SCALAR_FIELDS = [
     "kinematic_controller.K_p",
     "speed_auto_regulation.alpha",
     "speed_auto_regulation.lambda_dot_d",
-    "speed_auto_regulation.p_dot_max",
+    "limits.p_dot_max",
     "speed_auto_regulation.f_initial",
     "path.radius",
     "path.lambda_end",
@@ -47,7 +48,7 @@ SCALAR_FIELDS = [
     "redundancy_resolution.constraints.2.beta_max",
     "spray_gun.error_threshold",
 ]
-VECTOR_FIELDS = ["path.centre", "robot.q0", "robot.tool_axis", "speed_auto_regulation.qdot_max"]
+VECTOR_FIELDS = ["path.centre", "robot.q0", "robot.tool_axis", "limits.qdot_max"]
 
 
 def _yaml(value) -> str:
@@ -194,7 +195,7 @@ def _synthetic_plan(folder):
 
 
 def _synthetic_plan_csv(folder):
-    from sm_drake.apps.plan import WritePlanCsv
+    from sm_drake.apps.plan_file import WritePlanCsv
 
     path = folder / "plan.csv"
     WritePlanCsv(_synthetic_plan(folder), path)
@@ -204,14 +205,14 @@ def _synthetic_plan_csv(folder):
 def _synthetic_plan_mcap(folder):
     import foxglove
 
-    from sm_drake.apps.plan import _WritePlanChannel
+    from sm_drake.apps.plan_file import WritePlanChannel
     from sm_drake.log.mcap_log import OpenMcapLog, WriteRunMetadata
     from sm_drake.scenario import DumpScenario
 
     plan, path, context = _synthetic_plan(folder), folder / "plan.mcap", foxglove.Context()
     writer = OpenMcapLog(path, context, overwrite=True)  # hypothesis reuses the folder
     WriteRunMetadata(writer, {}, DumpScenario(plan.scenario))
-    _WritePlanChannel(plan, context, writer, role="plan")
+    WritePlanChannel(plan, context, writer, role="plan")
     writer.close()
     return path
 
@@ -219,7 +220,8 @@ def _synthetic_plan_mcap(folder):
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(cut=st.integers(min_value=0, max_value=100_000), flip=st.one_of(st.none(), st.integers(0, 100_000)))
 def test_a_torn_or_corrupted_plan_mcap_is_refused_in_one_line(tmp_path, cut, flip):
-    from sm_drake.apps.plan import LoadPlan, PlanError
+    from sm_drake.apps.plan import PlanError
+    from sm_drake.apps.plan_file import LoadPlan
 
     path = _synthetic_plan_mcap(tmp_path)
     data = bytearray(path.read_bytes())
@@ -245,7 +247,8 @@ def test_a_torn_or_corrupted_plan_mcap_is_refused_in_one_line(tmp_path, cut, fli
     cut=st.one_of(st.none(), st.integers(min_value=0, max_value=20000)),
 )
 def test_a_damaged_plan_csv_loads_or_is_refused_in_one_line(tmp_path, line, replacement, cut):
-    from sm_drake.apps.plan import LoadPlan, PlanError
+    from sm_drake.apps.plan import PlanError
+    from sm_drake.apps.plan_file import LoadPlan
 
     path = _synthetic_plan_csv(tmp_path)
     lines = path.read_text().splitlines(keepends=True)

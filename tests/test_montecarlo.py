@@ -89,7 +89,8 @@ def test_montecarlo_command_refuses_bad_input():
     ["perturbation.latency_ticks=2", "perturbation.mass_scales=[1, 0]", "perturbation.gain_error=-1"],
 )
 def test_bad_perturbations_are_refused(override):
-    from sm_drake.scenario import ScenarioError, ValidateScenario
+    from sm_drake.diagram import ValidateScenario
+    from sm_drake.scenario import ScenarioError
 
     with pytest.raises(ScenarioError, match="perturbation"):
         ValidateScenario(LoadScenario(overrides=[override]))

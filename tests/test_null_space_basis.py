@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from sm_drake.diagram import MakeConfigurationConstraints
+from sm_drake.blocks.redundancy_resolution import ConfigurationConstraints
 from sm_drake.robot.kinematics import RobotKinematics, null_space_basis, right_pseudo_inverse
 
 A = math.exp(-20.0 * 0.0005)
@@ -22,7 +22,7 @@ AMPLITUDE = 5.0
 
 def _replay(run, basis):
     kinematics = RobotKinematics.Puma560()
-    constraints = MakeConfigurationConstraints(run.scenario)
+    constraints = ConfigurationConstraints(run.scenario.redundancy_resolution)
     K = np.concatenate([c.K for c in constraints])
     S = run.signals
     t = run.t

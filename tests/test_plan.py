@@ -9,18 +9,14 @@ import numpy as np
 import pytest
 from cases import LITERAL, UNREACHABLE
 
-from sm_drake.apps.plan import (
-    ExecuteHybrid,
-    LoadPlan,
-    MakePlan,
-    PlanError,
-    ReplayOpenLoop,
-    RequireMatchingScenario,
-)
+from sm_drake.apps.offline import MakePlan
+from sm_drake.apps.plan import PlanError, RequireMatchingScenario
+from sm_drake.apps.plan_execution import ExecuteHybrid, ReplayOpenLoop
+from sm_drake.apps.plan_file import LoadPlan
 from sm_drake.apps.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
 from sm_drake.scenario import LoadScenario, ScenarioError
 
-SATURATED = ["speed_auto_regulation.saturate_commands=true"]
+SATURATED = ["limits.saturate_commands=true"]
 # Dynamics off by 10 %: the joint controller's model of every body 10 % heavier than the plant.
 HEAVIER = ["perturbation.mass_scales=[1.1, 1.1, 1.1, 1.1, 1.1, 1.1, 1.1]"]
 
@@ -59,7 +55,7 @@ def test_offline_plan_of_the_default_scenario_passes_without_saturating_the_comm
     """Issue 11: the paper's scenario as it is (saturate_commands off) plans within every limit."""
     plan, result, _ = default_plan
     assert result.handles.offline and result.completed
-    assert not result.scenario.speed_auto_regulation.saturate_commands
+    assert not result.scenario.limits.saturate_commands
     assert plan.passed, plan.failures()
     # The same tolerances as the online run's tests (tests/test_case_study.py).
     assert _check(plan, "task completed").passed

@@ -9,7 +9,7 @@ from sm_drake.scenario import LoadScenario
 
 
 def test_with_saturation_no_speed_or_joint_velocity_limit_is_exceeded(default_run):
-    run = simulate(LoadScenario(overrides=["speed_auto_regulation.saturate_commands=true"]))
+    run = simulate(LoadScenario(overrides=["limits.saturate_commands=true"]))
     assert run.completed
     # The commands themselves never exceed the limits, from the first tick on.
     assert np.linalg.norm(run.signals["kinematic_controller"]["p_dot_d_sat"], axis=1).max() <= 0.6 + 1e-12
@@ -25,6 +25,6 @@ def test_with_saturation_no_speed_or_joint_velocity_limit_is_exceeded(default_ru
 
 
 def test_saturation_is_off_by_default(default_run):
-    assert not default_run.scenario.speed_auto_regulation.saturate_commands
+    assert not default_run.scenario.limits.saturate_commands
     kc = default_run.signals["kinematic_controller"]
     np.testing.assert_array_equal(kc["p_dot_d_sat"], kc["p_dot_d"])

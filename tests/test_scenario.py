@@ -24,7 +24,7 @@ def test_packaged_scenario_is_the_papers_and_the_defaults():
     """The YAML file restates every default; the defaults are Section 7.3's values."""
     scenario = LoadScenario("puma560_spray_painting")
     assert scenario == Scenario()
-    assert scenario.speed_auto_regulation.p_dot_max == 0.6
+    assert scenario.limits.p_dot_max == 0.6
     assert scenario.path_conditioning.amplitude == 0.15
     assert scenario.redundancy_resolution.amplitude == 5.0
     assert scenario.kinematic_controller.K_p == 20.0

@@ -67,7 +67,8 @@ def test_a_path_that_passes_near_a_singularity():
     "override", ["redundancy_resolution.max_damping=0", "redundancy_resolution.singular_threshold=-1"]
 )
 def test_bad_damping_values_are_refused(override):
-    from sm_drake.scenario import ScenarioError, ValidateScenario
+    from sm_drake.diagram import ValidateScenario
+    from sm_drake.scenario import ScenarioError
 
     with pytest.raises(ScenarioError, match="redundancy_resolution"):
         ValidateScenario(LoadScenario(overrides=[override]))

@@ -154,10 +154,10 @@ def test_a_change_of_p_ref_reaches_qdot_d_within_the_same_tick(short_run):
     """Move lambda in the context at t = 1 s and look downstream without any update."""
     from pydrake.systems.analysis import Simulator
 
-    from sm_drake.diagram import MakeTrackingDiagram
+    from sm_drake.apps.simulate import MakeTrackingDiagram
     from sm_drake.scenario import LoadScenario
 
-    diagram, handles = MakeTrackingDiagram(LoadScenario())
+    diagram, handles, _ = MakeTrackingDiagram(LoadScenario())
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     plant_context = handles.plant.GetMyMutableContextFromRoot(context)

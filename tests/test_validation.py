@@ -8,8 +8,9 @@ import sys
 
 import pytest
 
-from sm_drake.apps.simulate import ScenarioWarning, simulate
-from sm_drake.scenario import LoadScenario, ScenarioError, ValidateScenario
+from sm_drake.apps.simulate import simulate
+from sm_drake.diagram import ValidateScenario
+from sm_drake.scenario import LoadScenario, ScenarioError, ScenarioWarning
 
 BAD = [
     ("simulation.algorithm_period=0", "simulation.algorithm_period = 0.0: expected a finite number > 0 (s)"),
@@ -28,7 +29,7 @@ BAD = [
     ("path.lambda_end=0", "path.lambda_end = 0.0: expected > path.lambda_start"),
     ("path.centre=[1, 2]", "path.centre = [1.0, 2.0]: expected a list of 3 finite numbers"),
     ("path.radius=-0.2", "path.radius = -0.2: expected a finite number > 0 (m)"),
-    ("speed_auto_regulation.qdot_max=[1, 0, 1]", "qdot_max[1] = 0.0: expected a finite number > 0"),
+    ("limits.qdot_max=[1, 0, 1]", "qdot_max[1] = 0.0: expected a finite number > 0"),
     ("speed_auto_regulation.f_initial=2", "speed_auto_regulation.f_initial = 2.0: expected a number in"),
     ("redundancy_resolution.constraints.0.points=[0, 7]", "points = [0, 7]: expected 1-based indices"),
     ("redundancy_resolution.constraints.1.dq_max=[1, 2]", "dq_max = [1.0, 2.0]: expected a list of 5"),
@@ -118,8 +119,8 @@ def test_the_command_line_exits_2_with_one_line_and_writes_nothing(tmp_path, ove
     [
         (["--set", "path.radius=[1,"], "sm-drake: error: override path.radius=[1,: while parsing a flow"),
         (
-            ["--set", "speed_auto_regulation.qdot_max=[1, 1]"],
-            "speed_auto_regulation.qdot_max = [1.0, 1.0]: expected one speed, or 6, one per velocity",
+            ["--set", "limits.qdot_max=[1, 1]"],
+            "limits.qdot_max = [1.0, 1.0]: expected one speed, or 6, one per velocity",
         ),
         (["--scenario", "{bad_yaml}"], "bad.yaml: while parsing a flow node"),
     ],

@@ -35,17 +35,14 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from sm_drake.apps.simulate import RunToLambdaEnd
+from sm_drake.blocks.path_conditioning import WorkspaceConstraints
+from sm_drake.blocks.redundancy_resolution import ConfigurationConstraints
 from sm_drake.blocks.signals import SignalLayout, TickSystem
 from sm_drake.constraints import EvaluateAll, SigmaAlong
-from sm_drake.diagram import (
-    AddRobotLoop,
-    JointSpeedLimits,
-    MakeConfigurationConstraints,
-    MakeKinematics,
-    MakeWorkspaceConstraints,
-)
+from sm_drake.diagram import AddRobotLoop
 from sm_drake.robot.kinematics import RobotKinematics
-from sm_drake.scenario import Scenario
+from sm_drake.robot.plant import MakeKinematics
+from sm_drake.scenario import JointSpeedLimits, Scenario
 
 DAMPING = 1e-4  # eps of the cost: keeps the QP strictly convex near singularities
 
@@ -247,15 +244,15 @@ def MakeBaselineDiagram(scenario: Scenario, kind: str):
     """
     builder = DiagramBuilder()
     loop = AddRobotLoop(builder, scenario)
-    kinematics = MakeKinematics(scenario, loop.control_plant, loop.control_robot)
+    kinematics = MakeKinematics(scenario.robot, loop.control_plant, loop.control_robot)
     nv = loop.plant.num_velocities(loop.robot)
-    qdot_max = JointSpeedLimits(scenario, nv)[kinematics.task_velocity_indices]
+    qdot_max = JointSpeedLimits(scenario.limits, nv)[kinematics.task_velocity_indices]
     K_p = scenario.kinematic_controller.K_p
     if kind == "qp":
         controller = QpResolvedRate(
             kinematics,
-            MakeWorkspaceConstraints(scenario),
-            MakeConfigurationConstraints(scenario),
+            WorkspaceConstraints(scenario.path_conditioning),
+            ConfigurationConstraints(scenario.redundancy_resolution),
             qdot_max=qdot_max,
             K_p=K_p,
         )
@@ -304,9 +301,9 @@ def SimulateBaseline(scenario: Scenario, kind: str) -> BaselineResult:
     nq = loop.plant.num_positions(loop.robot)
     reached = np.flatnonzero(lam >= loop.path_source.lambda_end)
     q = state[:, :nq]
-    rrs = MakeConfigurationConstraints(scenario)
+    rrs = ConfigurationConstraints(scenario.redundancy_resolution)
     sigma_rr = SigmaAlong(rrs, kinematics, q)
-    sigma_pc = SigmaAlong(MakeWorkspaceConstraints(scenario), kinematics, q, workspace=True)
+    sigma_pc = SigmaAlong(WorkspaceConstraints(scenario.path_conditioning), kinematics, q, workspace=True)
     return BaselineResult(
         kind=kind,
         t=t,

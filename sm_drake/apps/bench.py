@@ -24,13 +24,12 @@ import numpy as np
 
 from sm_drake import __version__
 from sm_drake.apps.baselines import MakeBaselineDiagram, QpResolvedRate, SimulateBaseline
-from sm_drake.apps.plan import MakePlan
-from sm_drake.apps.simulate import RunToLambdaEnd, SimulationResult, simulate
+from sm_drake.apps.offline import MakePlan
+from sm_drake.apps.simulate import MakeTrackingDiagram, RunToLambdaEnd, SimulationResult, simulate
 from sm_drake.blocks.redundancy_resolution import RedundancyResolution
 from sm_drake.constraints import JointLimits, PointPlanes, ToolCone, WorkspacePlanes
-from sm_drake.diagram import JointSpeedLimits, MakeTrackingDiagram
 from sm_drake.robot.kinematics import RobotKinematics
-from sm_drake.scenario import LoadScenario, Scenario
+from sm_drake.scenario import JointSpeedLimits, LimitsConfig, LoadScenario, Scenario
 
 PAPER_US = {"speed_auto_regulation": 0.03, "path_conditioning": 0.6, "redundancy_resolution": 0.95}
 
@@ -78,7 +77,7 @@ def AlgorithmCosts(scenario: Scenario, repeat: int) -> dict:
     ``function`` is a tick with the sensors held (9 ticks in 10) and
     ``new_sample`` one that recomputes J+, N and the constraints (1 in 10).
     """
-    diagram, handles = MakeTrackingDiagram(scenario)
+    diagram, handles, _ = MakeTrackingDiagram(scenario)
     run_context = _advance(diagram, handles, scenario, 1.5)
     out = {}
     for name in PAPER_US:
@@ -166,9 +165,10 @@ def CycleTimeBound(result: SimulationResult, samples: int = 4000) -> dict:
     d_lam = np.diff(grid)
     dp = np.linalg.norm(np.diff(p, axis=0), axis=1) / d_lam
     dq = np.abs(np.diff(q, axis=0)) / d_lam[:, None]
-    qdot_max = JointSpeedLimits(result.scenario, q.shape[1])
+    qdot_max = JointSpeedLimits(result.scenario.limits, q.shape[1])
+    p_dot_max = result.scenario.limits.p_dot_max
     with np.errstate(divide="ignore"):
-        limits = np.column_stack([np.full(len(d_lam), saa.lambda_dot_d), saa.p_dot_max / dp, qdot_max / dq])
+        limits = np.column_stack([np.full(len(d_lam), saa.lambda_dot_d), p_dot_max / dp, qdot_max / dq])
     lambda_dot_max = limits.min(axis=1)
     bound = float(np.sum(d_lam / lambda_dot_max))
     start = float(result.t[moving[0]]) if len(moving) else 0.0
@@ -182,7 +182,9 @@ def CycleTimeBound(result: SimulationResult, samples: int = 4000) -> dict:
     }
 
 
-def BaselineRow(result, qdot_max: float) -> dict:
+def BaselineRow(result, limits: LimitsConfig) -> dict:
+    """A baseline's figures against the scenario's ``limits`` (each joint against its own)."""
+    qdot_max = JointSpeedLimits(limits, result.qdot.shape[1])
     after = result.t > 1.0
     e = np.linalg.norm(result.signals["e_p"], axis=1)
     return {
@@ -191,7 +193,7 @@ def BaselineRow(result, qdot_max: float) -> dict:
         "task_time_s": result.task_time,
         "pca_violation_m": float(max(0.0, result.workspace_sigma[after].max(initial=0.0))),
         "rrs_violation": float(max(0.0, result.configuration_sigma[after].max(initial=0.0))),
-        "joint_speed_violation_rad_s": float(max(0.0, np.abs(result.qdot[after]).max() - qdot_max)),
+        "joint_speed_violation_rad_s": _SpeedViolation(result.qdot[after], qdot_max),
         "tracking_error_max_m": float(e[after].max()),
         "tracking_error_rms_m": float(math.sqrt(np.mean(e[after] ** 2))),
         "failed_solves": int(result.signals["status"].sum()),
@@ -202,15 +204,20 @@ def SmRow(result: SimulationResult) -> dict:
     after = result.t > 1.0
     e = np.linalg.norm(result.signals["kinematic_controller"]["e_p"], axis=1)
     pca = result.signals["path_conditioning"]["sigma"]
-    qdot_max = np.max(result.scenario.speed_auto_regulation.qdot_max)
+    qdot_max = JointSpeedLimits(result.scenario.limits, result.qdot.shape[1])
     return {
         "task_time_s": result.task_time,
         "pca_violation_m": float(max(0.0, pca[after].max(initial=0.0))),
         "rrs_violation": float(max(0.0, result.configuration_sigma()[after].max(initial=0.0))),
-        "joint_speed_violation_rad_s": float(max(0.0, np.abs(result.qdot[after]).max() - qdot_max)),
+        "joint_speed_violation_rad_s": _SpeedViolation(result.qdot[after], qdot_max),
         "tracking_error_max_m": float(e[after].max()),
         "tracking_error_rms_m": float(math.sqrt(np.mean(e[after] ** 2))),
     }
+
+
+def _SpeedViolation(qdot: np.ndarray, qdot_max: np.ndarray) -> float:
+    """How far the fastest joint, against its own limit, went above it, rad/s (0: never)."""
+    return float(max(0.0, (np.abs(qdot) - qdot_max).max(initial=0.0)))
 
 
 def Growth(counts: list[int], repeat: int) -> dict:
@@ -305,7 +312,7 @@ def RunBenchmarks(quick: bool = False) -> dict:
     }
 
     # One control tick (every block but the plant), SM against QP, same method.
-    diagram, handles = MakeTrackingDiagram(scenario)
+    diagram, handles, _ = MakeTrackingDiagram(scenario)
     context = _advance(diagram, handles, scenario, 1.0)
     blocks = handles.blocks()
     fast = [b for name, b in blocks.items() if name not in ("joint_controller", "kinematic_controller")]
@@ -332,12 +339,11 @@ def RunBenchmarks(quick: bool = False) -> dict:
     }
 
     baseline_scenario = scenario if quick else LoadScenario()
-    qdot_max = float(np.max(baseline_scenario.speed_auto_regulation.qdot_max))
     sm_full = plain if quick else simulate(baseline_scenario)
     report["baselines"] = {
         "sm": SmRow(sm_full),
-        "qp": BaselineRow(SimulateBaseline(baseline_scenario, "qp"), qdot_max),
-        "diffik": BaselineRow(SimulateBaseline(baseline_scenario, "diffik"), qdot_max),
+        "qp": BaselineRow(SimulateBaseline(baseline_scenario, "qp"), baseline_scenario.limits),
+        "diffik": BaselineRow(SimulateBaseline(baseline_scenario, "diffik"), baseline_scenario.limits),
     }
     report["cycle_time"] = CycleTimeBound(sm_full) if sm_full.completed else None
     report["growth"] = Growth([10, 100] if quick else [10, 100, 1000], 200 if quick else 1000)

@@ -24,11 +24,11 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from sm_drake.apps.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
-from sm_drake.diagram import JointSpeedLimits
 from sm_drake.log.mcap_log import LogReadError, ReadJsonLog
 from sm_drake.scenario import (
     Canvas,
     JointRange,
+    JointSpeedLimits,
     ParseScenario,
     Plane,
     PointPlane,
@@ -349,7 +349,7 @@ def Figure12(log: Log, out: Path) -> Path:
     """Errors, normalized workspace speed, joint velocities."""
     kc, robot = log.channels["/kinematic_controller"], log.channels["/robot"]
     t = log.t["/kinematic_controller"]
-    saa = log.scenario.speed_auto_regulation
+    p_dot_max = log.scenario.limits.p_dot_max
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
     for i, axis in enumerate("xyz"):
         axes[0].plot(t, kc["e_p"][:, i] * 1e3, lw=1, label=f"e_{axis}")
@@ -357,12 +357,12 @@ def Figure12(log: Log, out: Path) -> Path:
     _legend(axes[0], fontsize=8, ncol=3)
     axes[0].set_title("(a) workspace position errors")
     t_speed, speed = _tcp_speed(log)
-    axes[1].plot(t_speed, speed / saa.p_dot_max, lw=1)
+    axes[1].plot(t_speed, speed / p_dot_max, lw=1)
     axes[1].axhline(1, color="k", ls="--", lw=0.7)
     axes[1].set_ylabel("|p_dot| / p_dot_max")
     axes[1].set_title("(b) normalized workspace speed")
     qdot = robot["qdot"]
-    limits = JointSpeedLimits(log.scenario, qdot.shape[1])
+    limits = JointSpeedLimits(log.scenario.limits, qdot.shape[1])
     one_limit = bool(np.all(limits == limits[0]))
     for i in range(qdot.shape[1]):
         (line,) = axes[2].plot(log.t["/robot"], qdot[:, i], lw=0.8, label=f"qdot{i + 1}")
@@ -437,15 +437,15 @@ def _lambda_waits_then_runs(log: Log) -> str | None:
 
 
 def _speeds_within_limits_after_the_start(log: Log) -> str | None:
-    saa, transient = log.scenario.speed_auto_regulation, log.scenario.simulation.transient
+    p_dot_max, transient = log.scenario.limits.p_dot_max, log.scenario.simulation.transient
     found = []
     t, speed = _tcp_speed(log)
     after = t > transient
-    if after.any() and speed[after].max() > saa.p_dot_max * (1 + SPEED_TOLERANCE):
-        found.append(f"the tcp speed reaches {speed[after].max():.3f} m/s (limit {saa.p_dot_max:g})")
+    if after.any() and speed[after].max() > p_dot_max * (1 + SPEED_TOLERANCE):
+        found.append(f"the tcp speed reaches {speed[after].max():.3f} m/s (limit {p_dot_max:g})")
     t, qdot = log.t["/robot"], np.abs(log.channels["/robot"]["qdot"])
     after = t > transient
-    limits = JointSpeedLimits(log.scenario, qdot.shape[1])
+    limits = JointSpeedLimits(log.scenario.limits, qdot.shape[1])
     if after.any():
         peak = qdot[after].max(axis=0)
         for i in np.flatnonzero(peak > limits * (1 + SPEED_TOLERANCE)):

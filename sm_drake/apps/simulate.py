@@ -3,26 +3,35 @@
 The run starts the robot at the scenario's q0 and ends at the tick where
 lambda reaches lambda_end (the Main Loop's ``while lambda < lambda_end``) or
 at ``simulation.duration_max``, whichever comes first.
+
+:func:`RunDiagram` is the one run loop of the package (online, offline,
+hybrid, open-loop and baseline runs): it steps the simulator 0.1 s at a
+time on whole ticks, reports progress, flushes the log, watches for a
+non-finite state and records Meshcat. :func:`MakeTrackingDiagram` is the
+scheme with the sinks a run records with.
 """
 
 from __future__ import annotations
 
 import math
 import time
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import foxglove
 import numpy as np
+from pydrake.geometry import Meshcat, MeshcatVisualizer
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import EventStatus
+from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
+from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from sm_drake.constraints import SigmaAlong
-from sm_drake.diagram import MakeTrackingDiagram, TrackingHandles
+from sm_drake.diagram import AddTrackingControl, TrackingHandles, ValidateScenario
 from sm_drake.log.mcap_log import CheckLogPath, RunLog
-from sm_drake.scenario import DumpScenario, Scenario, ScenarioError, ValidateScenario
+from sm_drake.log.meshcat import AddMeshcat
+from sm_drake.log.tracking_log import AddTrackingLog, TrackingChannels, TrackingLog
+from sm_drake.scenario import Scenario
 
 
 class NonFiniteError(RuntimeError):
@@ -59,6 +68,7 @@ class SimulationResult:
     task_time: float | None
     wall_time: float
     handles: TrackingHandles = field(repr=False)
+    log_context: foxglove.Context | None = field(default=None, repr=False)  # the log's channels, if logged
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -96,6 +106,58 @@ class SimulationResult:
         return out
 
 
+@dataclass
+class Sinks:
+    """What records a tracking diagram's run: Drake's VectorLogSinks, or the MCAP log's sink (which
+    keeps the rows it writes), and Meshcat."""
+
+    loggers: dict[str, VectorLogSink] | None = None  # block name (and "robot") -> its log
+    log: TrackingLog | None = None
+    meshcat: MeshcatVisualizer | None = None
+
+    def Rows(self, context) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """(tick times in s, block name (and "robot") -> (ticks, size) rows) recorded in ``context``."""
+        if self.log is not None:
+            return self.log.Recorded()
+        logs = {name: logger.FindLog(context) for name, logger in self.loggers.items()}
+        t = logs["path_source"].sample_times().copy()
+        return t, {name: log.data().T.copy() for name, log in logs.items()}
+
+
+def MakeTrackingDiagram(
+    scenario: Scenario, *, log: bool = False, meshcat: Meshcat | None = None, offline: bool = False
+) -> tuple[Diagram, TrackingHandles, Sinks]:
+    """The whole diagram of Fig. 1, recording every block's signals and the robot's state every tick.
+
+    Without ``log`` they go to Drake's in-memory ``VectorLogSink``; with it,
+    to the MCAP sinks (:func:`sm_drake.log.tracking_log.AddTrackingLog`: the
+    signals, /tf and /scene), whose file :meth:`TrackingLog.Open` creates. A
+    periodic log at t_k sees the diagram before the discrete updates at t_k:
+    exactly the values the Main Loop computes at tick k. With ``meshcat``, the
+    robot is also drawn in Drake's Meshcat (online only). ``offline``: the
+    robot is Section 6's integrator.
+    """
+    if offline and meshcat is not None:
+        raise ValueError("Meshcat draws the simulated plant; an offline run has none")
+    builder = DiagramBuilder()
+    handles = AddTrackingControl(builder, scenario, offline=offline)
+    sinks = Sinks()
+    if log:
+        sinks.log = AddTrackingLog(builder, handles)
+    else:
+        T = scenario.simulation.algorithm_period
+        sinks.loggers = {}
+        for name, (port, _) in TrackingChannels(handles).items():
+            logger = LogVectorOutput(port, builder, publish_period=T)
+            logger.set_name(f"log_{name}")
+            sinks.loggers[name] = logger
+    if meshcat is not None:
+        sinks.meshcat = AddMeshcat(builder, handles, meshcat)
+    diagram = builder.Build()
+    diagram.set_name("tracking")
+    return diagram, handles, sinks
+
+
 def simulate(
     scenario: Scenario,
     *,
@@ -125,7 +187,7 @@ def simulate(
             add channels or metadata to it.
 
     Raises:
-        ScenarioError: a bad scenario value, before anything is built or written.
+        ScenarioError: a bad scenario value, before anything is written.
         LogExistsError: ``log_path`` exists and ``overwrite`` is False.
         NonFiniteError: a NaN or infinity stopped the run (the log is valid up to it).
         TrappedError: lambda stood still for ``simulation.trap_time`` (the log is valid).
@@ -133,34 +195,29 @@ def simulate(
     Warns:
         ScenarioWarning: q0 outside the model's joint limits.
     """
-    ValidateScenario(scenario)
+    ValidateScenario(scenario)  # what needs no model, before the log's path: bad input is said first
     if log_path is not None:
         CheckLogPath(log_path, overwrite=overwrite)
-    mcap_context = foxglove.Context() if log_path is not None else None
-    try:
-        diagram, handles = MakeTrackingDiagram(
-            scenario, mcap_context=mcap_context, meshcat=meshcat, offline=offline
-        )
-    except ValueError as error:  # a block or constraint refused a scenario value
-        raise ScenarioError(f"scenario {scenario.name!r}: {error}") from None
-    _CheckAgainstModel(scenario, handles)
+    diagram, handles, sinks = MakeTrackingDiagram(
+        scenario, log=log_path is not None, meshcat=meshcat, offline=offline
+    )
     if log_path is None:
-        return _run(scenario, diagram, handles, progress)
+        return _run(scenario, diagram, handles, sinks, progress)
     # The file is created only once the diagram is built.
-    names, text = handles.constraint_names(), DumpScenario(scenario)
-    with RunLog(log_path, mcap_context, handles.mcap, names, text, overwrite=overwrite) as log:
-        result = _run(scenario, diagram, handles, progress, log)
+    with sinks.log.Open(log_path, overwrite=overwrite) as log:
+        result = _run(scenario, diagram, handles, sinks, progress, log)
         if log_extras is not None:
-            log_extras(result, mcap_context, log.writer)
+            log_extras(result, sinks.log.context, log.writer)
         return result
 
 
-def RunToLambdaEnd(diagram, loop, scenario: Scenario, on_chunk=None, diagnose=None):
+def RunToLambdaEnd(diagram, loop, scenario: Scenario, on_chunk=None, diagnose=None, **run):
     """Simulates ``diagram`` from the scenario's q0 until lambda reaches its end or duration_max.
 
     ``loop`` is the diagram's :class:`~sm_drake.diagram.RobotLoop` (or the
     :class:`~sm_drake.diagram.TrackingHandles`, which hold one);
-    ``on_chunk(t, lambda, context)`` is called every 0.1 s of simulated time.
+    ``on_chunk(t, lambda, context)`` is called every 0.1 s of simulated time;
+    ``run`` goes on to :func:`RunDiagram` (``log``, ``meshcat``).
     Returns (the simulator's root context, wall time in s); raises as :func:`RunDiagram`.
     """
     loop = getattr(loop, "loop", loop)
@@ -178,17 +235,32 @@ def RunToLambdaEnd(diagram, loop, scenario: Scenario, on_chunk=None, diagnose=No
         value=lambda_now,
         on_chunk=on_chunk,
         diagnose=diagnose,
+        **run,
     )
 
 
 def RunDiagram(
-    diagram, state_port, scenario: Scenario, *, set_state, end, value, on_chunk=None, diagnose=None, tick=None
+    diagram,
+    state_port,
+    scenario: Scenario,
+    *,
+    set_state,
+    end,
+    value,
+    on_chunk=None,
+    diagnose=None,
+    tick=None,
+    log: RunLog | None = None,
+    meshcat: MeshcatVisualizer | None = None,
 ):
     """Simulates ``diagram`` to ``end`` s, or until a system's event ends it (the path source's).
 
     ``set_state(root_context)`` sets the initial state; ``state_port`` is the
     robot's state, watched every step. ``on_chunk(t, value(context), context)``
     is called every 0.1 s of simulated time (it may raise to stop the run).
+    ``log`` is flushed every 0.5 s of simulated time (a killed run loses at
+    most that); ``meshcat`` records the run and publishes the recording
+    however the run ends.
     The 0.1 s steps end at whole ticks of ``tick`` (default: the scenario's
     algorithm period), at times equal to the diagram's own event times, so
     that they add no integration step: the run is bit for bit the one
@@ -219,25 +291,43 @@ def RunDiagram(
     simulator.set_monitor(monitor)
     tick = scenario.simulation.algorithm_period if tick is None else tick
     ticks_per_step = max(1, round(PROGRESS_INTERVAL_S / tick))
-    start = time.perf_counter()
-    simulator.Initialize()
-    where, step = None, 0
-    while context.get_time() < end:
-        step += 1
-        try:  # n * tick is how Drake computes a periodic event's time (offset 0): the same float
-            status = simulator.AdvanceTo(min(end, step * ticks_per_step * tick))
-        except RuntimeError as error:
-            # Drake refuses non-finite inputs (NaN torques, say): a fault upstream if a block's
-            # signals say so (or, with no diagnosis at hand, if Drake's message does).
-            where = diagnose(context) if diagnose is not None else None
-            if where is None and "NaN" not in str(error):
-                raise
-            fault.append(context.get_time())
-            break
-        if on_chunk is not None:
-            on_chunk(context.get_time(), value(context), context)
-        if status.reason() == status.ReturnReason.kReachedTerminationCondition:
-            break
+
+    def advance() -> str | None:
+        """Steps to ``end``; returns where a fault that Drake refused came from (None: no such fault)."""
+        step, next_flush = 0, FLUSH_INTERVAL_S
+        while context.get_time() < end:
+            step += 1
+            try:  # n * tick is how Drake computes a periodic event's time (offset 0): the same float
+                status = simulator.AdvanceTo(min(end, step * ticks_per_step * tick))
+            except RuntimeError as error:
+                # Drake refuses non-finite inputs (NaN torques, say): a fault upstream if a block's
+                # signals say so (or, with no diagnosis at hand, if Drake's message does).
+                where = diagnose(context) if diagnose is not None else None
+                if where is None and "NaN" not in str(error):
+                    raise
+                fault.append(context.get_time())
+                return where
+            t = context.get_time()
+            if log is not None and t >= next_flush - 1e-9:
+                log.Flush()  # a killed run loses at most FLUSH_INTERVAL_S
+                next_flush += FLUSH_INTERVAL_S
+            if on_chunk is not None:
+                on_chunk(t, value(context), context)
+            if status.reason() == status.ReturnReason.kReachedTerminationCondition:
+                return None
+        return None
+
+    if meshcat is not None:
+        meshcat.StartRecording(set_transforms_while_recording=True)
+    try:
+        start = time.perf_counter()
+        simulator.Initialize()
+        where = advance()
+        wall = time.perf_counter() - start
+    finally:  # a trapped, faulty or interrupted run is replayed up to where it stopped
+        if meshcat is not None:
+            meshcat.StopRecording()
+            meshcat.PublishRecording()
     if fault:
         if where is None and diagnose is not None:
             where = diagnose(context)
@@ -245,11 +335,10 @@ def RunDiagram(
         raise NonFiniteError(
             f"non-finite value at t = {fault[0]:.4f} s, first in {where}; the run was stopped"
         )
-    return context, time.perf_counter() - start
+    return context, wall
 
 
-def _run(scenario, diagram, handles, progress, log: RunLog | None = None) -> SimulationResult:
-    next_flush = [FLUSH_INTERVAL_S]
+def _run(scenario, diagram, handles, sinks: Sinks, progress, log: RunLog | None = None) -> SimulationResult:
     history = [(0.0, scenario.path.lambda_start)]  # (t, lambda) at every progress report
     trap_time = scenario.simulation.trap_time
 
@@ -259,51 +348,16 @@ def _run(scenario, diagram, handles, progress, log: RunLog | None = None) -> Sim
             earlier = next(value for time_, value in reversed(history) if time_ <= t - trap_time + 1e-9)
             if lam - earlier <= TRAP_PROGRESS:
                 raise TrappedError(_TrapReport(handles, context, t, lam, trap_time))
-        if log is not None and t >= next_flush[0] - 1e-9:
-            log.Flush()  # a killed run loses at most FLUSH_INTERVAL_S
-            next_flush[0] += FLUSH_INTERVAL_S
         if progress is not None:
             progress(t, lam)
 
-    if handles.meshcat is not None:
-        handles.meshcat.StartRecording(set_transforms_while_recording=True)
-    try:
-        context, wall_time = RunToLambdaEnd(diagram, handles, scenario, on_chunk, _Diagnose(handles))
-    finally:  # a trapped, faulty or interrupted run is replayed up to where it stopped
-        if handles.meshcat is not None:
-            handles.meshcat.StopRecording()
-            handles.meshcat.PublishRecording()
-    return _collect(scenario, handles, context, wall_time)
-
-
-class ScenarioWarning(UserWarning):
-    """A scenario value that runs but is probably not what was meant."""
-
-
-def _CheckAgainstModel(scenario: Scenario, handles: TrackingHandles) -> None:
-    """q0 and qdot0 against the model: their sizes (errors) and the joint limits (warnings)."""
-    plant, robot = handles.plant, handles.robot
-    nq, nv = plant.num_positions(robot), plant.num_velocities(robot)
-    q0, qdot0 = scenario.robot.q0, scenario.robot.qdot0
-    model = plant.GetModelInstanceName(robot)
-    if len(q0) != nq:
-        raise ScenarioError(f"robot.q0 = {q0!r}: expected {nq} angles, one per position of {model!r}")
-    if len(qdot0) != nv:
-        raise ScenarioError(f"robot.qdot0 = {qdot0!r}: expected {nv} speeds, one per velocity of {model!r}")
-    # Where each of the plant's positions sits in the robot's q.
-    in_robot = {
-        int(p): i for i, p in enumerate(plant.GetPositionsFromArray(robot, np.arange(plant.num_positions())))
-    }
-    for index in plant.GetJointIndices(robot):
-        joint = plant.get_joint(index)
-        for k in range(joint.num_positions()):
-            i = in_robot[joint.position_start() + k]
-            low, high = joint.position_lower_limits()[k], joint.position_upper_limits()[k]
-            if not low <= q0[i] <= high:
-                message = (
-                    f"robot.q0[{i}] = {q0[i]} is outside {joint.name()}'s limits [{low:.4f}, {high:.4f}] rad"
-                )
-                warnings.warn(ScenarioWarning(message), stacklevel=3)
+    meshcat = sinks.meshcat
+    context, wall_time = RunToLambdaEnd(
+        diagram, handles, scenario, on_chunk, _Diagnose(handles), log=log, meshcat=meshcat
+    )
+    result = _collect(scenario, handles, sinks, context, wall_time)
+    result.log_context = sinks.log.context if sinks.log is not None else None
+    return result
 
 
 def _TrapReport(handles, context, t: float, lam: float, trap_time: float) -> str:
@@ -344,13 +398,8 @@ def _Diagnose(handles):
     return diagnose
 
 
-def _collect(scenario, handles, context, wall_time) -> SimulationResult:
-    if handles.mcap is not None:
-        t, rows = handles.mcap.Recorded()
-    else:
-        logs = {name: logger.FindLog(context) for name, logger in handles.loggers.items()}
-        t = logs["path_source"].sample_times().copy()
-        rows = {name: log.data().T.copy() for name, log in logs.items()}
+def _collect(scenario, handles, sinks: Sinks, context, wall_time) -> SimulationResult:
+    t, rows = sinks.Rows(context)
     signals = {name: block.signal_layout.unpack(rows[name]) for name, block in handles.blocks().items()}
     state = rows["robot"]
     nq = handles.plant.num_positions(handles.robot)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sm_drake.apps.simulate import SimulationResult
-from sm_drake.diagram import JointSpeedLimits
+from sm_drake.scenario import JointSpeedLimits
 
 # What "within the limits" means for a run's results (the tests, the plan check, the figures):
 CONSTRAINT_TOLERANCE = 1e-3  # the chattering band: largest sigma accepted, in its unit (m, 1, rad)
@@ -176,7 +176,7 @@ def summarize(result: SimulationResult) -> RunSummary:
     e = np.linalg.norm(result.signals["kinematic_controller"]["e_p"], axis=1)
     speed = np.linalg.norm(result.tcp_velocity(), axis=1)
     joint_speed = np.abs(result.qdot[after])
-    joint_limits = JointSpeedLimits(scenario, joint_speed.shape[1])
+    joint_limits = JointSpeedLimits(scenario.limits, joint_speed.shape[1])
     joint = int(np.argmax(joint_speed.max(axis=0) / joint_limits))  # the nearest to (or past) its own limit
     above = (joint_speed > joint_limits * (1 + SPEED_TOLERANCE)).any(axis=1)
     ringing = Ringing(result.t, result.qdot, transient)
@@ -235,7 +235,6 @@ def summarize(result: SimulationResult) -> RunSummary:
             )
         )
     torques = None if handles.offline else _torques(result)
-    saa_config = scenario.speed_auto_regulation
     return RunSummary(
         scenario=scenario.name,
         completed=result.completed,
@@ -246,7 +245,7 @@ def summarize(result: SimulationResult) -> RunSummary:
         error_max=float(e[after].max()),
         error_rms=float(math.sqrt(np.mean(e[after] ** 2))),
         speed_max=float(speed[after].max()),
-        speed_limit=saa_config.p_dot_max,
+        speed_limit=scenario.limits.p_dot_max,
         joint_speed_max=float(joint_speed[:, joint].max()),
         joint_speed_joint=joint + 1,
         joint_speed_limit=float(joint_limits[joint]),

@@ -22,12 +22,13 @@ out ``signals``  3 nv               all of the above, in this order
 
 from __future__ import annotations
 
+import math
+
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, MultibodyForces, SpatialInertia
 
 from sm_drake.blocks.signals import SignalLayout, TickSystem
-
-ROBOT_PERIOD_S = 0.005  # T_R: joint controllers and sensors, Section 7.3 (i)
+from sm_drake.scenario import ROBOT_PERIOD_S, Checker, JointControllerConfig, PerturbationConfig
 
 
 class JointController(TickSystem):
@@ -101,3 +102,65 @@ class JointController(TickSystem):
         held[:nv] = qdot_d
         held[nv : 2 * nv] = qdd_d
         held[2 * nv :] = tau
+
+
+def CheckJointControllerConfig(
+    config: JointControllerConfig,
+    perturbation: PerturbationConfig,
+    *,
+    algorithm_period: float,
+    num_bodies: int | None = None,
+    where: str = "joint_controller",
+) -> None:
+    """The joint controller's fields, and the model errors of ``perturbation`` it applies."""
+    c = Checker()
+    c.multiple(f"{where}.period", config.period, algorithm_period, "simulation.algorithm_period")
+    c.positive(f"{where}.K_dj", config.K_dj, "1/s")
+    for i, value in enumerate(perturbation.mass_scales):
+        c.positive(f"perturbation.mass_scales[{i}]", value, "1")
+    if num_bodies is not None:
+        c.require(
+            "perturbation.mass_scales",
+            perturbation.mass_scales,
+            len(perturbation.mass_scales) in (0, num_bodies),
+            f"none, or one factor per body of the robot ({num_bodies})",
+        )
+    c.require(
+        "perturbation.gain_error",
+        perturbation.gain_error,
+        math.isfinite(perturbation.gain_error) and perturbation.gain_error > -1,
+        "a fraction > -1",
+    )
+
+
+def AddJointController(
+    builder,
+    config: JointControllerConfig,
+    plant: MultibodyPlant,
+    instance: ModelInstanceIndex,
+    *,
+    algorithm_period: float,
+    perturbation: PerturbationConfig | None = None,
+    where: str = "joint_controller",
+) -> JointController:
+    """Adds the joint controller of ``config``, checked, named ``joint_controller``.
+
+    ``plant`` is the controller's own model of the robot (finalized, the robot
+    alone); ``perturbation`` its errors (mass scales, a gain error; default: none).
+
+    Raises:
+        ScenarioError: a field of ``config`` or ``perturbation`` is wrong; the message names it.
+    """
+    perturbation = perturbation or PerturbationConfig()
+    num_bodies = len(plant.GetBodyIndices(instance))
+    CheckJointControllerConfig(
+        config, perturbation, algorithm_period=algorithm_period, num_bodies=num_bodies, where=where
+    )
+    block = JointController(
+        plant,
+        instance,
+        K_dj=config.K_dj * (1.0 + perturbation.gain_error),
+        period=config.period,
+        mass_scales=perturbation.mass_scales,
+    )
+    return builder.AddNamedSystem("joint_controller", block)

@@ -30,6 +30,7 @@ import numpy as np
 
 from sm_drake.blocks.signals import SignalLayout, TickSystem
 from sm_drake.robot.kinematics import RobotKinematics
+from sm_drake.scenario import Checker, KinematicControllerConfig
 
 
 class KinematicController(TickSystem):
@@ -80,3 +81,28 @@ class KinematicController(TickSystem):
             p_dot_d = p_dot_d * (self.p_dot_max / speed)  # Section 6's remedy: same direction, capped
         s[9:12] = p_dot_d
         s[12:15] = kinematics.tcp_velocity()
+
+
+def CheckKinematicControllerConfig(config: KinematicControllerConfig, where: str = "kinematic_controller"):
+    """The controller's gain C_p = K_p (7.3 iii)."""
+    Checker().positive(f"{where}.K_p", config.K_p, "1/s")
+
+
+def AddKinematicController(
+    builder,
+    config: KinematicControllerConfig,
+    kinematics: RobotKinematics,
+    *,
+    p_dot_max: float | None = None,
+    where: str = "kinematic_controller",
+) -> KinematicController:
+    """Adds the kinematic controller of ``config``, checked, named ``kinematic_controller``.
+
+    ``p_dot_max``: cap ``p_dot_d_sat`` at this speed (``limits.saturate_commands``), m/s.
+
+    Raises:
+        ScenarioError: a field of ``config`` is wrong; the message names it.
+    """
+    CheckKinematicControllerConfig(config, where)
+    block = KinematicController(kinematics, K_p=config.K_p, p_dot_max=p_dot_max)
+    return builder.AddNamedSystem("kinematic_controller", block)

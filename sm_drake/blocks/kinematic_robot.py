@@ -35,8 +35,8 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 
-from sm_drake.blocks.joint_controller import ROBOT_PERIOD_S
 from sm_drake.blocks.signals import SignalLayout, TickSystem
+from sm_drake.scenario import ROBOT_PERIOD_S, RobotConfig
 
 
 class KinematicRobot(TickSystem):
@@ -109,3 +109,12 @@ class KinematicRobot(TickSystem):
         x[:n] = self._state.Eval(context)[:n]  # q(t_k), reached with the previous qdot_d
         x[n : 2 * n] = self._qdot_d.Eval(context)
         x[2 * n] = context.get_time()
+
+
+def AddKinematicRobot(
+    builder, plant: MultibodyPlant, instance: ModelInstanceIndex, config: RobotConfig, *, period: float
+) -> KinematicRobot:
+    """Adds Section 6's integrator robot on ``plant``'s model, starting at ``config``'s q0, qdot0,
+    named ``kinematic_robot``; ``period``: T_R, how often it samples qdot_d, s."""
+    block = KinematicRobot(plant, instance, period=period, q0=config.q0, qdot0=config.qdot0)
+    return builder.AddNamedSystem("kinematic_robot", block)

@@ -45,7 +45,6 @@ from collections.abc import Sequence
 import numpy as np
 
 from sm_drake.blocks.filters import butterworth2_matrices
-from sm_drake.blocks.path_source import ALGORITHM_PERIOD_S
 from sm_drake.blocks.signals import SignalLayout, TickSystem
 from sm_drake.constraints import (
     CheckBoundFactor,
@@ -54,8 +53,10 @@ from sm_drake.constraints import (
     SlidingBound,
     SwitchingDirection,
     WorkspaceConstraint,
+    WorkspacePlanes,
     min_eigenvalue,
 )
+from sm_drake.scenario import ALGORITHM_PERIOD_S, Canvas, Checker, PathConditioningConfig, Plane
 
 
 class PathConditioning(TickSystem):
@@ -179,3 +180,68 @@ class PathConditioning(TickSystem):
         state = discrete_state.get_mutable_value(self._state)
         state[0:6] = s[6:12]  # f_PC, f_PC_dot
         state[6:12] = s[0:6]  # p*, p*_dot
+
+
+def CheckPathConditioningConfig(
+    config: PathConditioningConfig, *, period: float, where="path_conditioning"
+) -> None:
+    """The PCA's fields and its constraints' (each by its index in the list)."""
+    c = Checker()
+    c.cut_off(f"{where}.alpha", config.alpha, period)
+    c.positive(f"{where}.amplitude", config.amplitude, "m")
+    c.bound_factor(f"{where}.amplitude_bound_factor", config.amplitude_bound_factor)
+    for i, k in enumerate(config.constraints):
+        at = f"{where}.constraints[{i}]"
+        c.positive(f"{at}.K", k.K, "s")
+        if isinstance(k, Canvas):
+            for name in ("y_a", "y_b", "z_c", "z_d"):
+                c.number(f"{at}.{name}", getattr(k, name), "m")
+            c.require(f"{at}.y_a", k.y_a, k.y_a > k.y_b, f"> y_b = {k.y_b} (the planes ordered)")
+            c.require(f"{at}.z_c", k.z_c, k.z_c > k.z_d, f"> z_d = {k.z_d} (the planes ordered)")
+        else:
+            c.name(f"{at}.name", k.name)
+            c.vector(f"{at}.normal", k.normal, 3, "1", nonzero=True)
+            c.number(f"{at}.offset", k.offset, "m")
+
+
+def WorkspaceConstraints(config: PathConditioningConfig) -> list[WorkspaceConstraint]:
+    """The constraint objects of the PCA's configuration, in its order."""
+    out = []
+    for c in config.constraints:
+        if isinstance(c, Canvas):
+            out.append(WorkspacePlanes.Canvas(c.y_a, c.y_b, c.z_c, c.z_d, c.K))
+        elif isinstance(c, Plane):
+            out.append(WorkspacePlanes([c.name], [c.normal], [c.offset], c.K))
+        else:  # pragma: no cover - the scenario's types are closed
+            raise TypeError(f"unknown path-conditioning constraint {c!r}")
+    return out
+
+
+def AddPathConditioning(
+    builder,
+    config: PathConditioningConfig,
+    *,
+    p_ref_initial,
+    period: float = ALGORITHM_PERIOD_S,
+    constraints: Sequence[WorkspaceConstraint] = (),
+    where: str = "path_conditioning",
+) -> PathConditioning:
+    """Adds the PCA of ``config``, checked, named ``path_conditioning``.
+
+    Args:
+        p_ref_initial: p_ref at t = 0 (the path source's), m.
+        constraints: more workspace constraints of your own, after the configuration's.
+
+    Raises:
+        ScenarioError: a field of ``config`` is wrong; the message names it.
+    """
+    CheckPathConditioningConfig(config, period=period, where=where)
+    block = PathConditioning(
+        [*WorkspaceConstraints(config), *constraints],
+        alpha=config.alpha,
+        amplitude=config.amplitude,
+        amplitude_bound_factor=config.amplitude_bound_factor,
+        p_ref_initial=p_ref_initial,
+        period=period,
+    )
+    return builder.AddNamedSystem("path_conditioning", block)

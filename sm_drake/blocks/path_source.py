@@ -34,8 +34,7 @@ import numpy as np
 from pydrake.systems.framework import EventStatus
 
 from sm_drake.blocks.signals import SignalLayout, TickSystem
-
-ALGORITHM_PERIOD_S = 0.0005  # T_s of all three algorithms, Section 7.3 (viii)
+from sm_drake.scenario import ALGORITHM_PERIOD_S, Checker, PathConfig
 
 
 class Path(Protocol):
@@ -152,3 +151,40 @@ class PathSource(TickSystem):
         if self.terminate_at_end and s[0] >= self.lambda_end:
             return EventStatus.ReachedTermination(self, "lambda reached lambda_end")
         return EventStatus.Succeeded()
+
+
+def CheckPathConfig(config: PathConfig, where: str = "path") -> None:
+    """The flower's fields (eq. (40)) and lambda's range."""
+    c = Checker()
+    c.vector(f"{where}.centre", config.centre, 3, "m")
+    c.positive(f"{where}.radius", config.radius, "m")
+    c.number(f"{where}.frequency", config.frequency, "1")
+    c.number(f"{where}.phase", config.phase, "rad")
+    c.number(f"{where}.lambda_start", config.lambda_start, "1")
+    c.number(f"{where}.lambda_end", config.lambda_end, "1")
+    c.require(
+        f"{where}.lambda_end",
+        config.lambda_end,
+        config.lambda_end > config.lambda_start,
+        f"> {where}.lambda_start",
+    )
+
+
+def AddPathSource(builder, config: PathConfig, *, period: float = ALGORITHM_PERIOD_S, where: str = "path"):
+    """Adds the path source of the flower ``config`` describes, checked, named ``path_source``.
+
+    It ends the simulation at the tick lambda reaches its end (``terminate_at_end``).
+
+    Raises:
+        ScenarioError: a field of ``config`` is wrong; the message names it (``where.field``).
+    """
+    CheckPathConfig(config, where)
+    flower = FlowerPath(config.centre, config.radius, config.frequency, config.phase)
+    source = PathSource(
+        flower,
+        lambda_start=config.lambda_start,
+        lambda_end=config.lambda_end,
+        period=period,
+        terminate_at_end=True,
+    )
+    return builder.AddNamedSystem("path_source", source)

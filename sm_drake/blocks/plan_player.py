@@ -22,8 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from sm_drake.blocks.joint_controller import ROBOT_PERIOD_S
 from sm_drake.blocks.signals import SignalLayout, TickSystem
+from sm_drake.scenario import ROBOT_PERIOD_S
 
 
 class PlanPlayer(TickSystem):

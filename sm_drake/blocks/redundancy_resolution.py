@@ -55,23 +55,35 @@ n task joints. The state is g and the previous tick's qdot_d (for
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 
 from sm_drake.blocks.filters import first_order_factor
-from sm_drake.blocks.path_source import ALGORITHM_PERIOD_S
 from sm_drake.blocks.signals import SignalLayout, TickSystem
 from sm_drake.constraints import (
     CheckBoundFactor,
     ConfigurationConstraint,
     EvaluateAll,
     FollowBound,
+    JointLimits,
+    PointPlanes,
     SlidingBound,
     SwitchingDirection,
+    ToolCone,
     min_eigenvalue,
 )
 from sm_drake.robot.kinematics import RobotKinematics, damped_pseudo_inverse_and_projector
+from sm_drake.scenario import (
+    ALGORITHM_PERIOD_S,
+    Checker,
+    JointRange,
+    PointPlane,
+    RedundancyResolutionConfig,
+    ToolOrientation,
+    Walls,
+)
 
 
 class RedundancyResolution(TickSystem):
@@ -246,3 +258,117 @@ class RedundancyResolution(TickSystem):
         n = self._kinematics.n
         state[:n] = s[self._at["f_rr"]]
         state[n:] = s[self._at["qdot_d_sat"]][self._task]  # what the robot was sent (= qdot_d unsaturated)
+
+
+def CheckRedundancyResolutionConfig(
+    config: RedundancyResolutionConfig,
+    *,
+    period: float,
+    num_points: int,
+    num_task_joints: int,
+    where: str = "redundancy_resolution",
+) -> None:
+    """The RRS's fields and its constraints' (each by its index in the list).
+
+    ``num_points``: the robot's characteristic points (``robot.characteristic_frames``);
+    ``num_task_joints``: its task joints (``robot.task_joints``).
+    """
+    c = Checker()
+    c.cut_off(f"{where}.alpha", config.alpha, period)
+    c.positive(f"{where}.amplitude", config.amplitude, "rad/s")
+    c.bound_factor(f"{where}.amplitude_bound_factor", config.amplitude_bound_factor)
+    c.at_least(f"{where}.singular_threshold", config.singular_threshold, 0, "a number >= 0 (m/rad)")
+    c.positive(f"{where}.max_damping", config.max_damping, "m/rad")
+    c.require(
+        f"{where}.phi_velocity",
+        config.phi_velocity,
+        config.phi_velocity in ("commanded", "measured"),
+        '"commanded" or "measured"',
+    )
+    for i, k in enumerate(config.constraints):
+        at = f"{where}.constraints[{i}]"
+        c.positive(f"{at}.K", k.K, "s")
+        if isinstance(k, PointPlane):
+            c.name(f"{at}.name", k.name)
+        if isinstance(k, Walls | PointPlane):
+            c.require(
+                f"{at}.points",
+                k.points,
+                len(k.points) > 0 and all(isinstance(p, int) and 1 <= p <= num_points for p in k.points),
+                f"1-based indices of the {num_points} robot.characteristic_frames",
+            )
+        if isinstance(k, Walls):
+            c.number(f"{at}.y_e", k.y_e, "m")
+            c.number(f"{at}.y_f", k.y_f, "m")
+            c.require(f"{at}.y_e", k.y_e, k.y_e > k.y_f, f"> y_f = {k.y_f} (the planes ordered)")
+        elif isinstance(k, PointPlane):
+            c.vector(f"{at}.normal", k.normal, 3, "1", nonzero=True)
+            c.number(f"{at}.offset", k.offset, "m")
+        elif isinstance(k, JointRange):
+            n = num_task_joints
+            c.vector(f"{at}.q_mid", k.q_mid, n, "rad, one per robot.task_joints")
+            c.vector(f"{at}.dq_max", k.dq_max, n, "rad, one per robot.task_joints")
+            for j, value in enumerate(k.dq_max):
+                c.positive(f"{at}.dq_max[{j}]", value, "rad")
+        elif isinstance(k, ToolOrientation):
+            c.require(
+                f"{at}.beta_max",
+                k.beta_max,
+                math.isfinite(k.beta_max) and 0 < k.beta_max < math.pi,
+                "an angle in (0, pi) (rad)",
+            )
+            c.vector(f"{at}.canvas_normal", k.canvas_normal, 3, "1", nonzero=True)
+
+
+def ConfigurationConstraints(config: RedundancyResolutionConfig) -> list[ConfigurationConstraint]:
+    """The constraint objects of the RRS's configuration, in its order."""
+    out = []
+    for c in config.constraints:
+        if isinstance(c, Walls):
+            out.append(PointPlanes.Walls(c.y_e, c.y_f, [i - 1 for i in c.points], c.K))
+        elif isinstance(c, PointPlane):
+            out.append(PointPlanes([c.name], [c.normal], [c.offset], [i - 1 for i in c.points], c.K))
+        elif isinstance(c, JointRange):
+            out.append(JointLimits(c.q_mid, c.dq_max, c.K))
+        elif isinstance(c, ToolOrientation):
+            out.append(ToolCone(c.beta_max, c.K, canvas_normal=c.canvas_normal))
+        else:  # pragma: no cover - the scenario's types are closed
+            raise TypeError(f"unknown redundancy-resolution constraint {c!r}")
+    return out
+
+
+def AddRedundancyResolution(
+    builder,
+    config: RedundancyResolutionConfig,
+    kinematics: RobotKinematics,
+    *,
+    qdot_max=None,
+    period: float = ALGORITHM_PERIOD_S,
+    constraints: Sequence[ConfigurationConstraint] = (),
+    where: str = "redundancy_resolution",
+) -> RedundancyResolution:
+    """Adds the RRS of ``config`` on ``kinematics``, checked, named ``redundancy_resolution``.
+
+    Args:
+        qdot_max: scale ``qdot_d_sat`` within these joint speeds (``limits.saturate_commands``), rad/s.
+        constraints: more configuration constraints of your own, after the configuration's.
+
+    Raises:
+        ScenarioError: a field of ``config`` is wrong; the message names it.
+    """
+    CheckRedundancyResolutionConfig(
+        config, period=period, num_points=kinematics.k, num_task_joints=kinematics.n, where=where
+    )
+    block = RedundancyResolution(
+        kinematics,
+        [*ConfigurationConstraints(config), *constraints],
+        alpha=config.alpha,
+        amplitude=config.amplitude,
+        amplitude_bound_factor=config.amplitude_bound_factor,
+        phi_velocity=config.phi_velocity,
+        singular_threshold=config.singular_threshold,
+        max_damping=config.max_damping,
+        qdot_max=qdot_max,
+        period=period,
+    )
+    return builder.AddNamedSystem("redundancy_resolution", block)

@@ -20,9 +20,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from sm_drake.blocks.joint_controller import ROBOT_PERIOD_S
-from sm_drake.blocks.path_source import ALGORITHM_PERIOD_S
 from sm_drake.blocks.signals import SignalLayout, TickSystem
+from sm_drake.scenario import (
+    ALGORITHM_PERIOD_S,
+    ROBOT_PERIOD_S,
+    Checker,
+    JointControllerConfig,
+    PerturbationConfig,
+)
 
 
 def ticks_per_sample(sample_period: float, period: float) -> int:
@@ -106,3 +111,52 @@ class SensorHold(TickSystem):
         x[1 : 1 + self._n] = self.signals(context)
         if self._latency:
             x[1 + self._n :] = self._state_in.Eval(context)
+
+
+def CheckSensorConfig(perturbation: PerturbationConfig) -> None:
+    """The sensors' errors of ``perturbation``: noise, latency, the noise's seed."""
+    c = Checker()
+    for name in ("sensor_noise_q", "sensor_noise_qdot"):
+        c.at_least(f"perturbation.{name}", getattr(perturbation, name), 0, "a number >= 0")
+    c.require(
+        "perturbation.seed",
+        perturbation.seed,
+        isinstance(perturbation.seed, int) and 0 <= perturbation.seed < 2**63,
+        "a whole number >= 0",
+    )
+    c.require(
+        "perturbation.latency_ticks",
+        perturbation.latency_ticks,
+        perturbation.latency_ticks in (0, 1),
+        "0 or 1",
+    )
+
+
+def AddSensorHold(
+    builder,
+    config: JointControllerConfig,
+    *,
+    num_positions: int,
+    num_velocities: int,
+    period: float = ALGORITHM_PERIOD_S,
+    perturbation: PerturbationConfig | None = None,
+) -> SensorHold:
+    """Adds the sensors, sampled at the joint controller's period T_R, named ``sensor_hold``.
+
+    ``perturbation``: their noise and latency (default: exact readings).
+
+    Raises:
+        ScenarioError: a field of ``perturbation`` is wrong; the message names it.
+    """
+    perturbation = perturbation or PerturbationConfig()
+    CheckSensorConfig(perturbation)
+    block = SensorHold(
+        num_positions,
+        num_velocities,
+        sample_period=config.period,
+        period=period,
+        noise_std=(perturbation.sensor_noise_q, perturbation.sensor_noise_qdot),
+        latency_ticks=perturbation.latency_ticks,
+        seed=perturbation.seed,
+    )
+    return builder.AddNamedSystem("sensor_hold", block)

@@ -30,14 +30,21 @@ out ``signals``                       u_<g>, f_<g>, sigma_<g> per group g, then 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 
 from sm_drake.blocks.filters import first_order_factor
-from sm_drake.blocks.path_source import ALGORITHM_PERIOD_S
 from sm_drake.blocks.signals import SignalLayout, TickSystem
-from sm_drake.constraints import SpeedConstraint
+from sm_drake.constraints import JointSpeed, SpeedConstraint, WorkspaceSpeed
+from sm_drake.scenario import (
+    ALGORITHM_PERIOD_S,
+    MIN_TICKS_PER_PATH,
+    Checker,
+    LimitsConfig,
+    SpeedAutoRegulationConfig,
+)
 
 
 class SpeedAutoRegulation(TickSystem):
@@ -109,3 +116,74 @@ class SpeedAutoRegulation(TickSystem):
     def _Update(self, context, discrete_state):
         s = self.signals(context)
         discrete_state.get_mutable_value(self._f)[:] = s[self._u_index + 1]
+
+
+def CheckSpeedAutoRegulationConfig(
+    config: SpeedAutoRegulationConfig,
+    *,
+    period: float,
+    path_span: float | None = None,
+    where: str = "speed_auto_regulation",
+) -> None:
+    """The SAA's fields; ``path_span`` (lambda_end - lambda_start) bounds lambda_dot_d."""
+    c = Checker()
+    c.cut_off(f"{where}.alpha", config.alpha, period)
+    c.positive(f"{where}.lambda_dot_d", config.lambda_dot_d, "1/s")
+    if path_span is not None and math.isfinite(path_span) and path_span > 0:
+        c.require(
+            f"{where}.lambda_dot_d",
+            config.lambda_dot_d,
+            config.lambda_dot_d * period <= path_span / MIN_TICKS_PER_PATH,
+            f"at most {path_span / MIN_TICKS_PER_PATH / period:.4g} 1/s, so that the path from "
+            f"path.lambda_start to path.lambda_end lasts {MIN_TICKS_PER_PATH} ticks or more at the "
+            "desired rate (the SAA needs them)",
+        )
+    for name in ("p_dot_margin", "qdot_margin"):
+        c.fraction(f"{where}.{name}", getattr(config, name))
+    c.require(
+        f"{where}.f_initial",
+        config.f_initial,
+        math.isfinite(float(config.f_initial)) and 0 <= config.f_initial <= 1,
+        "a number in [0, 1]",
+    )
+
+
+def SpeedConstraints(config: SpeedAutoRegulationConfig, limits: LimitsConfig, qdot_max) -> list:
+    """The SAA's constraint groups W (the tcp speed, eq. (11)) and J (the joint speeds, eq. (12))."""
+    return [
+        WorkspaceSpeed(limits.p_dot_max, margin=config.p_dot_margin),
+        JointSpeed(qdot_max, margin=config.qdot_margin),
+    ]
+
+
+def AddSpeedAutoRegulation(
+    builder,
+    config: SpeedAutoRegulationConfig,
+    limits: LimitsConfig,
+    *,
+    qdot_max,
+    period: float = ALGORITHM_PERIOD_S,
+    path_span: float | None = None,
+    constraints: Sequence[SpeedConstraint] = (),
+    where: str = "speed_auto_regulation",
+) -> SpeedAutoRegulation:
+    """Adds the SAA of ``config`` on the speed limits, checked, named ``speed_auto_regulation``.
+
+    Args:
+        qdot_max: the joint speed limits, one per velocity of the robot
+            (:func:`sm_drake.scenario.JointSpeedLimits`), rad/s.
+        constraints: more velocity-constraint groups, after W and J.
+
+    Raises:
+        ScenarioError: a field of ``config`` is wrong; the message names it.
+    """
+    CheckSpeedAutoRegulationConfig(config, period=period, path_span=path_span, where=where)
+    block = SpeedAutoRegulation(
+        [*SpeedConstraints(config, limits, qdot_max), *constraints],
+        num_velocities=len(qdot_max),
+        lambda_dot_d=config.lambda_dot_d,
+        alpha=config.alpha,
+        f_initial=config.f_initial,
+        period=period,
+    )
+    return builder.AddNamedSystem("speed_auto_regulation", block)

@@ -23,8 +23,10 @@ from __future__ import annotations
 
 import math
 
-from sm_drake.blocks.path_source import ALGORITHM_PERIOD_S
 from sm_drake.blocks.signals import SignalLayout, TickSystem
+from sm_drake.robot.kinematics import FindFrame
+from sm_drake.robot.models import ModelError
+from sm_drake.scenario import ALGORITHM_PERIOD_S, Checker, ScenarioError, SprayGunConfig
 
 
 class SprayGun(TickSystem):
@@ -73,3 +75,43 @@ class SprayGun(TickSystem):
     def _Update(self, context, discrete_state):
         s = self.signals(context)
         discrete_state.get_mutable_value(self._state)[:] = s[2:4]
+
+
+def CheckSprayGunConfig(config: SprayGunConfig, where: str = "spray_gun") -> None:
+    """The gun's fields that need no robot model."""
+    Checker().positive(f"{where}.error_threshold", config.error_threshold, "m")
+
+
+def AddSprayGun(
+    builder,
+    config: SprayGunConfig,
+    *,
+    p_dot_max: float,
+    period: float = ALGORITHM_PERIOD_S,
+    plant=None,
+    instance=None,
+    where: str = "spray_gun",
+) -> SprayGun:
+    """Adds the spray gun of ``config``, checked, named ``spray_gun``.
+
+    ``p_dot_max``: the speed of flow 1 (``limits.p_dot_max``), m/s. With ``plant``
+    and ``instance`` (the robot), ``config.nozzle_frame`` must be one of its
+    frames: the scene draws the spray cone there, and a wrong name is wrong
+    whether a run draws it or not.
+
+    Raises:
+        ScenarioError: a field of ``config`` is wrong; the message names it.
+    """
+    CheckSprayGunConfig(config, where)
+    if plant is not None:
+        try:
+            FindFrame(plant, instance, config.nozzle_frame)
+        except ModelError as error:
+            raise ScenarioError(f"{where}.nozzle_frame: {error}") from None
+    block = SprayGun(
+        error_threshold=config.error_threshold,
+        p_dot_max=p_dot_max,
+        proportional_flow=config.proportional_flow,
+        period=period,
+    )
+    return builder.AddNamedSystem("spray_gun", block)

@@ -309,3 +309,45 @@ def ConstraintPlaneEntities(pca_constraints, rrs_constraints, path_centre, robot
         if hasattr(c, "normals") and hasattr(c, "points"):
             entities.append(PlaneEntity(f"planes/rrs/{i}", c.normals, c.offsets, robot_origin, WALL_COLOR))
     return entities
+
+
+def AddSceneLogger(builder, handles, context: foxglove.Context) -> SceneLogger:
+    """Adds the /tf and /scene publisher of a tracking diagram (``handles`` from
+    :func:`sm_drake.diagram.AddTrackingControl`), for Foxglove's 3D panel (docs/log.md)."""
+    scenario, plant, robot = handles.scenario, handles.plant, handles.robot
+    nozzle, tcp = scenario.spray_gun.nozzle_frame, scenario.robot.tcp_frame
+    stand_off = _Distance(plant, plant.GetFrameByName(nozzle, robot), plant.GetFrameByName(tcp, robot))
+    source = handles.path_source
+    scene = builder.AddNamedSystem(
+        "scene_log",
+        SceneLogger(
+            context,
+            plant,
+            handles.scene_graph,
+            robot,
+            named_frames=[nozzle, tcp],
+            nozzle_frame=nozzle,
+            stand_off=stand_off,
+            path_points=path_points(source.path, source.lambda_start, source.lambda_end),
+            static_entities=ConstraintPlaneEntities(
+                handles.path_conditioning.constraints,
+                handles.redundancy_resolution.constraints,
+                path_centre=np.asarray(scenario.path.centre, dtype=float),
+                robot_origin=np.zeros(3),
+            ),
+        ),
+    )
+    builder.Connect(handles.loop.body_poses_port(), scene.GetInputPort("body_poses"))
+    builder.Connect(handles.path_conditioning.GetOutputPort("p_ref_star"), scene.GetInputPort("p_ref_star"))
+    builder.Connect(handles.spray_gun.GetOutputPort("on"), scene.GetInputPort("gun_on"))
+    return scene
+
+
+def _Distance(plant, frame_A, frame_B) -> float:
+    """The distance between two frames: from their fixed poses when one body holds both (the same in
+    every configuration), else at the plant's default configuration."""
+    if frame_A.body().index() == frame_B.body().index():
+        X_AB = frame_A.GetFixedPoseInBodyFrame().inverse() @ frame_B.GetFixedPoseInBodyFrame()
+    else:
+        X_AB = plant.CalcRelativeTransform(plant.CreateDefaultContext(), frame_A, frame_B)
+    return float(np.linalg.norm(X_AB.translation()))

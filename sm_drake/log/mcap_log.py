@@ -57,13 +57,13 @@ def _schema(title: str, layout: SignalLayout) -> dict:
 
 
 class McapLogger(LeafSystem):
-    """Publishes the signals of every block, every ``period``, to MCAP channels.
+    """Publishes vector signals every ``period`` to MCAP channels, one JSON message per channel a tick.
 
     Args:
         context: the foxglove context the MCAP writer records (private to the run).
-        layouts: block name -> signal layout; one vector input port and one
-            channel ``/<name>`` each.
-        robot_layout: layout of the robot's state input ``robot`` (q, qdot).
+        layouts: channel name -> signal layout (a block's ``signal_layout``,
+            the robot's state, or any vector's fields); one vector input port
+            and one channel ``/<name>`` each, in this order.
         period: publishing period, s (the algorithm period: every tick).
 
     Each tick's vectors are copied into a batch and serialised every
@@ -76,12 +76,11 @@ class McapLogger(LeafSystem):
         self,
         context: foxglove.Context,
         layouts: dict[str, SignalLayout],
-        robot_layout: SignalLayout,
         *,
         period: float,
     ):
         super().__init__()
-        self.layouts = {**layouts, "robot": robot_layout}
+        self.layouts = dict(layouts)
         self._ports = {
             name: self.DeclareVectorInputPort(name, layout.size) for name, layout in self.layouts.items()
         }
@@ -393,7 +392,43 @@ def WriteRunMetadata(writer, constraint_names: dict[str, tuple[str, ...]], scena
 
 
 def robot_layout(num_positions: int, num_velocities: int) -> SignalLayout:
+    """The robot's state [q; qdot] as a channel's fields."""
     return SignalLayout([("q", num_positions, "rad"), ("qdot", num_velocities, "rad/s")])
+
+
+def ChannelLayout(fields, size: int) -> SignalLayout:
+    """A channel's layout from ``fields``: a SignalLayout, or a list of names (one scalar each) or of
+    (name, size[, unit]) tuples, that must cover the ``size`` values of the port it logs.
+
+    Raises:
+        ValueError: the fields do not cover the port.
+    """
+    if isinstance(fields, SignalLayout):
+        layout = fields
+    else:
+        layout = SignalLayout([(field, None) if isinstance(field, str) else tuple(field) for field in fields])
+    if layout.size != size:
+        raise ValueError(f"fields {list(layout.names)} hold {layout.size} values; the port has {size}")
+    return layout
+
+
+def AddMcapLogger(builder, context: foxglove.Context, channels: dict, *, period: float, name="mcap_log"):
+    """Adds an :class:`McapLogger` of ``channels`` and connects them; returns it.
+
+    ``channels``: channel name -> (a vector output port, its fields: see
+    :func:`ChannelLayout`; ``None`` for a block's ``signals`` port, whose
+    layout the block has). Each becomes the JSON channel ``/<name>``.
+    """
+    layouts, ports = {}, {}
+    for channel, (port, fields) in channels.items():
+        if fields is None:
+            fields = port.get_system().signal_layout
+        layouts[channel] = ChannelLayout(fields, port.size())
+        ports[channel] = port
+    sink = builder.AddNamedSystem(name, McapLogger(context, layouts, period=period))
+    for channel, port in ports.items():
+        builder.Connect(port, sink.GetInputPort(channel))
+    return sink
 
 
 class LogReadError(RuntimeError):

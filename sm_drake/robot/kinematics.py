@@ -133,10 +133,8 @@ class RobotKinematics:
         self._tcp = FindFrame(plant, instance, tcp_frame)
         self._tool = FindFrame(plant, instance, tool_frame or tcp_frame)
         self._tool_axis_T = _unit(tool_axis, "tool_axis")
-        self._n_W = _unit(canvas_normal, "canvas_normal")
+        self.canvas_normal = CanvasNormal(canvas_normal)
         # a x n = S a, with S = -[n]x: a matrix product costs far less than np.cross.
-        n = self._n_W
-        self._cross_n = np.array([[0.0, n[2], -n[1]], [-n[2], 0.0, n[0]], [n[1], -n[0], 0.0]])
         self.characteristic_frames = tuple(characteristic_frames)
         self.task_joints = tuple(task_joints)
 
@@ -346,13 +344,17 @@ class RobotKinematics:
             self._cache["a"] = a = _read_only(a)
         return a
 
-    def beta(self) -> float:
-        """beta: angle between the tool axis and the canvas normal, rad, eq. (39)."""
-        a = self.tool_axis()
-        w = self._cross_n @ a  # a x n
-        return math.atan2(math.sqrt(w @ w), a @ self._n_W)
+    def beta(self, normal: CanvasNormal | None = None) -> float:
+        """beta: angle between the tool axis and the canvas normal, rad, eq. (39).
 
-    def beta_gradient(self) -> np.ndarray:
+        ``normal``: the canvas normal (default: the one this kinematics was made with).
+        """
+        normal = normal or self.canvas_normal
+        a = self.tool_axis()
+        w = normal.cross @ a  # a x n
+        return math.atan2(math.sqrt(w @ w), a @ normal.n_W)
+
+    def beta_gradient(self, normal: CanvasNormal | None = None) -> np.ndarray:
         """d beta / d q over the task joints, (n,), 1/1.
 
         With a' = omega x a, beta' = -omega . (a x n) / |a x n|, so the
@@ -360,13 +362,13 @@ class RobotKinematics:
         beta = 0 (the apex of the cone), where this returns zeros; the
         orientation constraint only uses it near beta_max.
         """
-        w = self._cross_n @ self.tool_axis()  # a x n
+        w = (normal or self.canvas_normal).cross @ self.tool_axis()  # a x n
         s = math.sqrt(w @ w)
         if s < 1e-12:
             return np.zeros(self.n)
         return -(w / s) @ self._tool_angular_jacobian()
 
-    def beta_curvature(self) -> float:
+    def beta_curvature(self, normal: CanvasNormal | None = None) -> float:
         """qdot^T H_beta qdot: d^2 beta / dt^2 at qdd = 0, rad/s^2 (for eq. (31)).
 
         With c = a . n and s = sin(beta): beta'' = -c''/s - c c'^2 / s^3, where
@@ -374,8 +376,9 @@ class RobotKinematics:
         omega = J_w qdot and alpha = J_w' qdot the tool's bias angular
         acceleration. Zero at the apex beta = 0, like the gradient.
         """
+        n_W = (normal or self.canvas_normal).n_W
         a = self.tool_axis()
-        c = float(a @ self._n_W)
+        c = float(a @ n_W)
         s = math.sqrt(max(0.0, 1.0 - c * c))
         if s < 1e-12:
             return 0.0
@@ -389,8 +392,8 @@ class RobotKinematics:
         )
         a_dot = _cross(omega, a)
         a_ddot = _cross(alpha, a) + _cross(omega, a_dot)
-        c_dot = float(self._n_W @ a_dot)
-        c_ddot = float(self._n_W @ a_ddot)
+        c_dot = float(n_W @ a_dot)
+        c_ddot = float(n_W @ a_ddot)
         return -c_ddot / s - c * c_dot**2 / s**3
 
     def _tool_angular_jacobian(self) -> np.ndarray:
@@ -401,6 +404,14 @@ class RobotKinematics:
             )[:, self._plant_columns]
             self._cache["Jw"] = J_w = _read_only(J_w)
         return J_w
+
+
+class CanvasNormal:
+    """A canvas normal n in world, unit, with the matrix of a -> a x n (for beta, eq. (39))."""
+
+    def __init__(self, normal: Sequence[float]):
+        self.n_W = n = _unit(normal, "canvas_normal")
+        self.cross = np.array([[0.0, n[2], -n[1]], [-n[2], 0.0, n[0]], [n[1], -n[0], 0.0]])
 
 
 def right_pseudo_inverse(J: np.ndarray) -> np.ndarray:

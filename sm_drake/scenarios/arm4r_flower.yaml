@@ -12,6 +12,11 @@ robot:
   q0: [-0.0565, -0.5471, 1.9746, -1.0957]   # rad: 42 mm from p_ref(0)
   qdot0: [0.0, 0.0, 0.0, 0.0]
 
+limits:
+  p_dot_max: 0.3                        # m/s
+  qdot_max: [2.0, 2.0, 2.0, 2.0]        # rad/s
+  saturate_commands: false              # cap p_dot_d, qdot_d at the limits (Section 6), off in the paper
+
 path:
   centre: [0.55, 0.0, 0.10]             # m
   radius: 0.08                          # m
@@ -23,12 +28,9 @@ path:
 speed_auto_regulation:
   alpha: 20.0
   lambda_dot_d: 1.0
-  p_dot_max: 0.3                        # m/s
-  qdot_max: [2.0, 2.0, 2.0, 2.0]        # rad/s
   f_initial: 0.0
   p_dot_margin: 0.0                     # chattering safety margins, fractions of the limits
   qdot_margin: 0.2
-  saturate_commands: false             # cap p_dot_d, qdot_d at the limits (Section 6), off in the paper
 
 path_conditioning:
   alpha: 20.0

@@ -13,6 +13,11 @@ robot:
   q0: [-0.316, 1.368, -3.821, -0.401, 0.923, 0.0]   # rad (xiii)
   qdot0: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]              # rad/s, at rest
 
+limits:                                # (v): kept by the SAA, checked by the summary
+  p_dot_max: 0.6                       # m/s
+  qdot_max: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]   # rad/s
+  saturate_commands: false             # cap p_dot_d, qdot_d at the limits (Section 6), off in the paper
+
 path:                                  # eq. (40)
   centre: [0.7818, -0.1501, 0.0266]    # m
   radius: 0.255                        # m
@@ -24,12 +29,9 @@ path:                                  # eq. (40)
 speed_auto_regulation:                 # (v), eqs. (11)-(15)
   alpha: 20.0                          # rad/s
   lambda_dot_d: 1.0                    # 1/s
-  p_dot_max: 0.6                       # m/s
-  qdot_max: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]   # rad/s
   f_initial: 0.0                       # start at rest
   p_dot_margin: 0.0                    # Section 6's chattering safety margins, fractions of the limits:
   qdot_margin: 0.2                     #   the SAA holds |qdot_d,i| within 0.8 qdot_max,i (docs/choices.md)
-  saturate_commands: false             # cap p_dot_d, qdot_d at the limits (Section 6), off in the paper
 
 path_conditioning:                     # (vi), (iv), (x), eqs. (17)-(21), (32)-(35)
   alpha: 20.0                          # rad/s
