@@ -8,8 +8,11 @@ import re
 
 import numpy as np
 import pytest
+from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, PortDataType
+from pydrake.systems.primitives import LogVectorOutput
 
+from sm_drake.apps.simulate import simulate
 from sm_drake.blocks.plan_player import PlanPlayer
 from sm_drake.diagram import AddTrackingControl
 from sm_drake.scenario import LoadScenario
@@ -91,3 +94,76 @@ def test_a_signal_port_carries_the_same_values_as_its_slice_of_signals():
             np.testing.assert_array_equal(
                 block.GetOutputPort(port).Eval(block_context), np.atleast_1d(unpacked[signal])
             )
+
+
+def _plain_run(scenario, *, offline=False, set_state=False):
+    """The README's way: AddTrackingControl, your own sinks, a plain Simulator."""
+    builder = DiagramBuilder()
+    handles = AddTrackingControl(builder, scenario, offline=offline)
+    T = scenario.simulation.algorithm_period
+    sinks = {
+        name: LogVectorOutput(block.GetOutputPort("signals"), builder, publish_period=T)
+        for name, block in handles.blocks().items()
+    }
+    sinks["robot"] = LogVectorOutput(handles.state_port(), builder, publish_period=T)
+    simulator = Simulator(builder.Build())
+    if set_state:
+        handles.SetInitialState(simulator.get_mutable_context())
+    simulator.AdvanceTo(scenario.simulation.duration_max)
+    return {name: sink.FindLog(simulator.get_context()).data().T for name, sink in sinks.items()}
+
+
+@pytest.mark.parametrize(
+    ("overrides", "offline", "set_state"),
+    [
+        ([], False, False),
+        ([], True, False),
+        (["robot.qdot0=[0.05, -0.05, 0.0, 0.1, 0.0, 0.0]"], False, True),  # a plant keeps no default qdot
+    ],
+    ids=["online", "offline", "moving at t = 0"],
+)
+def test_a_plain_simulator_runs_what_simulate_runs_tick_for_tick(overrides, offline, set_state):
+    scenario = LoadScenario(overrides=["simulation.duration_max=1.0", *overrides])
+    reference = simulate(scenario, offline=offline)
+    plain = _plain_run(scenario, offline=offline, set_state=set_state)
+    assert len(plain["robot"]) == len(reference.t) == 2001
+    np.testing.assert_array_equal(plain["robot"], np.hstack([reference.q, reference.qdot]))
+    for name, block in reference.handles.blocks().items():
+        packed = np.column_stack(
+            [
+                np.reshape(reference.signals[name][signal], (len(reference.t), -1))
+                for signal in block.signal_layout.names
+            ]
+        )
+        np.testing.assert_array_equal(plain[name], packed, err_msg=name)
+
+
+def test_the_default_context_starts_at_the_scenarios_state():
+    scenario = LoadScenario("arm4r_flower")
+    builder = DiagramBuilder()
+    handles = AddTrackingControl(builder, scenario)
+    context = builder.Build().CreateDefaultContext()
+    state = handles.state_port().Eval(handles.plant.GetMyContextFromRoot(context))
+    np.testing.assert_array_equal(state, [*scenario.robot.q0, *scenario.robot.qdot0])
+    sampled = handles.sensor_hold.GetOutputPort("q").Eval(handles.sensor_hold.GetMyContextFromRoot(context))
+    np.testing.assert_array_equal(sampled, scenario.robot.q0)
+
+
+def test_the_robot_receives_one_port_whatever_the_options():
+    for saturate in ("false", "true"):
+        builder = DiagramBuilder()
+        handles = AddTrackingControl(
+            builder, LoadScenario(overrides=[f"limits.saturate_commands={saturate}"])
+        )
+        assert handles.qdot_d_command().get_name() == "qdot_d_sat"
+        assert handles.qdot_d_command().get_system() is handles.redundancy_resolution
+
+
+def test_constraints_of_your_own_join_the_scenarios():
+    from sm_drake.constraints import PointPlanes
+
+    builder = DiagramBuilder()
+    ceiling = PointPlanes(["ceiling"], [[0, 0, 1]], [1.2], [3], K=0.1)  # the wrist centre below z = 1.2 m
+    handles = AddTrackingControl(builder, LoadScenario(), configuration_constraints=[ceiling])
+    assert handles.redundancy_resolution.names[-1] == "p4ceiling"
+    assert handles.redundancy_resolution.GetOutputPort("sigma").size() == 19

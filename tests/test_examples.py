@@ -1,0 +1,59 @@
+"""The scripts in examples/ run as a user runs them (their own process), and do what they say."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+from mcap.reader import make_reader
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _run(script: str, *args: str) -> str:
+    done = subprocess.run(
+        [sys.executable, str(EXAMPLES / script), *args], capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr
+    return done.stdout
+
+
+def test_every_example_is_tested_here():
+    tested = set(re.findall(r'_run\("(\w+\.py)"', Path(__file__).read_text()))
+    assert tested == {path.name for path in EXAMPLES.glob("*.py")}
+
+
+def test_tap_any_signal_reads_ports_by_name():
+    out = _run("tap_any_signal.py")
+    assert re.search(r"sigma_p6f: largest -0\.\d+ m", out)  # the wall f near the nozzle, as in Fig. 10
+    assert float(re.search(r"largest \|qdot_d\| sent: ([\d.]+)", out).group(1)) < 1.05
+
+
+def test_your_own_constraint_keeps_the_elbow_out_of_the_lamp_and_still_paints():
+    out = _run("your_own_constraint.py")
+    without, with_it = (float(x) for x in re.findall(r"comes ([+-][\d.]+) mm into", out))
+    errors = [float(x) for x in re.findall(r"tracking error ([\d.]+) mm", out)]
+    assert without > 20  # the elbow's own path crosses the sphere
+    assert with_it < 1  # kept out (to within the sliding mode's chattering)
+    assert errors[1] < 1.2 * errors[0]  # in the null space: the tcp tracks as before
+
+
+def test_log_your_own_diagram_writes_a_log_figures_reads(tmp_path):
+    log = tmp_path / "mine.mcap"
+    _run("log_your_own_diagram.py", str(log))
+    with open(log, "rb") as f:
+        summary = make_reader(f).get_summary()
+    topics = {channel.topic for channel in summary.channels.values()}
+    assert {"/tcp_filtered", "/redundancy_resolution", "/robot", "/tf", "/scene"} <= topics
+    counts = {summary.channels[i].topic: n for i, n in summary.statistics.channel_message_counts.items()}
+    assert counts["/tcp_filtered"] == counts["/robot"] == 4001  # every tick of 2 s
+    done = subprocess.run(
+        [sys.executable, "-m", "sm_drake", "figures", str(log), "--out", str(tmp_path / "figures")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "figures" / "index.html").is_file()
