@@ -49,6 +49,7 @@ class Log:
     constraints: dict[str, list[str]]  # block -> constraint names in array order
     scenario: Scenario
     robot_points_t0: dict[str, np.ndarray]  # frame -> world position at t = 0 (from /tf)
+    robot_bodies: list[str]  # the frames /tf places in the world directly: the robot's bodies, in order
 
 
 def _legend(ax, **options) -> None:
@@ -96,6 +97,9 @@ def ReadLog(path: str | Path) -> Log:
         constraints=constraints,
         scenario=scenario,
         robot_points_t0=_tf_positions(first_tf) if first_tf is not None else {},
+        robot_bodies=[t.child_frame_id for t in first_tf.transforms if t.parent_frame_id == "world"]
+        if first_tf is not None
+        else [],
     )
 
 
@@ -159,7 +163,8 @@ def Figure5(log: Log, out: Path) -> Path:
     ax.plot(*pc["p_ref_star"].T, color="tab:green", lw=1.2, label="modified path p*_ref")
     ax.plot(*kc["p"].T, color="tab:blue", lw=0.8, ls=":", label="tracked point p")
     frames = log.robot_points_t0
-    chain = [f for f in ("link1", "link2", "link3", "link4", "link5", "nozzle") if f in frames]
+    # The robot's bodies in the model's order (the first is the base, fixed to the world), then the nozzle.
+    chain = [*log.robot_bodies[1:], "nozzle"] if "nozzle" in frames else log.robot_bodies[1:]
     if chain:
         points = np.array([frames[f] for f in chain])
         ax.plot(*points.T, "-o", color="k", lw=2.5, ms=4, label="robot at t = 0")
