@@ -4,34 +4,43 @@ The package implements the speed auto-regulation, path conditioning and
 redundancy resolution algorithms of L. Gracia, F. Garelli and A. Sala,
 "Integrated sliding-mode algorithms in robot tracking applications",
 Robotics and Computer-Integrated Manufacturing 29 (2013), as Drake systems.
+
+Layout: ``sm_drake.blocks`` (the blocks of Fig. 1), ``sm_drake.robot`` (the
+model and its kinematics), ``sm_drake.scenario`` and ``sm_drake.constraints``
+(what a run is made of), ``sm_drake.diagram`` (Fig. 1 wired),
+``sm_drake.log`` (MCAP, Foxglove, Meshcat) and ``sm_drake.apps`` (running,
+planning, figures, benchmarks, the command line).
+
+The names below load on first use (importing the package loads no Drake).
 """
 
-from sm_drake.robot.kinematics import (
-    RobotKinematics,
-    null_space_basis,
-    null_space_projector,
-    right_pseudo_inverse,
-)
-from sm_drake.robot.models import (
-    PUMA560_URL,
-    AddModel,
-    ConfigureParser,
-    LoadNamedPoses,
-    MakePlant,
-    ModelError,
-)
+from __future__ import annotations
+
+import importlib
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "PUMA560_URL",
-    "AddModel",
-    "ConfigureParser",
-    "LoadNamedPoses",
-    "MakePlant",
-    "ModelError",
-    "RobotKinematics",
-    "null_space_basis",
-    "null_space_projector",
-    "right_pseudo_inverse",
-]
+_EXPORTS = {
+    "RobotKinematics": "sm_drake.robot.kinematics",
+    "null_space_basis": "sm_drake.robot.kinematics",
+    "null_space_projector": "sm_drake.robot.kinematics",
+    "right_pseudo_inverse": "sm_drake.robot.kinematics",
+    "PUMA560_URL": "sm_drake.robot.models",
+    "AddModel": "sm_drake.robot.models",
+    "ConfigureParser": "sm_drake.robot.models",
+    "LoadNamedPoses": "sm_drake.robot.models",
+    "MakePlant": "sm_drake.robot.models",
+    "ModelError": "sm_drake.robot.models",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'sm_drake' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted([*globals(), *_EXPORTS])

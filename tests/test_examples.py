@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import re
+import runpy
 import subprocess
 import sys
 from pathlib import Path
 
 from mcap.reader import make_reader
+
+from sm_drake.scenario import DumpScenario, LoadScenario
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -38,6 +41,15 @@ def test_your_own_constraint_keeps_the_elbow_out_of_the_lamp_and_still_paints():
     assert without > 20  # the elbow's own path crosses the sphere
     assert with_it < 1  # kept out (to within the sliding mode's chattering)
     assert errors[1] < 1.2 * errors[0]  # in the null space: the tcp tracks as before
+
+
+def test_another_robot_is_the_packaged_panda_scenario_and_runs():
+    out = _run("another_robot.py")
+    assert "my_panda" in out and "above its limit + 5% for 0.000 s" in out
+    written = runpy.run_path(str(EXAMPLES / "another_robot.py"), run_name="not_main")["scenario"]
+    packaged = LoadScenario("panda_wall_painting")
+    packaged.name, packaged.simulation.duration_max = written.name, written.simulation.duration_max
+    assert DumpScenario(written) == DumpScenario(packaged)
 
 
 def test_log_your_own_diagram_writes_a_log_figures_reads(tmp_path):

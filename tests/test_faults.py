@@ -6,6 +6,7 @@ import re
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 from cases import UNREACHABLE
@@ -97,6 +98,33 @@ def test_ctrl_c_without_a_log_does_not_speak_of_one(tmp_path):
     _, err = process.communicate(timeout=60)
     assert process.returncode == 130 and "Traceback" not in err
     assert err.splitlines()[-1] == "sm-drake: interrupted; nothing was left half-written"
+
+
+@pytest.mark.parametrize("delay", [0.3, 1.5], ids=["loading Drake", "building the diagram"])
+def test_ctrl_c_before_the_run_starts_is_one_line_and_writes_nothing(tmp_path, delay):
+    """Issue 14: Ctrl-C while the command starts (imports, the model, the diagram) was a traceback,
+    and before the log existed it spoke of the log as closed."""
+    log = tmp_path / "never.mcap"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "sm_drake", "run", "--out", str(log)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(delay)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert "Traceback" not in err, err
+    assert process.returncode == 130, err
+    last = err.strip().splitlines()[-1]
+    if log.exists():  # the signal came after the log was opened: then it is whole
+        assert "the log was closed" in last
+        _summary(log)
+    else:
+        assert last in (
+            "sm-drake: interrupted while starting; nothing was run",
+            "sm-drake: interrupted; nothing was left half-written",
+        )
 
 
 def test_an_exception_during_the_run_closes_the_log(tmp_path):

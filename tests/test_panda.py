@@ -54,6 +54,7 @@ def test_the_urdf_is_what_the_script_writes():
         from make_panda_urdf import OUT, MakeUrdf
     finally:
         sys.path.pop(0)
+
     def body(text):  # the toolbox's version in the header may differ from the one that wrote it
         return [line for line in text.splitlines() if "roboticstoolbox-python" not in line]
 
