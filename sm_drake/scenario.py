@@ -20,18 +20,30 @@ import numpy as np
 import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
-from sm_drake.robot.models import (
-    PUMA560_CHARACTERISTIC_FRAMES,
-    PUMA560_TASK_JOINTS,
-    PUMA560_TCP_FRAME,
-    PUMA560_URL,
-)
-
 SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
 DEFAULT_SCENARIO = "puma560_spray_painting"
 
 ALGORITHM_PERIOD_S = 0.0005  # T of all three algorithms (SAA, PCA, RRS), Section 7.3 (viii)
 ROBOT_PERIOD_S = 0.005  # T_R: the joint controllers and the sensors, Section 7.3 (i)
+
+# The paper's robot, the PUMA-560 of models/puma560 (docs/model.md).
+PUMA560_URL = "package://sm_drake/puma560/puma560.urdf"
+
+# Frames of the PUMA-560 model used by the paper's controller (Section 7).
+PUMA560_TCP_FRAME = "tcp"
+PUMA560_NOZZLE_FRAME = "nozzle"
+# Characteristic points p1..p6 of Section 5.1 / 7.1.3, in order: see
+# docs/choices.md for why these six.
+PUMA560_CHARACTERISTIC_FRAMES = (
+    "link1_end",
+    "link2_end",
+    "link3_end",
+    "wrist_centre",
+    "flange",
+    "nozzle",
+)
+# Joints 1-5 move the tracked point; joint 6 turns the gun about its own axis.
+PUMA560_TASK_JOINTS = ("joint1", "joint2", "joint3", "joint4", "joint5")
 
 
 class ScenarioError(ValueError):

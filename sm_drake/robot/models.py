@@ -25,25 +25,32 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 
-PACKAGE_NAME = "sm_drake"
-PUMA560_URL = "package://sm_drake/puma560/puma560.urdf"
-PUMA560_POSES_URL = "package://sm_drake/puma560/poses.yaml"
-
-# Frames of the PUMA-560 model used by the paper's controller (Section 7).
-PUMA560_TCP_FRAME = "tcp"
-PUMA560_NOZZLE_FRAME = "nozzle"
-# Characteristic points p1..p6 of Section 5.1 / 7.1.3, in order: see
-# docs/choices.md for why these six.
-PUMA560_CHARACTERISTIC_FRAMES = (
-    "link1_end",
-    "link2_end",
-    "link3_end",
-    "wrist_centre",
-    "flange",
-    "nozzle",
+from sm_drake.scenario import (  # the paper's robot: the scenario's defaults, here for the model's users
+    PUMA560_CHARACTERISTIC_FRAMES,
+    PUMA560_NOZZLE_FRAME,
+    PUMA560_TASK_JOINTS,
+    PUMA560_TCP_FRAME,
+    PUMA560_URL,
 )
-# Joints 1-5 move the tracked point; joint 6 turns the gun about its own axis.
-PUMA560_TASK_JOINTS = ("joint1", "joint2", "joint3", "joint4", "joint5")
+
+__all__ = [
+    "PUMA560_CHARACTERISTIC_FRAMES",
+    "PUMA560_NOZZLE_FRAME",
+    "PUMA560_POSES_URL",
+    "PUMA560_TASK_JOINTS",
+    "PUMA560_TCP_FRAME",
+    "PUMA560_URL",
+    "AddModel",
+    "ConfigureParser",
+    "LoadNamedPoses",
+    "MakePlant",
+    "ModelError",
+    "models_dir",
+    "resolve",
+]
+
+PACKAGE_NAME = "sm_drake"
+PUMA560_POSES_URL = "package://sm_drake/puma560/poses.yaml"
 
 
 class ModelError(RuntimeError):
