@@ -71,7 +71,7 @@ def _plan_metadata(plan: Plan, role: str) -> dict[str, str]:
 
 
 PLAN_SCHEMA = {
-    "title": "sm_drake.apps.plan",
+    "title": "sm_drake.plan",  # the schema's name in plan files (docs/log.md), not a module
     "description": "Sample k of an offline plan: q_k at t_k, qdot_d_k held over [t_k, t_k + T_R)",
     "type": "object",
     "properties": {
