@@ -26,3 +26,12 @@ def test_readme_quick_start_is_two_make_targets():
     assert commands == ["make run", "make test"]
     ci = (README.parent / ".ci" / "run").read_text()
     assert "make test" in ci
+
+
+def test_the_readme_library_snippet_is_the_tested_example():
+    """The snippet that composes the blocks is examples/tap_any_signal.py's own code, which
+    tests/test_examples.py runs."""
+    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.DOTALL)
+    example = (README.parent / "examples" / "tap_any_signal.py").read_text()
+    composing = [block for block in blocks if "AddTrackingControl" in block]
+    assert composing and all(block in example for block in composing)
