@@ -25,7 +25,10 @@ ROOT = Path(__file__).resolve().parents[1]
 ONE_RUN = """
 import sys, time, types, warnings
 warnings.simplefilter("ignore")
-import sm_drake.apps.simulate as simulate
+try:
+    import sm_drake.apps.simulate as simulate
+except ImportError:  # a checkout from before the package had sm_drake/apps/
+    import sm_drake.simulate as simulate
 from sm_drake.scenario import LoadScenario
 scenario = LoadScenario(overrides=["simulation.duration_max=4.0", "simulation.trap_time=0"])
 offline = sys.argv[1] == "offline"
