@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -139,3 +142,40 @@ def test_study_arguments_are_checked_before_any_cluster_starts(args, message):
         [sys.executable, "-m", "sm_drake", "montecarlo", *args], capture_output=True, text=True, timeout=60
     )
     assert result.returncode == 2 and result.stderr == f"sm-drake: error: {message}\n"
+
+
+@pytest.mark.parametrize(
+    ("sig", "code", "word", "group"),
+    [(signal.SIGINT, 130, "interrupted", True), (signal.SIGTERM, 143, "terminated", False)],
+    ids=["ctrl-c to the terminal's process group", "sigterm"],
+)
+def test_a_study_stops_on_a_signal_in_one_line_with_its_workers(sig, code, word, group):
+    """Issue 14: Ctrl-C printed the Dask workers' tracebacks and notes; SIGTERM killed the study
+    outright and leaked the cluster's semaphores."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "sm_drake", "montecarlo", "--runs", "4", "--workers", "2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # a process group of its own, as a terminal's job is
+    )
+    err_lines = []
+    for line in process.stderr:  # wait until the runs are under way
+        err_lines.append(line)
+        if "runs..." in line:
+            break
+    time.sleep(3.0)
+    sent = time.monotonic()
+    if group:
+        os.killpg(process.pid, sig)  # the terminal sends Ctrl-C to every process of the job
+    else:
+        process.send_signal(sig)
+    out, err = process.communicate(timeout=60)
+    waited = time.monotonic() - sent
+    err = "".join(err_lines) + err
+    assert process.returncode == code, err
+    assert err.strip().splitlines()[-1] == f"sm-drake: {word}; nothing was left half-written"
+    for word_ in ("Traceback", "distributed", "leaked", "Error"):
+        assert word_ not in err, err
+    assert waited < 20  # within the poll period and the cluster's closing
+    assert out == ""

@@ -418,9 +418,16 @@ def _montecarlo(args) -> int:
     def progress(done, runs):
         print(f"  completed {done} of {runs}", file=sys.stderr, flush=True)
 
-    study = RunStudy(
-        scenario, args.runs, seed=args.seed, address=args.scheduler, workers=args.workers, progress=progress
-    )
+    with _StopOnSignal() as stop:  # acted on within RunStudy's poll period, the cluster closed
+        study = RunStudy(
+            scenario,
+            args.runs,
+            seed=args.seed,
+            address=args.scheduler,
+            workers=args.workers,
+            progress=progress,
+            poll=stop.check,
+        )
     print(study.format())
     return 0
 

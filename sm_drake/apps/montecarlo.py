@@ -14,9 +14,13 @@ scale out to many machines. The same seed gives the same study.
 from __future__ import annotations
 
 import copy
+import logging
 import math
 import os
 import re
+import signal
+import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -132,6 +136,7 @@ MAX_RUNS = 100_000  # runs in one study
 MAX_WORKERS = 256  # local workers
 CONNECT_TIMEOUT_S = 20.0  # to reach a scheduler
 WORKERS_TIMEOUT_S = 60.0  # for a scheduler to have a worker
+POLL_S = 0.25  # how often a running study checks for a stop (Ctrl-C, SIGTERM)
 SCHEDULER_ADDRESS = re.compile(r"(tcp|tls|ws|wss|ucx|inproc)://\S+")
 
 
@@ -158,24 +163,35 @@ def RunStudy(
     address: str | None = None,
     workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    poll: Callable[[], None] | None = None,
 ) -> Study:
     """Runs the study on a Dask cluster: the scheduler at ``address``, or a local one.
 
-    ``progress(done, runs)`` is called as runs finish. Every wait is bounded:
+    ``progress(done, runs)`` is called as runs finish, ``poll()`` every
+    :data:`POLL_S` while they run (either may raise to stop the study: the
+    cluster is closed and its workers with it). Every wait is bounded:
     reaching the scheduler (:data:`CONNECT_TIMEOUT_S`) and its first worker
-    (:data:`WORKERS_TIMEOUT_S`).
+    (:data:`WORKERS_TIMEOUT_S`). A local cluster's workers ignore Ctrl-C (the
+    terminal sends it to them too): this process stops them.
 
     Raises:
         ClusterError: bad arguments (:func:`CheckStudy`), no scheduler, no worker.
     """
-    from dask.distributed import Client, LocalCluster, as_completed
+    from dask.distributed import Client, LocalCluster
 
     CheckStudy(runs, seed, address, workers)
     cluster = client = None
+    # Dask's own notes (a cancelled task, a worker closing) would interleave with the study's lines.
+    previous_level = logging.getLogger("distributed").level
+    logging.getLogger("distributed").setLevel(logging.ERROR)
     try:
         if address is None:
             n = workers or os.cpu_count() or 1
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+            # The worker processes inherit both: they read their logging levels from the environment.
+            with _IgnoringInterrupts(), _Environment(DASK_LOGGING__DISTRIBUTED="error"):
+                cluster = LocalCluster(
+                    n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None
+                )
             client, scheduler = Client(cluster), "local cluster"
         else:
             try:
@@ -191,13 +207,60 @@ def RunStudy(
             ) from None
         count = len(client.scheduler_info()["workers"])
         futures = client.map(RunOne, SampleScenarios(base, runs, seed), pure=False)
-        for done, _ in enumerate(as_completed(futures), start=1):
-            if progress is not None:
-                progress(done, runs)
+        pending, done = set(futures), 0
+        while pending:
+            finished = {future for future in pending if future.done()}
+            pending -= finished
+            for _ in finished:
+                done += 1
+                if progress is not None:
+                    progress(done, runs)
+            if poll is not None:
+                poll()
+            if pending and not finished:
+                time.sleep(POLL_S)
         rows = client.gather(futures)
     finally:  # no worker processes left behind, whatever failed
-        if client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+        try:
+            if client is not None:
+                client.close()
+            if cluster is not None:
+                cluster.close()
+        finally:
+            logging.getLogger("distributed").setLevel(previous_level)
     return Study(rows=list(rows), workers=count, scheduler=scheduler)
+
+
+class _Environment:
+    """Environment variables set within the block, restored after it."""
+
+    def __init__(self, **values: str):
+        self._values = values
+
+    def __enter__(self):
+        self._previous = {name: os.environ.get(name) for name in self._values}
+        os.environ.update(self._values)
+        return self
+
+    def __exit__(self, *exc):
+        for name, value in self._previous.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+        return False
+
+
+class _IgnoringInterrupts:
+    """SIGINT ignored within the block (in the main thread; elsewhere nothing changes)."""
+
+    def __enter__(self):
+        self._previous = None
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        return self
+
+    def __exit__(self, *exc):
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+        return False
