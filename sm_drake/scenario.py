@@ -318,6 +318,12 @@ def apply_override(scenario: Scenario, override: str) -> Scenario:
     parent, name = chain[-1], parts[-1]
     if not is_dataclass(parent) or name not in {f.name for f in fields(parent)}:
         raise ScenarioError(f"override {key!r}: unknown field {name!r}{_known(parent)}")
+    if is_dataclass(getattr(parent, name)) and not isinstance(_ParseValue(value, key), dict):
+        section = key.strip()
+        raise ScenarioError(
+            f"override {key!r}: {section} is a section; set one of its fields ({section}.<field>=value)"
+            f"{_known(getattr(parent, name))}"
+        )
     replaced = _LoadTyped(
         f"override {key}={value}", schema=type(parent), data=f"{name}: {value}", defaults=parent
     )
@@ -342,6 +348,13 @@ def _child(holder, part: str, key: str):
     if is_dataclass(holder) and part in {f.name for f in fields(holder)}:
         return getattr(holder, part)
     raise ScenarioError(f"override {key!r}: unknown field {part!r}{_known(holder)}")
+
+
+def _ParseValue(value: str, key: str):
+    try:
+        return yaml.safe_load(value)
+    except yaml.YAMLError as error:
+        raise ScenarioError(f"override {key!r}: {_one_line(error)}") from None
 
 
 def _known(holder) -> str:
@@ -389,7 +402,7 @@ def _LoadTyped(where: str, **kwargs):
             raise ScenarioError(f"{where}: {len(text)} bytes; a scenario has at most {MAX_SCENARIO_BYTES}")
         _RejectDuplicateKeys(yaml.compose(text, Loader=yaml.SafeLoader), where)
         return yaml_load_typed(**kwargs)
-    except (RuntimeError, ValueError, TypeError, yaml.YAMLError, UnicodeDecodeError) as error:
+    except (RuntimeError, ValueError, TypeError, AssertionError, yaml.YAMLError, UnicodeDecodeError) as error:
         if isinstance(error, ScenarioError):
             raise
         raise ScenarioError(f"{where}: {_one_line(error)}") from None

@@ -91,6 +91,21 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"sm-drake: error: {message} (see {self.prog} --help)\n")
 
 
+def _FileName(text: str) -> str:
+    """An output file's name: not one that names a folder (``logs/``)."""
+    if text.endswith(("/", os.sep)) or text in ("", ".", ".."):
+        raise argparse.ArgumentTypeError(f"{text!r} names a folder; expected a file name")
+    return text
+
+
+def _ScenarioFile(args) -> list[str]:
+    """The scenario file a command reads, as an input no output may replace (a packaged name: none)."""
+    from sm_drake.scenario import scenario_path
+
+    name = getattr(args, "scenario", None)
+    return [str(scenario_path(name))] if name and scenario_path(name).is_file() else []
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="sm-drake",
@@ -152,6 +167,7 @@ def _parser() -> argparse.ArgumentParser:
     log.add_argument(
         "--out",
         metavar="FILE",
+        type=_FileName,
         help="the MCAP log of every signal (default: logs/<scenario name>.mcap, with --plan "
         "logs/<scenario name>.hybrid.mcap or .open_loop.mcap); see docs/log.md",
     )
@@ -162,7 +178,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--meshcat", action="store_true", help="show the run live in Drake's Meshcat (prints its URL)"
     )
-    run.add_argument("--html", metavar="FILE", help="save a self-contained Meshcat replay page of the run")
+    run.add_argument(
+        "--html", metavar="FILE", type=_FileName, help="save a self-contained Meshcat replay page of the run"
+    )
     run.add_argument(
         "--print-scenario",
         action="store_true",
@@ -210,9 +228,14 @@ def _parser() -> argparse.ArgumentParser:
         help="override a scenario field (repeatable), as for run",
     )
     plan.add_argument(
-        "--out", metavar="FILE", help="the plan (default: logs/<scenario name>.plan.mcap); see docs/log.md"
+        "--out",
+        metavar="FILE",
+        type=_FileName,
+        help="the plan (default: logs/<scenario name>.plan.mcap); see docs/log.md",
     )
-    plan.add_argument("--csv", metavar="FILE", help="also write the plan as CSV (t, lambda, q_i, qdot_d_i)")
+    plan.add_argument(
+        "--csv", metavar="FILE", type=_FileName, help="also write the plan as CSV (t, lambda, q_i, qdot_d_i)"
+    )
     plan.add_argument("--overwrite", action="store_true", help="replace the plan files if they exist")
     figures = commands.add_parser(
         "figures",
@@ -265,7 +288,9 @@ def _parser() -> argparse.ArgumentParser:
         ),
     )
     repair.add_argument("log", metavar="LOG", help="the damaged .mcap file")
-    repair.add_argument("--out", metavar="FILE", help="the repaired file (default: LOG with .repaired.mcap)")
+    repair.add_argument(
+        "--out", metavar="FILE", type=_FileName, help="the repaired file (default: LOG with .repaired.mcap)"
+    )
     return parser
 
 
@@ -478,7 +503,7 @@ def _repair(args) -> int:
 def _plan(args) -> int:
     scenario = LoadScenario(args.scenario, args.overrides)
     out = Path(args.out or Path("logs") / f"{scenario.name}.plan.mcap")
-    CheckOutputs(out, args.csv, overwrite=args.overwrite)
+    CheckOutputs(out, args.csv, overwrite=args.overwrite, inputs=_ScenarioFile(args))
     with LockOutputs(out, args.csv):
         from sm_drake.apps.plan_file import PartialPath
 
@@ -570,11 +595,11 @@ def _run(args) -> int:
         raise ScenarioError("--meshcat and --html draw the scheme's runs; leave them out with --open-loop")
     _Watch(args, log_path)
     if args.open_loop:
-        CheckOutputs(log_path, overwrite=args.overwrite, inputs=[args.plan])
+        CheckOutputs(log_path, overwrite=args.overwrite, inputs=[args.plan, *_ScenarioFile(args)])
         with LockOutputs(log_path):
             return _open_loop(args, scenario, plan, log_path)
     html = Path(args.html) if args.html else None
-    CheckOutputs(log_path, html, overwrite=args.overwrite, inputs=[args.plan])
+    CheckOutputs(log_path, html, overwrite=args.overwrite, inputs=[args.plan, *_ScenarioFile(args)])
     with LockOutputs(log_path, html):
         return _run_scheme(args, scenario, plan, log_path, html)
 

@@ -175,6 +175,10 @@ def CheckOutputs(*outputs: str | Path | None, overwrite: bool = False, inputs=()
             raise OutputError(
                 f"{path} is a symbolic link to nothing ({os.readlink(path)}); remove it or choose another"
             )
+        if path.exists() and not path.is_file() and not path.is_dir():
+            raise OutputError(
+                f"{path} is not a regular file (a device, a pipe, a socket); expected a file name"
+            )
         CheckLogPath(path, overwrite=overwrite)
         folder = path.parent
         while not folder.exists() and folder != folder.parent:
@@ -359,8 +363,8 @@ class RunLog:
         return False
 
     def _Forget(self) -> None:
-        if self._failed and not _HoldsAMessage(self.path):
-            self.path.unlink(missing_ok=True)  # nothing to recover: no file left to block a rerun
+        if self._failed and self.path.is_file() and not _HoldsAMessage(self.path):
+            self.path.unlink()  # nothing to recover: no file left to block a rerun (never a device)
 
 
 def _HoldsAMessage(path: Path) -> bool:
