@@ -386,6 +386,7 @@ MAX_TICKS = 2_000_000  # duration_max / algorithm_period
 MIN_TICKS_PER_PATH = 100  # (lambda_end - lambda_start) / (lambda_dot_d T)
 MAX_VECTOR = 1000  # values in one list of numbers (q0, qdot0, qdot_max, ...)
 MAX_JOINT_SPEED = 100.0  # rad/s, |qdot0|: no industrial joint comes near it
+MIN_ACCURACY = 1e-10  # the plant's integrator: at 1e-15 a run is 17 times slower, at 1e-100 Drake gives up
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")  # a scenario or constraint name: also a file name
 _NAME_EXPECTED = (
     "letters, digits, '_', '.' or '-' (at most 100, no path separator), starting with a letter or digit"
@@ -521,8 +522,8 @@ def CheckSimulationConfig(sim: SimulationConfig, where: str = "simulation") -> N
     c.require(
         f"{where}.integrator_accuracy",
         sim.integrator_accuracy,
-        _finite(sim.integrator_accuracy) and 0 < float(sim.integrator_accuracy) < 1,
-        "a number in (0, 1)",
+        _finite(sim.integrator_accuracy) and MIN_ACCURACY <= float(sim.integrator_accuracy) < 1,
+        f"a number in [{MIN_ACCURACY:g}, 1) (finer asks more of double precision than it holds)",
     )
     c.at_least(f"{where}.transient", sim.transient, 0, "a number >= 0 (s)")
 

@@ -225,3 +225,18 @@ def test_repairing_a_complete_log_copies_each_channel_once(tmp_path):
     topics = sorted(c.topic for c in repaired.channels.values())
     assert topics == sorted(c.topic for c in original.channels.values()) and len(set(topics)) == len(topics)
     assert repaired.statistics.message_count == original.statistics.message_count == report.messages
+
+
+def test_the_simulator_giving_up_is_a_fault_not_a_traceback():
+    """Issue 14: Drake's integrator refusing a step ('Error control wants to select step smaller than
+    minimum allowed') came out as a traceback; now IntegrationError, exit 3 from the command."""
+    import copy
+
+    from sm_drake.apps.simulate import IntegrationError, MakeTrackingDiagram, RunToLambdaEnd
+
+    scenario = LoadScenario(overrides=["simulation.duration_max=0.1"])
+    diagram, handles, _ = MakeTrackingDiagram(scenario)
+    asking_too_much = copy.deepcopy(scenario)
+    asking_too_much.simulation.integrator_accuracy = 1e-100  # what the validation now refuses
+    with pytest.raises(IntegrationError, match=r"the simulator stopped at t = 0\.\d+ s: Error control"):
+        RunToLambdaEnd(diagram, handles, asking_too_much)

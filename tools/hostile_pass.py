@@ -178,6 +178,16 @@ def _cases() -> list[Case]:
         Case("an empty override", ["run", "--no-log", "--set", "=5"], {2}),
         Case("an override of a section", ["run", "--no-log", "--set", "limits=5"], {2}),
         Case("a 10 kB override key", ["run", "--no-log", "--set", "x" * 10_000 + "=1"], {2}),
+        Case(
+            "an integrator asked too much",
+            ["run", "--no-log", "--set", "simulation.integrator_accuracy=1e-100"],
+            {2},
+        ),
+        Case(
+            "an integrator asked much",
+            ["run", "--no-log", "--set", "simulation.integrator_accuracy=1e-10", "--set", SHORT],
+            {1},
+        ),
         Case("an unknown command", ["paint"], {2}),
         Case("no command", [], {2}),
     ]

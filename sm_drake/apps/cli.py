@@ -21,7 +21,7 @@ import numpy as np
 from sm_drake import __version__
 from sm_drake.apps.montecarlo import ClusterError
 from sm_drake.apps.plan import PlanError
-from sm_drake.apps.simulate import NonFiniteError, TrappedError
+from sm_drake.apps.simulate import IntegrationError, NonFiniteError, TrappedError
 from sm_drake.log.mcap_log import (
     CheckOutputs,
     LockOutputs,
@@ -143,8 +143,8 @@ def _parser() -> argparse.ArgumentParser:
             "Simulates a scenario: the PUMA-560 (or your robot) tracking its path under the three "
             "sliding-mode algorithms of Fig. 1. Prints progress on simulated time and an end-of-run "
             "summary. Exits 0 only when the task completed (lambda reached its end) within its limits, "
-            "1 when it did not complete, 2 on bad input, 3 when a fault (a non-finite value) stopped "
-            "it, 4 when it was trapped (lambda still with constraints active), 6 when it completed "
+            "1 when it did not complete, 2 on bad input, 3 when a fault (a non-finite value, the "
+            "integrator giving up) stopped it, 4 when it was trapped (lambda still with constraints active), 6 when it completed "
             "with a constraint or a speed outside its band (sigma > 0.001, a speed over its limit "
             "+ 5 % after the transient; the line on stderr says which), 130/143 on Ctrl-C/SIGTERM."
         ),
@@ -362,6 +362,9 @@ def _main(args) -> int:
     except TrappedError as error:
         print(f"sm-drake: {error}; the log is valid up to there", file=sys.stderr)
         return EXIT_TRAPPED
+    except IntegrationError as error:
+        print(f"sm-drake: {error}; the log is valid up to there", file=sys.stderr)
+        return EXIT_FAULT
     except NonFiniteError as error:
         print(f"sm-drake: stopped: {error}; the log is valid up to there", file=sys.stderr)
         return EXIT_FAULT
@@ -531,7 +534,7 @@ def _make_plan(args, scenario, out: Path) -> int:
         except LogWriteError:
             print("\nsm-drake: no plan written", file=sys.stderr)
             raise
-        except (TrappedError, NonFiniteError, _StopRequestedError, KeyboardInterrupt):
+        except (TrappedError, NonFiniteError, IntegrationError, _StopRequestedError, KeyboardInterrupt):
             print(f"\nsm-drake: no plan written; the offline run's log: {PartialPath(out)}", file=sys.stderr)
             raise
         finally:
@@ -631,7 +634,7 @@ def _run_scheme(args, scenario, plan, log_path: Path | None, html: Path | None) 
                 result = simulate(scenario, **options)
             else:
                 result, comparison = ExecuteHybrid(plan, scenario, **options)
-        except (TrappedError, NonFiniteError, _StopRequestedError, KeyboardInterrupt):
+        except (TrappedError, NonFiniteError, IntegrationError, _StopRequestedError, KeyboardInterrupt):
             if html is not None:  # the run began and was stopped: its replay up to there
                 _WritePage(html, meshcat)
                 print(f"sm-drake: replay page up to the stop: {html}", file=sys.stderr)

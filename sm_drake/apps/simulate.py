@@ -38,6 +38,11 @@ class NonFiniteError(RuntimeError):
     """The run produced a NaN or an infinity; the log holds every tick up to it."""
 
 
+class IntegrationError(RuntimeError):
+    """Drake's simulator gave up (the plant's error control found no step small enough); the log
+    holds every tick up to it."""
+
+
 class TrappedError(RuntimeError):
     """lambda stood still with constraints active for ``simulation.trap_time`` (Section 6's trap)."""
 
@@ -304,7 +309,12 @@ def RunDiagram(
                 # signals say so (or, with no diagnosis at hand, if Drake's message does).
                 where = diagnose(context) if diagnose is not None else None
                 if where is None and "NaN" not in str(error):
-                    raise
+                    if type(error) is not RuntimeError:  # a block's own exception: not Drake's
+                        raise
+                    first = str(error).strip().splitlines()[0] if str(error).strip() else "no reason given"
+                    raise IntegrationError(
+                        f"the simulator stopped at t = {context.get_time():.4f} s: {first}"
+                    ) from None
                 fault.append(context.get_time())
                 return where
             t = context.get_time()
