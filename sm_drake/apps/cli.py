@@ -144,7 +144,8 @@ def _parser() -> argparse.ArgumentParser:
             "sliding-mode algorithms of Fig. 1. Prints progress on simulated time and an end-of-run "
             "summary. Exits 0 only when the task completed (lambda reached its end) within its limits, "
             "1 when it did not complete, 2 on bad input, 3 when a fault (a non-finite value, the "
-            "integrator giving up) stopped it, 4 when it was trapped (lambda still with constraints active), 6 when it completed "
+            "integrator giving up) stopped it, 4 when it was trapped (lambda still with constraints "
+            "active), 6 when it completed "
             "with a constraint or a speed outside its band (sigma > 0.001, a speed over its limit "
             "+ 5 % after the transient; the line on stderr says which), 130/143 on Ctrl-C/SIGTERM."
         ),
