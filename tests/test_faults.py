@@ -240,3 +240,23 @@ def test_the_simulator_giving_up_is_a_fault_not_a_traceback():
     asking_too_much.simulation.integrator_accuracy = 1e-100  # what the validation now refuses
     with pytest.raises(IntegrationError, match=r"the simulator stopped at t = 0\.\d+ s: Error control"):
         RunToLambdaEnd(diagram, handles, asking_too_much)
+
+
+def test_a_signal_is_acted_on_soon_even_with_a_very_short_period():
+    """Issue 14: the run reports (and honours a stop) every 0.1 s of simulated time, which at a
+    2 us period was 50,000 ticks, about 15 s of computing; now at most every 200 ticks."""
+    process = subprocess.Popen(
+        [
+            sys.executable, "-m", "sm_drake", "run", "--no-log",
+            "--set", "simulation.algorithm_period=2e-6", "--set", "simulation.duration_max=2.0",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )  # fmt: skip
+    time.sleep(4.0)  # well into the run
+    sent = time.monotonic()
+    process.send_signal(signal.SIGTERM)
+    _, err = process.communicate(timeout=120)
+    assert time.monotonic() - sent < 3.0
+    assert process.returncode == 143 and "Traceback" not in err

@@ -51,6 +51,7 @@ TRAP_PROGRESS = 1e-3  # lambda must advance more than this per trap_time, 1
 
 
 PROGRESS_INTERVAL_S = 0.1  # simulated time between progress reports
+STEP_TICKS = 200  # at most this many ticks between two reports (0.1 s at 0.5 ms: about 50 ms of computing)
 FLUSH_INTERVAL_S = 0.5  # simulated time between flushes of the MCAP log
 
 
@@ -262,7 +263,8 @@ def RunDiagram(
 
     ``set_state(root_context)`` sets the initial state; ``state_port`` is the
     robot's state, watched every step. ``on_chunk(t, value(context), context)``
-    is called every 0.1 s of simulated time (it may raise to stop the run).
+    is called every 0.1 s of simulated time, or every :data:`STEP_TICKS` ticks if sooner
+    (it may raise to stop the run).
     ``log`` is flushed every 0.5 s of simulated time (a killed run loses at
     most that); ``meshcat`` records the run and publishes the recording
     however the run ends.
@@ -295,7 +297,9 @@ def RunDiagram(
 
     simulator.set_monitor(monitor)
     tick = scenario.simulation.algorithm_period if tick is None else tick
-    ticks_per_step = max(1, round(PROGRESS_INTERVAL_S / tick))
+    # 0.1 s of simulated time, but never more than STEP_TICKS ticks: with a short period a
+    # signal or a trap is still acted on within a bounded wall time.
+    ticks_per_step = max(1, min(round(PROGRESS_INTERVAL_S / tick), STEP_TICKS))
 
     def advance() -> str | None:
         """Steps to ``end``; returns where a fault that Drake refused came from (None: no such fault)."""
