@@ -5,7 +5,7 @@ lambda reaches lambda_end (the Main Loop's ``while lambda < lambda_end``) or
 at ``simulation.duration_max``, whichever comes first.
 
 :func:`RunDiagram` is the one run loop of the package (online, offline,
-hybrid, open-loop and baseline runs): it steps the simulator 0.1 s at a
+hybrid, open-loop and baseline runs): it steps the simulator 0.1 s (at most 200 ticks) at a
 time on whole ticks, reports progress, flushes the log, watches for a
 non-finite state and records Meshcat. :func:`MakeTrackingDiagram` is the
 scheme with the sinks a run records with.
@@ -74,7 +74,6 @@ class SimulationResult:
     task_time: float | None
     wall_time: float
     handles: TrackingHandles = field(repr=False)
-    log_context: foxglove.Context | None = field(default=None, repr=False)  # the log's channels, if logged
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -369,9 +368,7 @@ def _run(scenario, diagram, handles, sinks: Sinks, progress, log: RunLog | None 
     context, wall_time = RunToLambdaEnd(
         diagram, handles, scenario, on_chunk, _Diagnose(handles), log=log, meshcat=meshcat
     )
-    result = _collect(scenario, handles, sinks, context, wall_time)
-    result.log_context = sinks.log.context if sinks.log is not None else None
-    return result
+    return _collect(scenario, handles, sinks, context, wall_time)
 
 
 def _TrapReport(handles, context, t: float, lam: float, trap_time: float) -> str:
