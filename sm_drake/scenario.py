@@ -317,7 +317,7 @@ def apply_override(scenario: Scenario, override: str) -> Scenario:
         chain.append(_child(chain[-1], part, key))
     parent, name = chain[-1], parts[-1]
     if not is_dataclass(parent) or name not in {f.name for f in fields(parent)}:
-        raise ScenarioError(f"override {key!r}: unknown field {name!r}{_known(parent)}")
+        raise ScenarioError(f"override {key!r}: unknown field {name!r}{_known(parent)}{_MovedHint(name)}")
     if is_dataclass(getattr(parent, name)) and not isinstance(_ParseValue(value, key), dict):
         section = key.strip()
         raise ScenarioError(
@@ -355,6 +355,17 @@ def _ParseValue(value: str, key: str):
         return yaml.safe_load(value)
     except yaml.YAMLError as error:
         raise ScenarioError(f"override {key!r}: {_one_line(error)}") from None
+
+
+# Fields that moved to the limits section (sm-drake 0.1 scenarios had them in speed_auto_regulation).
+MOVED_TO_LIMITS = ("p_dot_max", "qdot_max", "saturate_commands")
+
+
+def _MovedHint(text: str) -> str:
+    moved = [name for name in MOVED_TO_LIMITS if re.search(rf"\b{name}\b", text)]
+    if not moved:
+        return ""
+    return f"; {', '.join(moved)} moved to the limits section ({', '.join(f'limits.{n}' for n in moved)})"
 
 
 def _known(holder) -> str:
@@ -406,7 +417,8 @@ def _LoadTyped(where: str, **kwargs):
     except (RuntimeError, ValueError, TypeError, AssertionError, yaml.YAMLError, UnicodeDecodeError) as error:
         if isinstance(error, ScenarioError):
             raise
-        raise ScenarioError(f"{where}: {_one_line(error)}") from None
+        hint = _MovedHint(str(error)) if "unknown" in str(error) else ""
+        raise ScenarioError(f"{where}: {_one_line(error)}{hint}") from None
 
 
 def _RejectDuplicateKeys(node, where: str) -> None:

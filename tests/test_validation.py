@@ -158,3 +158,13 @@ def test_a_model_without_actuators_is_refused_in_one_line(tmp_path):
     )
     assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
     assert "0 actuated joints of 6" in result.stderr and "<transmission>" in result.stderr
+
+
+def test_a_scenario_of_the_old_layout_says_where_the_limits_went(tmp_path):
+    """The speed limits moved from speed_auto_regulation to limits (issue 12): the error says so."""
+    old = tmp_path / "old.yaml"
+    old.write_text("speed_auto_regulation:\n  qdot_max: [1, 1, 1, 1, 1, 1]\n")
+    with pytest.raises(ScenarioError, match=r"qdot_max moved to the limits section \(limits\.qdot_max\)"):
+        LoadScenario(str(old))
+    with pytest.raises(ScenarioError, match=r"p_dot_max moved to the limits section \(limits\.p_dot_max\)"):
+        LoadScenario(overrides=["speed_auto_regulation.p_dot_max=0.5"])
