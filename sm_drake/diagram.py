@@ -64,7 +64,7 @@ from sm_drake.blocks.speed_auto_regulation import (
 from sm_drake.blocks.spray_gun import AddSprayGun, CheckSprayGunConfig, SprayGun
 from sm_drake.robot.kinematics import RobotKinematics
 from sm_drake.robot.models import AddModel, MakePlant
-from sm_drake.robot.plant import AddRobot, CheckStateAgainstModel, MakeKinematics
+from sm_drake.robot.plant import AddRobot, CheckStateAgainstModel, MakeKinematics, UseRobot
 from sm_drake.scenario import (
     CheckLimitsConfig,
     CheckName,
@@ -226,8 +226,24 @@ class TrackingHandles:
         self.loop.SetInitialState(root_context, robot.q0, robot.qdot0)
 
 
-def AddRobotLoop(builder: DiagramBuilder, scenario: Scenario, *, offline: bool = False) -> RobotLoop:
+def AddRobotLoop(
+    builder: DiagramBuilder,
+    scenario: Scenario,
+    *,
+    offline: bool = False,
+    plant=None,
+    robot=None,
+    scene_graph=None,
+) -> RobotLoop:
     """Adds the robot, the path source and the 5 ms sensors, wired.
+
+    With ``plant`` and ``robot`` (your finalized MultibodyPlant, already in
+    ``builder``, and the robot's model instance in it, e.g. beside a cell of
+    your own) the scheme drives that robot instead of adding a plant; the
+    controller's own model of it is still ``scenario.robot.model``, which must
+    describe the same robot. ``scene_graph``: the plant's SceneGraph, for the
+    scene log and Meshcat (default: the builder's system named
+    ``scene_graph``, as ``AddMultibodyPlantSceneGraph`` names it).
 
     Online (the default), the robot is the simulated plant, continuous
     (time_step = 0), under the 5 ms joint controller; the controller uses its
@@ -244,6 +260,10 @@ def AddRobotLoop(builder: DiagramBuilder, scenario: Scenario, *, offline: bool =
     T = scenario.simulation.algorithm_period
     jc, perturbation = scenario.joint_controller, scenario.perturbation
     control_plant, control_robot = MakePlant(scenario.robot.model)
+    if (plant is None) != (robot is None):
+        raise ValueError("give both plant and robot (its model instance), or neither")
+    if offline and plant is not None:
+        raise ValueError("an offline run's robot is Section 6's integrator; it drives no plant of yours")
     if offline:
         CheckRobotConfig(scenario.robot)
         CheckJointControllerConfig(jc, PerturbationConfig(), algorithm_period=T)
@@ -257,7 +277,13 @@ def AddRobotLoop(builder: DiagramBuilder, scenario: Scenario, *, offline: bool =
         joints = None
         kinematic_robot = AddKinematicRobot(builder, plant, robot, scenario.robot, period=jc.period)
     else:
-        plant, robot, scene_graph = AddRobot(builder, scenario.robot)
+        if plant is None:
+            plant, robot, scene_graph = AddRobot(builder, scenario.robot)
+        else:
+            CheckRobotConfig(scenario.robot)
+            UseRobot(scenario.robot, plant, robot)
+            if scene_graph is None and builder.HasSubsystemNamed("scene_graph"):
+                scene_graph = builder.GetSubsystemByName("scene_graph")
         joints = AddJointController(
             builder, jc, control_plant, control_robot, algorithm_period=T, perturbation=perturbation
         )
@@ -288,12 +314,18 @@ def AddTrackingControl(
     workspace_constraints: Sequence = (),
     configuration_constraints: Sequence = (),
     speed_constraints: Sequence = (),
+    plant=None,
+    robot=None,
+    scene_graph=None,
 ) -> TrackingHandles:
     """Adds the robot and every block of Fig. 1 to ``builder``, wired as in Fig. 1.
 
     Args:
         offline: the robot is Section 6's integrator instead of the plant and
             its joint controller (see :func:`AddRobotLoop`).
+        plant, robot, scene_graph: your own finalized plant and the robot's
+            model instance in it, for the scheme to drive instead of adding a
+            plant of its own (see :func:`AddRobotLoop`).
         workspace_constraints: constraints of your own for the PCA, after the
             scenario's (objects with the methods of ``sm_drake.constraints``).
         configuration_constraints: the same for the RRS.
@@ -306,7 +338,7 @@ def AddTrackingControl(
     CheckName(scenario.name)
     CheckSimulationConfig(scenario.simulation)
     T = scenario.simulation.algorithm_period
-    loop = AddRobotLoop(builder, scenario, offline=offline)
+    loop = AddRobotLoop(builder, scenario, offline=offline, plant=plant, robot=robot, scene_graph=scene_graph)
     plant, robot = loop.plant, loop.robot
     nv = plant.num_velocities(robot)
     # One kinematics for the two blocks that use the sampled (q, qdot): computed once per sample.

@@ -167,3 +167,52 @@ def test_constraints_of_your_own_join_the_scenarios():
     handles = AddTrackingControl(builder, LoadScenario(), configuration_constraints=[ceiling])
     assert handles.redundancy_resolution.names[-1] == "p4ceiling"
     assert handles.redundancy_resolution.GetOutputPort("sigma").size() == 19
+
+
+TABLE = """<?xml version="1.0"?>
+<sdf version="1.9"><model name="table">
+  <link name="top"><pose>0.9 0 -0.4 0 0 0</pose>
+    <inertial><mass>20</mass></inertial>
+    <visual name="top"><geometry><box><size>0.6 1.2 0.05</size></box></geometry></visual></link>
+  <joint name="weld" type="fixed"><parent>world</parent><child>top</child></joint>
+</model></sdf>"""
+
+
+def test_the_scheme_drives_the_robot_of_your_own_plant():
+    """Your plant, with the robot and a cell of your own, driven by the scheme: the same run."""
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+
+    from sm_drake.robot.models import AddModel
+
+    scenario = LoadScenario(overrides=["simulation.duration_max=1.0"])
+    T = scenario.simulation.algorithm_period
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    robot = AddModel(plant, scenario.robot.model)
+    Parser(plant).AddModelsFromString(TABLE, "sdf")
+    plant.Finalize()
+    handles = AddTrackingControl(builder, scenario, plant=plant, robot=robot)
+    assert handles.plant is plant and handles.scene_graph is scene_graph
+    qdot_d = LogVectorOutput(handles.redundancy_resolution.GetOutputPort("qdot_d"), builder, publish_period=T)
+    simulator = Simulator(builder.Build())
+    simulator.AdvanceTo(1.0)
+    reference = simulate(scenario)
+    np.testing.assert_array_equal(
+        qdot_d.FindLog(simulator.get_context()).data().T, reference.signals["redundancy_resolution"]["qdot_d"]
+    )
+
+
+def test_your_plant_must_be_finalized_and_given_with_its_robot():
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+
+    from sm_drake.robot.models import AddModel
+    from sm_drake.scenario import ScenarioError
+
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    robot = AddModel(plant, LoadScenario().robot.model)
+    with pytest.raises(ScenarioError, match="must be finalized"):
+        AddTrackingControl(builder, LoadScenario(), plant=plant, robot=robot)
+    with pytest.raises(ValueError, match="give both plant and robot"):
+        AddTrackingControl(DiagramBuilder(), LoadScenario(), plant=plant)

@@ -38,6 +38,23 @@ def AddRobot(builder, config: RobotConfig, *, where: str = "robot"):
     plant.set_name("plant")
     robot = AddModel(plant, config.model)
     plant.Finalize()
+    UseRobot(config, plant, robot, where)
+    return plant, robot, scene_graph
+
+
+def UseRobot(
+    config: RobotConfig, plant: MultibodyPlant, robot: ModelInstanceIndex, where: str = "robot"
+) -> None:
+    """Makes ``robot`` of a finalized ``plant`` (yours, or :func:`AddRobot`'s) the robot ``config`` describes.
+
+    Checks that the joint controller can drive it (an actuator per joint) and
+    q0 and qdot0 against it, and makes q0 its default positions.
+
+    Raises:
+        ScenarioError: the plant is not finalized, or the robot does not fit ``config``.
+    """
+    if not plant.is_finalized():
+        raise ScenarioError("the robot's plant must be finalized before the scheme is added to it")
     actuated, nv = plant.num_actuated_dofs(robot), plant.num_velocities(robot)
     if actuated != nv:
         raise ScenarioError(
@@ -46,7 +63,6 @@ def AddRobot(builder, config: RobotConfig, *, where: str = "robot"):
         )
     CheckStateAgainstModel(config, plant, robot, where)
     plant.SetDefaultPositions(robot, np.asarray(config.q0, dtype=float))
-    return plant, robot, scene_graph
 
 
 def CheckStateAgainstModel(
