@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 
@@ -32,6 +33,9 @@ def test_bench_quick_writes_its_report(tmp_path):
     assert list(report["growth"]) == ["28", "118"]  # the paper's 18 constraints plus 10 and 100
     table = (tmp_path / "bench.md").read_text()
     assert "| path_conditioning |" in table and "Command: `sm-drake bench --quick`" in table
+    assert re.search(
+        r"\| start-up to the first tick: .* \| [\d.]+ s / [\d.]+ s / [\d.]+ s; `sm-drake run`", table
+    )
 
 
 def test_qp_baseline_holds_its_constraints():

@@ -15,6 +15,8 @@ import math
 import platform
 import resource
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from datetime import UTC, datetime
@@ -264,6 +266,40 @@ def Growth(counts: list[int], repeat: int) -> dict:
     return out
 
 
+_START_UP = """
+import sys, time
+t0 = time.perf_counter()
+from sm_drake.apps.simulate import MakeTrackingDiagram, RunToLambdaEnd
+from sm_drake.scenario import LoadScenario
+t1 = time.perf_counter()
+scenario = LoadScenario(overrides=["simulation.duration_max=0.0005"])
+diagram, handles, _ = MakeTrackingDiagram(scenario)
+t2 = time.perf_counter()
+RunToLambdaEnd(diagram, handles, scenario)
+t3 = time.perf_counter()
+print(t1 - t0, t2 - t1, t3 - t2)
+"""
+
+
+def StartUp(runs: int) -> dict:
+    """Seconds from a fresh interpreter to the first tick: importing the package and Drake, loading the
+    scenario and building the diagram (the model parsed twice: plant and controller), the first tick;
+    medians of ``runs`` fresh processes, and the whole ``sm-drake run`` of one tick as a command."""
+    parts = {"import_s": [], "build_s": [], "first_tick_s": [], "command_s": []}
+    for _ in range(runs):
+        out = subprocess.run([sys.executable, "-c", _START_UP], capture_output=True, text=True, check=True)
+        for name, value in zip(("import_s", "build_s", "first_tick_s"), out.stdout.split(), strict=True):
+            parts[name].append(float(value))
+        start = time.perf_counter()
+        subprocess.run(
+            [sys.executable, "-m", "sm_drake", "run", "--no-log", "--set", "simulation.duration_max=0.0005"],
+            capture_output=True,
+            check=False,
+        )
+        parts["command_s"].append(time.perf_counter() - start)
+    return {name: statistics.median(values) for name, values in parts.items()}
+
+
 def RunBenchmarks(quick: bool = False) -> dict:
     repeat = 300 if quick else 3000
     duration = 1.5 if quick else None
@@ -276,6 +312,7 @@ def RunBenchmarks(quick: bool = False) -> dict:
         "sm_drake": __version__,
     }
     report["algorithms"] = AlgorithmCosts(LoadScenario(), repeat)
+    report["start_up"] = StartUp(1 if quick else 3)
 
     # Whole runs, side by side: no log, MCAP log, the QP and the differential IK baselines.
     runs = 1 if quick else 3
@@ -370,6 +407,7 @@ def _ms(x):
 
 def Markdown(report: dict) -> str:
     a, r, c = report["algorithms"], report["run"], report["control_tick"]
+    up = report["start_up"]
     lines = [
         f"Command: `{report['command']}`, {report['date']}; {report['machine']}; "
         f"sm-drake {report['sm_drake']}.",
@@ -404,6 +442,9 @@ def Markdown(report: dict) -> str:
         f"{c['qp']['median_us']:.0f} µs, ratio {c['ratio']:.2f} (target: 0.2 or less) |",
         f"| log size | {r['log_mb_per_simulated_s']:.2f} MB per simulated second |",
         f"| peak resident memory | {r['peak_rss_mb']:.0f} MB |",
+        f"| start-up to the first tick: import / model and diagram / first tick | "
+        f"{up['import_s']:.2f} s / {up['build_s']:.2f} s / {up['first_tick_s']:.3f} s; "
+        f"`sm-drake run` of one tick {up['command_s']:.2f} s |",
         "",
         "**Same task, same constraints** (after t = 1 s; violations are the largest sigma > 0)",
         "",
