@@ -26,6 +26,19 @@ DEFAULT_SCENARIO = "puma560_spray_painting"
 ALGORITHM_PERIOD_S = 0.0005  # T of all three algorithms (SAA, PCA, RRS), Section 7.3 (viii)
 ROBOT_PERIOD_S = 0.005  # T_R: the joint controllers and the sensors, Section 7.3 (i)
 
+
+def ticks_per_sample(sample_period: float, period: float) -> int:
+    """T_R / T as an integer; raises ValueError if it is not a whole number >= 1."""
+    ratio = sample_period / period
+    ticks = round(ratio)
+    if ticks < 1 or abs(ratio - ticks) > 1e-9 * ticks:
+        raise ValueError(
+            f"the sampling period {sample_period} s must be a whole multiple "
+            f"of the algorithm period {period} s"
+        )
+    return ticks
+
+
 # The paper's robot, the PUMA-560 of models/puma560 (docs/model.md).
 PUMA560_URL = "package://sm_drake/puma560/puma560.urdf"
 
@@ -463,6 +476,11 @@ class Checker:
     def positive(self, path: str, value, unit: str) -> None:
         self.require(path, value, _finite(value) and float(value) > 0, f"a finite number > 0 ({unit})")
 
+    @staticmethod
+    def finite(value) -> bool:
+        """Whether ``value`` is a finite number (anything else, None or a text, is not)."""
+        return _finite(value)
+
     def number(self, path: str, value, unit: str) -> None:
         self.require(path, value, _finite(value), f"a finite number ({unit})")
 
@@ -501,15 +519,12 @@ class Checker:
         )
 
     def multiple(self, path: str, value, period: float, what: str) -> None:
-        """A whole multiple (>= 1) of ``period``, named ``what``."""
+        """A whole multiple (>= 1) of ``period``, named ``what`` (:func:`ticks_per_sample`'s rule)."""
         self.positive(path, value, "s")
-        ratio = float(value) / period
-        self.require(
-            path,
-            value,
-            math.isfinite(ratio) and round(ratio) >= 1 and abs(ratio - round(ratio)) <= 1e-9 * ratio,
-            f"a whole multiple of {what} = {period} s",
-        )
+        try:
+            ticks_per_sample(float(value), period)
+        except (ValueError, OverflowError):
+            self.require(path, value, False, f"a whole multiple of {what} = {period} s")
 
 
 def CheckName(name: str, where: str = "name") -> None:

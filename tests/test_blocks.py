@@ -13,7 +13,7 @@ from sm_drake.blocks.kinematic_controller import KinematicController
 from sm_drake.blocks.path_conditioning import PathConditioning
 from sm_drake.blocks.path_source import FlowerPath, PathSource
 from sm_drake.blocks.redundancy_resolution import RedundancyResolution
-from sm_drake.blocks.sensor_hold import SensorHold, ticks_per_sample
+from sm_drake.blocks.sensor_hold import SensorHold
 from sm_drake.blocks.speed_auto_regulation import SpeedAutoRegulation
 from sm_drake.constraints import (
     FollowBound,
@@ -26,6 +26,7 @@ from sm_drake.constraints import (
 )
 from sm_drake.robot.kinematics import RobotKinematics, right_pseudo_inverse
 from sm_drake.robot.models import MakePlant
+from sm_drake.scenario import ticks_per_sample
 
 T = 0.0005
 ALPHA = 20.0

@@ -26,8 +26,7 @@ import numpy as np
 
 from sm_drake.apps.simulate import SimulationResult
 from sm_drake.apps.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE, RunSummary, summarize
-from sm_drake.blocks.sensor_hold import ticks_per_sample
-from sm_drake.scenario import Scenario
+from sm_drake.scenario import Scenario, ticks_per_sample
 
 # What shapes the plan: a scenario that differs here needs a plan of its own.
 # (spray_gun, joint_controller.K_dj, perturbation and the rest of simulation do not.)

@@ -22,8 +22,6 @@ out ``signals``  3 nv               all of the above, in this order
 
 from __future__ import annotations
 
-import math
-
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, MultibodyForces, SpatialInertia
 
@@ -128,7 +126,7 @@ def CheckJointControllerConfig(
     c.require(
         "perturbation.gain_error",
         perturbation.gain_error,
-        math.isfinite(perturbation.gain_error) and perturbation.gain_error > -1,
+        c.finite(perturbation.gain_error) and perturbation.gain_error > -1,
         "a fraction > -1",
     )
 

@@ -314,7 +314,7 @@ def CheckRedundancyResolutionConfig(
             c.require(
                 f"{at}.beta_max",
                 k.beta_max,
-                math.isfinite(k.beta_max) and 0 < k.beta_max < math.pi,
+                c.finite(k.beta_max) and 0 < k.beta_max < math.pi,
                 "an angle in (0, pi) (rad)",
             )
             c.vector(f"{at}.canvas_normal", k.canvas_normal, 3, "1", nonzero=True)

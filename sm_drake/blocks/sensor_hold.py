@@ -27,19 +27,8 @@ from sm_drake.scenario import (
     Checker,
     JointControllerConfig,
     PerturbationConfig,
+    ticks_per_sample,
 )
-
-
-def ticks_per_sample(sample_period: float, period: float) -> int:
-    """T_R / T as an integer; raises ValueError if it is not a whole number >= 1."""
-    ratio = sample_period / period
-    ticks = round(ratio)
-    if ticks < 1 or abs(ratio - ticks) > 1e-9 * ticks:
-        raise ValueError(
-            f"the sampling period {sample_period} s must be a whole multiple "
-            f"of the algorithm period {period} s"
-        )
-    return ticks
 
 
 class SensorHold(TickSystem):

@@ -30,7 +30,6 @@ out ``signals``                       u_<g>, f_<g>, sigma_<g> per group g, then 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -129,7 +128,7 @@ def CheckSpeedAutoRegulationConfig(
     c = Checker()
     c.cut_off(f"{where}.alpha", config.alpha, period)
     c.positive(f"{where}.lambda_dot_d", config.lambda_dot_d, "1/s")
-    if path_span is not None and math.isfinite(path_span) and path_span > 0:
+    if path_span is not None and c.finite(path_span) and path_span > 0:
         c.require(
             f"{where}.lambda_dot_d",
             config.lambda_dot_d,
@@ -143,7 +142,7 @@ def CheckSpeedAutoRegulationConfig(
     c.require(
         f"{where}.f_initial",
         config.f_initial,
-        math.isfinite(float(config.f_initial)) and 0 <= config.f_initial <= 1,
+        c.finite(config.f_initial) and 0 <= config.f_initial <= 1,
         "a number in [0, 1]",
     )
 
