@@ -226,6 +226,38 @@ class TrackingHandles:
         self.loop.SetInitialState(root_context, robot.q0, robot.qdot0)
 
 
+def AddDrivenRobot(builder: DiagramBuilder, scenario: Scenario, *, plant=None, robot=None, scene_graph=None):
+    """The simulated robot under its 5 ms joint controller, wired both ways.
+
+    The robot is the scenario's, on a plant of its own (:func:`AddRobot`), or
+    ``robot`` of your finalized ``plant`` (:func:`UseRobot`); ``scene_graph``
+    defaults to the builder's system named ``scene_graph``. The joint
+    controller has its own model of the robot (``joints.plant``), off by
+    ``scenario.perturbation``. Left open: its ``qdot_d`` input.
+    Returns (plant, robot instance, scene_graph, joint_controller).
+    """
+    if (plant is None) != (robot is None):
+        raise ValueError("give both plant and robot (its model instance), or neither")
+    if plant is None:
+        plant, robot, scene_graph = AddRobot(builder, scenario.robot)
+    else:
+        UseRobot(scenario.robot, plant, robot)
+        if scene_graph is None and builder.HasSubsystemNamed("scene_graph"):
+            scene_graph = builder.GetSubsystemByName("scene_graph")
+    control_plant, control_robot = MakePlant(scenario.robot.model)
+    joints = AddJointController(
+        builder,
+        scenario.joint_controller,
+        control_plant,
+        control_robot,
+        algorithm_period=scenario.simulation.algorithm_period,
+        perturbation=scenario.perturbation,
+    )
+    builder.Connect(plant.get_state_output_port(robot), joints.GetInputPort("state"))
+    builder.Connect(joints.GetOutputPort("tau"), plant.get_actuation_input_port(robot))
+    return plant, robot, scene_graph, joints
+
+
 def AddRobotLoop(
     builder: DiagramBuilder,
     scenario: Scenario,
@@ -259,10 +291,7 @@ def AddRobotLoop(
     """
     T = scenario.simulation.algorithm_period
     jc, perturbation = scenario.joint_controller, scenario.perturbation
-    control_plant, control_robot = MakePlant(scenario.robot.model)
-    if (plant is None) != (robot is None):
-        raise ValueError("give both plant and robot (its model instance), or neither")
-    if offline and plant is not None:
+    if offline and (plant is not None or robot is not None):
         raise ValueError("an offline run's robot is Section 6's integrator; it drives no plant of yours")
     if offline:
         CheckRobotConfig(scenario.robot)
@@ -276,20 +305,13 @@ def AddRobotLoop(
         perturbation = PerturbationConfig()
         joints = None
         kinematic_robot = AddKinematicRobot(builder, plant, robot, scenario.robot, period=jc.period)
+        control_plant, control_robot = MakePlant(scenario.robot.model)
     else:
-        if plant is None:
-            plant, robot, scene_graph = AddRobot(builder, scenario.robot)
-        else:
-            CheckRobotConfig(scenario.robot)
-            UseRobot(scenario.robot, plant, robot)
-            if scene_graph is None and builder.HasSubsystemNamed("scene_graph"):
-                scene_graph = builder.GetSubsystemByName("scene_graph")
-        joints = AddJointController(
-            builder, jc, control_plant, control_robot, algorithm_period=T, perturbation=perturbation
+        plant, robot, scene_graph, joints = AddDrivenRobot(
+            builder, scenario, plant=plant, robot=robot, scene_graph=scene_graph
         )
-        builder.Connect(plant.get_state_output_port(robot), joints.GetInputPort("state"))
-        builder.Connect(joints.GetOutputPort("tau"), plant.get_actuation_input_port(robot))
         kinematic_robot = None
+        control_plant, control_robot = joints.plant, joints.instance
     path_source = AddPathSource(builder, scenario.path, period=T)
     sensors = AddSensorHold(
         builder,

@@ -20,17 +20,15 @@ from pydrake.systems.primitives import LogVectorOutput
 from sm_drake.apps.plan import Plan, PlanError, RequireMatchingScenario, RequirePassed, TcpPositions
 from sm_drake.apps.plan_file import WritePlanChannel
 from sm_drake.apps.simulate import RunDiagram, SimulationResult, simulate
-from sm_drake.blocks.joint_controller import AddJointController
 from sm_drake.blocks.plan_player import PlanPlayer
-from sm_drake.diagram import ValidateScenario
+from sm_drake.diagram import AddDrivenRobot, ValidateScenario
 from sm_drake.log.mcap_log import (
     AddMcapLogger,
     CheckLogPath,
     RunLog,
     robot_layout,
 )
-from sm_drake.robot.models import MakePlant
-from sm_drake.robot.plant import AddRobot, MakeKinematics
+from sm_drake.robot.plant import MakeKinematics
 from sm_drake.scenario import DumpScenario, Scenario
 
 
@@ -210,18 +208,7 @@ def ReplayOpenLoop(
         CheckLogPath(log_path, overwrite=overwrite)
     builder = DiagramBuilder()
     T_R = plan.period
-    plant, robot, _ = AddRobot(builder, scenario.robot)
-    control_plant, control_robot = MakePlant(scenario.robot.model)
-    joints = AddJointController(
-        builder,
-        scenario.joint_controller,
-        control_plant,
-        control_robot,
-        algorithm_period=scenario.simulation.algorithm_period,
-        perturbation=scenario.perturbation,
-    )
-    builder.Connect(plant.get_state_output_port(robot), joints.GetInputPort("state"))
-    builder.Connect(joints.GetOutputPort("tau"), plant.get_actuation_input_port(robot))
+    plant, robot, _, joints = AddDrivenRobot(builder, scenario)
     player = builder.AddNamedSystem("plan_player", PlanPlayer(plan.q, plan.qdot_d, period=T_R))
     builder.Connect(player.GetOutputPort("qdot_d"), joints.GetInputPort("qdot_d"))
     state = plant.get_state_output_port(robot)
@@ -237,7 +224,7 @@ def ReplayOpenLoop(
         }
         mcap = AddMcapLogger(builder, context_foxglove, channels, period=T_R)
     diagram = builder.Build()
-    kinematics = MakeKinematics(scenario.robot, control_plant, control_robot)
+    kinematics = MakeKinematics(scenario.robot, joints.plant, joints.instance)
     end = float(plan.t[-1]) + 0.5 * T_R  # past the last sample, so it is recorded
 
     def set_state(root_context):

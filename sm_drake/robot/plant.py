@@ -33,7 +33,7 @@ def AddRobot(builder, config: RobotConfig, *, where: str = "robot"):
     Warns:
         ScenarioWarning: q0 outside the model's joint limits.
     """
-    CheckRobotConfig(config, where)
+    CheckRobotConfig(config, where)  # before the model is parsed: a bad list is said first
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
     plant.set_name("plant")
     robot = AddModel(plant, config.model)
@@ -55,6 +55,7 @@ def UseRobot(
     """
     if not plant.is_finalized():
         raise ScenarioError("the robot's plant must be finalized before the scheme is added to it")
+    CheckRobotConfig(config, where)
     actuated, nv = plant.num_actuated_dofs(robot), plant.num_velocities(robot)
     if actuated != nv:
         raise ScenarioError(
