@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import re
+import shlex
+import subprocess
+import sys
 from pathlib import Path
 
 README = Path(__file__).resolve().parents[1] / "README.md"
@@ -35,3 +38,53 @@ def test_the_readme_library_snippet_is_the_tested_example():
     example = (README.parent / "examples" / "tap_any_signal.py").read_text()
     composing = [block for block in blocks if "AddTrackingControl" in block]
     assert composing and all(block in example for block in composing)
+
+
+def _readme_commands() -> list[list[str]]:
+    """Every ``sm-drake`` command of the README's shell blocks, as argv (shell variables expanded)."""
+    commands, variables = [], {}
+    for block in re.findall(r"```sh\n(.*?)```", README.read_text(), flags=re.DOTALL):
+        for line in block.splitlines():
+            line = line.split("  #")[0].strip()
+            if not line or line.startswith("#"):
+                continue
+            assignment = re.fullmatch(r"(\w+)=(.*)", line)
+            if assignment:
+                variables[assignment.group(1)] = shlex.split(assignment.group(2))[0]
+                continue
+            for name, value in variables.items():
+                line = line.replace(f"${name}", value)
+            argv = shlex.split(line)
+            if argv[0] == "sm-drake":
+                commands.append(argv)
+    return commands
+
+
+def test_every_readme_command_parses_and_its_overrides_hold():
+    """Each command of the README as written: its options exist, its scenario is packaged (or the
+    user's file the README names as such), and every --set applies and passes the checks."""
+    from sm_drake.apps.cli import _parser
+    from sm_drake.diagram import ValidateScenario
+    from sm_drake.scenario import DEFAULT_SCENARIO, LoadScenario, available_scenarios
+
+    commands = _readme_commands()
+    assert len(commands) >= 20
+    parser = _parser()
+    for argv in commands:
+        if argv[1:] == ["--help"]:
+            continue
+        args = parser.parse_args(argv[1:])  # an unknown option or a bad value exits here
+        name = getattr(args, "scenario", None) or DEFAULT_SCENARIO
+        if name == "my_cell.yaml":  # the README's example of a file of your own
+            continue
+        assert name in available_scenarios(), argv
+        ValidateScenario(LoadScenario(name, getattr(args, "overrides", [])))
+
+
+def test_the_readme_commands_that_need_nothing_run_as_written(tmp_path):
+    command = Path(sys.executable).parent / "sm-drake"
+    for argv in (["sm-drake", "--help"], ["sm-drake", "model"]):
+        assert argv in _readme_commands()
+        done = subprocess.run([str(command), *argv[1:]], cwd=tmp_path, capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+        assert done.stdout

@@ -47,11 +47,12 @@ from sm_drake.scenario import (
     ScenarioError,
     apply_override,
     available_scenarios,
+    scenario_path,
 )
 
 EXIT_USAGE = 2  # bad input: nothing was run
 EXIT_INCOMPLETE = 1  # the run ended before lambda reached its end
-EXIT_FAULT = 3  # the run was stopped by a fault (a non-finite value); its log is valid
+EXIT_FAULT = 3  # a fault stopped the run (a non-finite value, the integrator giving up); its log is valid
 EXIT_TRAPPED = 4  # lambda stood still with constraints active (Section 6's trap); its log is valid
 EXIT_PLAN_FAILED = 5  # sm-drake plan: the plan was written but failed its check
 EXIT_OUTSIDE_LIMITS = 6  # the task completed with a constraint or speed limit outside its band; log valid
@@ -100,10 +101,9 @@ def _FileName(text: str) -> str:
 
 def _ScenarioFile(args) -> list[str]:
     """The scenario file a command reads, as an input no output may replace (a packaged name: none)."""
-    from sm_drake.scenario import scenario_path
-
     name = getattr(args, "scenario", None)
-    return [str(scenario_path(name))] if name and scenario_path(name).is_file() else []
+    path = scenario_path(name) if name else None
+    return [str(path)] if path is not None and path.is_file() else []
 
 
 def _parser() -> argparse.ArgumentParser:
