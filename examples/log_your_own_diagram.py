@@ -11,7 +11,7 @@ writes, docs/log.md), and any vector port you name, with its fields.
 import math
 import sys
 
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import FirstOrderLowPassFilter
 
@@ -31,6 +31,7 @@ builder.Connect(handles.kinematic_controller.GetOutputPort("p_dot"), smooth.get_
 channels = {"tcp_filtered": (smooth.get_output_port(), [("p_dot", 3, "m/s")])}  # name -> (port, fields)
 log = AddTrackingLog(builder, handles, channels=channels)
 simulator = Simulator(builder.Build())
+ApplySimulatorConfig(handles.simulator_config, simulator)
 with log.Open(out, overwrite=True):  # the file is complete and closed when the block ends
     simulator.AdvanceTo(2.0)
 print(f"wrote {out}: open it in Foxglove (/tcp_filtered.p_dot[0] beside /kinematic_controller.p_dot[0])")

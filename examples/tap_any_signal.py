@@ -8,7 +8,7 @@ Simulator runs exactly what ``sm-drake run`` runs.
     python examples/tap_any_signal.py
 """
 
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
@@ -26,6 +26,7 @@ command = LogVectorOutput(handles.qdot_d_command(), builder, publish_period=T)  
 diagram = builder.Build()
 
 simulator = Simulator(diagram)
+ApplySimulatorConfig(handles.simulator_config, simulator)  # the plant's RK2 at 0.5 ms, as sm-drake runs it
 simulator.AdvanceTo(2.0)
 
 context = simulator.get_context()

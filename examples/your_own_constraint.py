@@ -10,7 +10,7 @@ tool still paints the flower.
 """
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
@@ -56,6 +56,7 @@ def ClosestApproach(lamp=None) -> tuple[float, float]:
     points = LogVectorOutput(handles.redundancy_resolution.GetOutputPort("points"), builder, publish_period=T)
     e_p = LogVectorOutput(handles.kinematic_controller.GetOutputPort("e_p"), builder, publish_period=T)
     simulator = Simulator(builder.Build())
+    ApplySimulatorConfig(handles.simulator_config, simulator)
     simulator.AdvanceTo(3.0)
     context = simulator.get_context()
     p3 = points.FindLog(context).data()[6:9].T  # x, y, z of p3 at every tick

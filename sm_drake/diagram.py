@@ -34,6 +34,7 @@ import numpy as np
 from pydrake.geometry import SceneGraph
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
+from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer
 
@@ -72,6 +73,7 @@ from sm_drake.scenario import (
     CheckSimulationConfig,
     JointSpeedLimits,
     PerturbationConfig,
+    PlantSimulatorConfig,
     Scenario,
 )
 
@@ -187,6 +189,12 @@ class TrackingHandles:
     sensor_hold: SensorHold
     spray_gun: SprayGun
     loop: RobotLoop
+
+    @property
+    def simulator_config(self) -> SimulatorConfig:
+        """The plant's integration as ``simulate`` runs it: ``ApplySimulatorConfig(handles.simulator_config,
+        simulator)`` makes a plain Simulator's run ``simulate()``'s, bit for bit."""
+        return PlantSimulatorConfig(self.scenario.simulation)
 
     @property
     def offline(self) -> bool:

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
 DEFAULT_SCENARIO = "puma560_spray_painting"
@@ -261,7 +262,11 @@ class SimulationConfig:
 
     algorithm_period: float = ALGORITHM_PERIOD_S  # T of SAA, PCA, RRS, 7.3 (viii), s
     duration_max: float = 30.0  # stop here if lambda has not reached lambda_end, s
-    integrator_accuracy: float = 1e-6  # the plant's error-controlled RK3 integrator, 1
+    # The plant's integrator, one of Drake's schemes: a scheme without an error estimate
+    # (runge_kutta2, explicit_euler) takes fixed steps of algorithm_period; one with it
+    # (runge_kutta3, ...) controls its error to integrator_accuracy, 1.
+    integration_scheme: str = "runge_kutta2"
+    integrator_accuracy: float = 1e-6
     transient: float = 1.0  # the initial transient, excluded from tracking statistics, s
     trap_time: float = 2.0  # stop as trapped when lambda stands still this long (0: never), s
 
@@ -552,7 +557,25 @@ def CheckSimulationConfig(sim: SimulationConfig, where: str = "simulation") -> N
         _finite(sim.integrator_accuracy) and MIN_ACCURACY <= float(sim.integrator_accuracy) < 1,
         f"a number in [{MIN_ACCURACY:g}, 1) (finer asks more of double precision than it holds)",
     )
+    schemes = GetIntegrationSchemes()
+    c.require(
+        f"{where}.integration_scheme",
+        sim.integration_scheme,
+        sim.integration_scheme in schemes,
+        f"one of Drake's integration schemes: {', '.join(schemes)}",
+    )
     c.at_least(f"{where}.transient", sim.transient, 0, "a number >= 0 (s)")
+
+
+def PlantSimulatorConfig(sim: SimulationConfig) -> SimulatorConfig:
+    """The Drake ``SimulatorConfig`` a run applies (``ApplySimulatorConfig``): the plant's scheme,
+    steps of at most the algorithm period, the accuracy for a scheme that controls its error."""
+    return SimulatorConfig(
+        integration_scheme=sim.integration_scheme,
+        max_step_size=sim.algorithm_period,
+        accuracy=sim.integrator_accuracy,
+        use_error_control=True,  # Drake's fixed-step schemes ignore it
+    )
 
 
 def CheckRobotConfig(robot: RobotConfig, where: str = "robot") -> None:

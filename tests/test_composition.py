@@ -8,7 +8,7 @@ import re
 
 import numpy as np
 import pytest
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder, PortDataType
 from pydrake.systems.primitives import LogVectorOutput
 
@@ -107,6 +107,7 @@ def _plain_run(scenario, *, offline=False, set_state=False):
     }
     sinks["robot"] = LogVectorOutput(handles.state_port(), builder, publish_period=T)
     simulator = Simulator(builder.Build())
+    ApplySimulatorConfig(handles.simulator_config, simulator)
     if set_state:
         handles.SetInitialState(simulator.get_mutable_context())
     simulator.AdvanceTo(scenario.simulation.duration_max)
@@ -196,6 +197,7 @@ def test_the_scheme_drives_the_robot_of_your_own_plant():
     assert handles.plant is plant and handles.scene_graph is scene_graph
     qdot_d = LogVectorOutput(handles.redundancy_resolution.GetOutputPort("qdot_d"), builder, publish_period=T)
     simulator = Simulator(builder.Build())
+    ApplySimulatorConfig(handles.simulator_config, simulator)
     simulator.AdvanceTo(1.0)
     reference = simulate(scenario)
     np.testing.assert_array_equal(

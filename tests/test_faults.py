@@ -167,7 +167,7 @@ def test_a_non_finite_value_stops_the_run_and_names_its_origin(tmp_path, monkeyp
 
     monkeypatch.setattr(FlowerPath, "evaluate", broken)
     log = tmp_path / "nan.mcap"
-    expected = r"non-finite value at t = [\d.]+ s, first in path_source\.p_ref"
+    expected = r"non-finite value found at t = [\d.]+ s, first in path_source\.p_ref"
     with pytest.raises(NonFiniteError, match=expected):
         simulate(LoadScenario(overrides=["simulation.duration_max=5.0"]), log_path=log)
     summary = _summary(log)
@@ -237,6 +237,7 @@ def test_the_simulator_giving_up_is_a_fault_not_a_traceback():
     scenario = LoadScenario(overrides=["simulation.duration_max=0.1"])
     diagram, handles, _ = MakeTrackingDiagram(scenario)
     asking_too_much = copy.deepcopy(scenario)
+    asking_too_much.simulation.integration_scheme = "runge_kutta3"  # a scheme that controls its error
     asking_too_much.simulation.integrator_accuracy = 1e-100  # what the validation now refuses
     with pytest.raises(IntegrationError, match=r"the simulator stopped at t = 0\.\d+ s: Error control"):
         RunToLambdaEnd(diagram, handles, asking_too_much)

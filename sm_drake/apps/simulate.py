@@ -22,8 +22,8 @@ from pathlib import Path
 import foxglove
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer
-from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from sm_drake.constraints import SigmaAlong
@@ -31,7 +31,7 @@ from sm_drake.diagram import AddTrackingControl, TrackingHandles, ValidateScenar
 from sm_drake.log.mcap_log import CheckLogPath, RunLog
 from sm_drake.log.meshcat import AddMeshcat
 from sm_drake.log.tracking_log import AddTrackingLog, TrackingChannels, TrackingLog
-from sm_drake.scenario import Scenario
+from sm_drake.scenario import PlantSimulatorConfig, Scenario
 
 
 class NonFiniteError(RuntimeError):
@@ -261,7 +261,7 @@ def RunDiagram(
     """Simulates ``diagram`` to ``end`` s, or until a system's event ends it (the path source's).
 
     ``set_state(root_context)`` sets the initial state; ``state_port`` is the
-    robot's state, watched every step. ``on_chunk(t, value(context), context)``
+    robot's state, checked at the end of every 0.1 s step. ``on_chunk(t, value(context), context)``
     is called every 0.1 s of simulated time, or every :data:`STEP_TICKS` ticks if sooner
     (it may raise to stop the run).
     ``log`` is flushed every 0.5 s of simulated time (a killed run loses at
@@ -270,31 +270,22 @@ def RunDiagram(
     The 0.1 s steps end at whole ticks of ``tick`` (default: the scenario's
     algorithm period), at times equal to the diagram's own event times, so
     that they add no integration step: the run is bit for bit the one
-    ``Simulator(diagram).AdvanceTo(end)`` makes.
+    ``Simulator(diagram).AdvanceTo(end)`` makes with the scenario's
+    :func:`~sm_drake.scenario.PlantSimulatorConfig` applied.
     Returns (the simulator's root context, wall time in s).
 
     Raises:
         NonFiniteError: the robot's state stopped being finite (a NaN or an
             infinity from anywhere upstream reaches it within one 5 ms
-            sample); ``diagnose(context)`` names where it came from.
+            sample), found at the end of a step; ``diagnose(context)`` names
+            where it came from.
     """
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     set_state(context)
-    simulator.get_mutable_integrator().set_target_accuracy(scenario.simulation.integrator_accuracy)
+    ApplySimulatorConfig(PlantSimulatorConfig(scenario.simulation), simulator)
     state_context = state_port.get_system().GetMyContextFromRoot(context)
     fault = []
-    did_nothing = EventStatus.DidNothing()
-
-    # The path source ends the run at lambda_end itself (its update's status); the
-    # monitor only stops a robot state gone non-finite (a NaN or an infinity makes the sum so).
-    def monitor(root_context):
-        if not math.isfinite(state_port.Eval(state_context).sum()):
-            fault.append(root_context.get_time())
-            return EventStatus.ReachedTermination(state_port.get_system(), "non-finite state")
-        return did_nothing
-
-    simulator.set_monitor(monitor)
     tick = scenario.simulation.algorithm_period if tick is None else tick
     # 0.1 s of simulated time, but never more than STEP_TICKS ticks: with a short period a
     # signal or a trap is still acted on within a bounded wall time.
@@ -321,6 +312,11 @@ def RunDiagram(
                 fault.append(context.get_time())
                 return where
             t = context.get_time()
+            # Checked once a step, not by a monitor at every integration step (4.5 us a tick): a NaN
+            # or an infinity makes the sum so. The path source ends the run at lambda_end itself.
+            if not math.isfinite(state_port.Eval(state_context).sum()):
+                fault.append(t)
+                return None
             if log is not None and t >= next_flush - 1e-9:
                 log.Flush()  # a killed run loses at most FLUSH_INTERVAL_S
                 next_flush += FLUSH_INTERVAL_S
@@ -346,7 +342,7 @@ def RunDiagram(
             where = diagnose(context)
         where = where or "the robot's state"
         raise NonFiniteError(
-            f"non-finite value at t = {fault[0]:.4f} s, first in {where}; the run was stopped"
+            f"non-finite value found at t = {fault[0]:.4f} s, first in {where}; the run was stopped"
         )
     return context, wall
 
