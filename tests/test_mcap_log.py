@@ -12,6 +12,7 @@ from pydrake.common.yaml import yaml_load_typed
 
 from sm_drake.apps.simulate import simulate
 from sm_drake.diagram import BLOCKS
+from sm_drake.log.mcap_log import ReadSignalLog
 from sm_drake.scenario import LoadScenario, Scenario
 
 
@@ -23,12 +24,12 @@ def logged_run(tmp_path_factory):
 
 
 def _messages(path):
+    """topic -> (log time, message decoded by the protobuf runtime, schema, channel) per message."""
     out: dict[str, list] = {}
     with open(path, "rb") as f:
-        reader = make_reader(f, validate_crcs=True)
-        for schema, channel, message in reader.iter_messages():
-            data = json.loads(message.data) if channel.message_encoding == "json" else message.data
-            out.setdefault(channel.topic, []).append((message.log_time, data, schema))
+        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            out.setdefault(channel.topic, []).append((message.log_time, decoded, schema, channel))
     return out
 
 
@@ -45,25 +46,69 @@ def test_every_channel_has_its_schema_and_one_message_per_tick(logged_run):
     assert set(messages) == {f"/{name}" for name in (*online, "robot")}
     ticks = len(result.t)
     assert ticks == 1001
+    layouts = {**{name: block.signal_layout for name, block in result.handles.blocks().items()}}
     for topic, rows in messages.items():
         assert len(rows) == ticks, topic
-        times = np.array([t for t, _, _ in rows])
+        times = np.array([t for t, _, _, _ in rows])
         np.testing.assert_array_equal(times, np.round(result.t * 1e9).astype(int))
-        schema = json.loads(rows[0][2].data)
-        assert schema["title"] == f"sm_drake.{topic[1:]}"
-        assert set(schema["properties"]) == set(rows[0][1])
+        schema, channel = rows[0][2], rows[0][3]
+        assert (schema.encoding, channel.message_encoding) == ("protobuf", "protobuf")
+        assert schema.name == f"sm_drake.{topic[1:]}"
+        fields = [field.name for field in rows[0][1].DESCRIPTOR.fields]
+        if topic[1:] in layouts:
+            layout = layouts[topic[1:]]
+            assert fields == list(layout.names)
+            assert json.loads(channel.metadata["units"]) == layout.units
+        else:
+            assert fields == ["q", "qdot"]
 
 
 def test_values_read_back_equal_the_simulation_signals(logged_run):
+    """Decoded one message at a time by the protobuf runtime, and by ReadSignalLog's batch decoder:
+    the doubles of the run, bit for bit."""
     result, path = logged_run
     messages = _messages(path)
+    log = ReadSignalLog(path)
     for block, signals in result.signals.items():
-        rows = [m for _, m, _ in messages[f"/{block}"]]
+        rows = [m for _, m, _, _ in messages[f"/{block}"]]
         for name, values in signals.items():
-            logged = np.array([row[name] for row in rows], dtype=float)
+            logged = np.array([getattr(row, name) for row in rows], dtype=float).reshape(values.shape)
             np.testing.assert_array_equal(logged, values, err_msg=f"{block}.{name}")
-    robot = [m for _, m, _ in messages["/robot"]]
-    np.testing.assert_array_equal(np.array([r["q"] for r in robot]), result.q)
+            assert log.channels[f"/{block}"][name].tobytes() == values.tobytes(), f"{block}.{name}"
+    robot = [m for _, m, _, _ in messages["/robot"]]
+    np.testing.assert_array_equal(np.array([list(r.q) for r in robot]), result.q)
+    np.testing.assert_array_equal(log.channels["/robot"]["qdot"], result.qdot)
+
+
+def test_a_flat_message_of_another_writer_is_read_by_the_protobuf_runtime(tmp_path):
+    """A proto3 writer omits a scalar that is 0, so its messages differ in length and the batch decoder
+    declines them: they are decoded one by one by the protobuf runtime, to the same values."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+    from mcap.writer import Writer
+
+    file = descriptor_pb2.FileDescriptorProto(name="other.proto", package="sm_drake", syntax="proto3")
+    message = file.message_type.add(name="other")
+    for number, (name, label) in enumerate([("b", 3), ("a", 1)], start=1):
+        message.field.add(
+            name=name, number=number, type=descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE, label=label
+        )
+    schema = descriptor_pb2.FileDescriptorSet(file=[file]).SerializeToString()
+    pool = descriptor_pool.DescriptorPool()
+    pool.Add(file)
+    other = message_factory.GetMessageClass(pool.FindMessageTypeByName("sm_drake.other"))
+    path = tmp_path / "other.mcap"
+    with open(path, "wb") as f:
+        writer = Writer(f)
+        writer.start()
+        channel = writer.register_channel(
+            "/other", "protobuf", writer.register_schema("sm_drake.other", "protobuf", schema)
+        )
+        for i in range(3):
+            writer.add_message(channel, i, other(a=float(i), b=[1.5] * 2).SerializeToString(), i)
+        writer.finish()
+    log = ReadSignalLog(path)
+    np.testing.assert_array_equal(log.channels["/other"]["a"], [0.0, 1.0, 2.0])
+    np.testing.assert_array_equal(log.channels["/other"]["b"], [[1.5, 1.5]] * 3)
 
 
 def test_metadata_explains_the_log(logged_run):

@@ -18,7 +18,7 @@ from spatialmath import SE3
 
 from sm_drake.apps.simulate import simulate
 from sm_drake.apps.summary import summarize
-from sm_drake.log.mcap_log import ReadJsonLog
+from sm_drake.log.mcap_log import ReadSignalLog
 from sm_drake.robot.models import MakePlant
 from sm_drake.scenario import LoadScenario
 
@@ -126,11 +126,11 @@ def test_the_panda_paints_the_wall_within_every_limit(panda_run):
     assert "task completed" in run.stdout
     assert figures.returncode == 0, figures.stderr
     assert len(list((folder / "figures").glob("fig*.png"))) == 8
-    data = ReadJsonLog(log)
+    data = ReadSignalLog(log)
     assert data.metadata["constraints"]["redundancy_resolution"].split(",") == [
         "p1e", "p2e", "p1f", "p2f", "q1", "q2", "q3", "q4", "q5", "q6", "q7", "or"
     ]  # fmt: skip
-    assert len(data.messages["/robot"][0]["q"]) == 7
+    assert data.channels["/robot"]["q"].shape[1] == 7
 
 
 def test_the_panda_run_meets_the_papers_claims():

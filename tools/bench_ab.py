@@ -8,7 +8,7 @@ left hits both alike.
 How BENCHMARKS.md measured each change to the tick:
 
     git worktree add /tmp/before <revision before the change>
-    .venv/bin/python tools/bench_ab.py /tmp/before [--offline] [--runs 3]
+    .venv/bin/python tools/bench_ab.py /tmp/before [--offline] [--log] [--runs 3]
     git worktree remove /tmp/before
 """
 
@@ -19,6 +19,7 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,21 +33,23 @@ except ImportError:  # a checkout from before the package had sm_drake/apps/
 from sm_drake.scenario import LoadScenario
 scenario = LoadScenario(overrides=["simulation.duration_max=4.0", "simulation.trap_time=0"])
 offline = sys.argv[1] == "offline"
-simulate.simulate(scenario, offline=offline)  # warm-up
+log = dict(log_path=sys.argv[2], overwrite=True) if len(sys.argv) > 2 else {}
+simulate.simulate(scenario, offline=offline, **log)  # warm-up
 # The run's own timer reads CPU time instead of wall time: steal and other tenants count less.
 simulate.time = types.SimpleNamespace(perf_counter=time.process_time)
-result = simulate.simulate(scenario, offline=offline)
+result = simulate.simulate(scenario, offline=offline, **log)
 print(simulate.__file__, result.wall_time / len(result.t) * 1e6)
 """
 
 
-def PerTick(checkout: Path, offline: bool) -> float:
-    """CPU us per tick of one run of ``checkout``'s sm_drake (imported first through PYTHONPATH)."""
+def PerTick(checkout: Path, offline: bool, log: Path | None = None) -> float:
+    """CPU us per tick of one run of ``checkout``'s sm_drake (imported first through PYTHONPATH),
+    writing its MCAP log to ``log`` if given."""
     env = {**os.environ, "PYTHONPATH": str(checkout)}
-    mode = "offline" if offline else "online"
+    mode = ["offline" if offline else "online", *([str(log)] if log else [])]
     # In the checkout's folder: ``python -c`` puts the current folder first on sys.path.
     out = subprocess.run(
-        [sys.executable, "-c", ONE_RUN, mode],
+        [sys.executable, "-c", ONE_RUN, *mode],
         env=env,
         cwd=checkout,
         capture_output=True,
@@ -64,12 +67,15 @@ def main() -> None:
     parser.add_argument("before", type=Path, help="the other checkout (e.g. a git worktree)")
     parser.add_argument("--after", type=Path, default=ROOT, help="the checkout to compare (default: this)")
     parser.add_argument("--offline", action="store_true", help="time the offline run (no plant)")
+    parser.add_argument("--log", action="store_true", help="time the run with its MCAP log")
     parser.add_argument("--runs", type=int, default=3)
     args = parser.parse_args()
     times = {"before": [], "after": []}
-    for _ in range(args.runs):
-        times["before"].append(PerTick(args.before, args.offline))
-        times["after"].append(PerTick(args.after, args.offline))
+    with tempfile.TemporaryDirectory() as folder:
+        log = Path(folder) / "bench_ab.mcap" if args.log else None
+        for _ in range(args.runs):
+            times["before"].append(PerTick(args.before, args.offline, log))
+            times["after"].append(PerTick(args.after, args.offline, log))
     for name, values in times.items():
         print(f"{name:7s} {statistics.median(values):7.1f} us CPU per tick  {[round(v) for v in values]}")
 

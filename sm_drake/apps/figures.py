@@ -24,7 +24,7 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from sm_drake.apps.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
-from sm_drake.log.mcap_log import LogReadError, ReadJsonLog
+from sm_drake.log.mcap_log import LogReadError, ReadSignalLog
 from sm_drake.scenario import (
     Canvas,
     JointRange,
@@ -65,8 +65,14 @@ def ReadLog(path: str | Path) -> Log:
         LogReadError: not a readable sm-drake log.
     """
     path = Path(path)
-    log = ReadJsonLog(path)
-    metadata, rows, times = log.metadata, log.messages, log.times
+    log = ReadSignalLog(path)
+    metadata, times = log.metadata, log.times
+    channels = dict(log.channels)
+    for topic, messages in log.messages.items():  # a log of JSON channels (sm-drake before protobuf)
+        try:
+            channels[topic] = {name: np.array([m[name] for m in messages], float) for name in messages[0]}
+        except (KeyError, TypeError, ValueError):
+            raise LogReadError(f"{path}: {topic} holds messages of different fields or sizes") from None
     first_tf = None
     try:
         with open(path, "rb") as f:
@@ -77,13 +83,10 @@ def ReadLog(path: str | Path) -> Log:
                     break
     except Exception as error:  # read once already: only the protobuf decoding can fail here
         raise LogReadError(f"{path}: /tf does not decode ({type(error).__name__}: {error})") from None
-    if "/plan_player" in rows:
+    if "/plan_player" in channels:
         raise LogReadError(f"{path}: an open-loop replay's log has none of the scheme's signals to draw")
-    if "constraints" not in metadata or "scenario" not in metadata or "/path_source" not in rows:
+    if "constraints" not in metadata or "scenario" not in metadata or "/path_source" not in channels:
         raise LogReadError(f"{path}: not an sm-drake log (no constraints/scenario metadata or /path_source)")
-    channels = {}
-    for topic, messages in rows.items():
-        channels[topic] = {name: np.array([m[name] for m in messages], dtype=float) for name in messages[0]}
     try:
         scenario = ParseScenario(metadata["scenario"]["yaml"], f"{path}: its scenario")
     except ScenarioError as error:  # a log of another version, or edited by hand
@@ -92,7 +95,7 @@ def ReadLog(path: str | Path) -> Log:
         block: names.split(",") if names else [] for block, names in metadata["constraints"].items()
     }
     return Log(
-        t={topic: np.array(ts) / 1e9 for topic, ts in times.items()},
+        t={topic: ts / 1e9 for topic, ts in times.items()},
         channels=channels,
         constraints=constraints,
         scenario=scenario,

@@ -17,7 +17,7 @@ import orjson
 from sm_drake.apps.plan import Plan, PlanCheck, PlanError, TcpPositions
 from sm_drake.log.mcap_log import (
     LogReadError,
-    ReadJsonLog,
+    ReadSignalLog,
 )
 from sm_drake.robot.models import MakePlant
 from sm_drake.robot.plant import MakeKinematics
@@ -196,7 +196,7 @@ def _PlanFromParts(meta: dict[str, str], scenario: Scenario, t, lam, q, qdot_d, 
 
 def _LoadMcap(path: Path) -> Plan:
     try:
-        log = ReadJsonLog(path, topics=[PLAN_TOPIC])
+        log = ReadSignalLog(path, topics=[PLAN_TOPIC])
     except LogReadError as error:
         raise PlanError(str(error)) from None
     metadata = log.metadata

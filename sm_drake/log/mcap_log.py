@@ -1,11 +1,12 @@
 """The MCAP log: a publishing sink at the edge of the diagram.
 
-:class:`McapLogger` writes every block's signals at every tick, one JSON
+:class:`McapLogger` writes every block's signals at every tick, one protobuf
 channel per block (``/path_source``, ``/speed_auto_regulation``, ...), fields
-named after the paper's symbols as the blocks' signal layouts name them,
-vectors as arrays, booleans as 0/1, a non-finite number (an infinite
-bound) as null; ``/robot`` holds the robot's true q and
-qdot. Log times are simulated time in nanoseconds. It writes through
+named after the paper's symbols as the blocks' signal layouts name them
+(:mod:`sm_drake.log.protobuf_rows`: doubles and repeated doubles, booleans as
+0/1, non-finite values as they are), their units in the channel's metadata;
+``/robot`` holds the robot's true q and qdot. Log times are simulated time in
+nanoseconds. It writes through
 foxglove-sdk on a private ``foxglove.Context``; :func:`OpenMcapLog` opens the
 file (never over an existing one unless asked) and writes the metadata
 records ``constraints`` and ``scenario``, so the log explains itself.
@@ -28,13 +29,16 @@ from pathlib import Path
 import foxglove
 import numpy as np
 import orjson
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from mcap.reader import make_reader
 from mcap.records import Channel, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import Writer
 from pydrake.systems.framework import LeafSystem
+from pydrake.systems.primitives import Multiplexer
 
 from sm_drake.blocks.signals import SignalLayout
+from sm_drake.log.protobuf_rows import RowCodec
 
 BATCH_TICKS = 200  # ticks serialised together (0.1 s at 0.5 ms)
 # zstd without extra threads: on 2 cores, compression threads slow the
@@ -46,30 +50,24 @@ class LogExistsError(FileExistsError):
     """The log file exists and overwriting was not asked for."""
 
 
-def _schema(title: str, layout: SignalLayout) -> dict:
-    properties = {}
-    for name in layout.names:
-        if name in layout.scalars:
-            properties[name] = {"type": "number"}
-        else:
-            properties[name] = {"type": "array", "items": {"type": "number"}}
-    return {"title": title, "type": "object", "properties": properties}
-
-
 class McapLogger(LeafSystem):
-    """Publishes vector signals every ``period`` to MCAP channels, one JSON message per channel a tick.
+    """Publishes vector signals every ``period`` to MCAP channels, one protobuf message per channel a tick.
 
     Args:
         context: the foxglove context the MCAP writer records (private to the run).
         layouts: channel name -> signal layout (a block's ``signal_layout``,
-            the robot's state, or any vector's fields); one vector input port
-            and one channel ``/<name>`` each, in this order.
+            the robot's state, or any vector's fields); one channel ``/<name>``
+            each, its message ``sm_drake.<name>`` (:class:`RowCodec`), its
+            units in the channel's metadata.
         period: publishing period, s (the algorithm period: every tick).
 
-    Each tick's vectors are copied into a batch and serialised every
-    ``BATCH_TICKS`` ticks (one Python pass over many rows costs less than
-    one per tick); :meth:`WritePending` writes what is left, and ``simulate``
-    calls it before every flush and at the end, whatever ends the run.
+    One input port ``values``: every channel's vector, concatenated in the
+    order of ``layouts`` (:func:`AddMcapLogger` feeds it through one C++
+    ``Multiplexer``, so a tick costs one port evaluation however many
+    channels). Each tick's vector is copied into a batch and encoded every
+    ``BATCH_TICKS`` ticks, a whole batch per channel at once; :meth:`WritePending`
+    writes what is left, and ``simulate`` calls it before every flush and at the
+    end, whatever ends the run.
     """
 
     def __init__(
@@ -81,24 +79,29 @@ class McapLogger(LeafSystem):
     ):
         super().__init__()
         self.layouts = dict(layouts)
-        self._ports = {
-            name: self.DeclareVectorInputPort(name, layout.size) for name, layout in self.layouts.items()
-        }
+        self._codecs = {name: RowCodec(name, layout) for name, layout in self.layouts.items()}
+        self._parts: dict[str, slice] = {}
+        start = 0
+        for name, layout in self.layouts.items():
+            self._parts[name] = slice(start, start + layout.size)
+            start += layout.size
+        self._values = self.DeclareVectorInputPort("values", start)
         self._channels = {
-            name: foxglove.Channel(f"/{name}", schema=_schema(f"sm_drake.{name}", layout), context=context)
-            for name, layout in self.layouts.items()
+            name: foxglove.Channel(
+                f"/{name}",
+                schema=foxglove.Schema(name=codec.name, encoding="protobuf", data=codec.schema),
+                message_encoding="protobuf",
+                context=context,
+                metadata={"units": orjson.dumps(codec.layout.units).decode()},
+            )
+            for name, codec in self._codecs.items()
         }
-        # Per channel: (field, slice, is scalar), precomputed for the hot path.
-        self._fields = {
-            name: [(field, layout.slices[field], field in layout.scalars) for field in layout.names]
-            for name, layout in self.layouts.items()
-        }
-        self._batch = {name: np.empty((BATCH_TICKS, layout.size)) for name, layout in self.layouts.items()}
+        self._batch = np.empty((BATCH_TICKS, start))
         self._times = np.empty(BATCH_TICKS, dtype=np.int64)  # log times, ns
         self._seconds = np.empty(BATCH_TICKS)  # the same, as the simulator's times
         self._pending = 0
         # Every row written, kept in memory too: a logged run records once, not twice.
-        self._kept: dict[str, list[np.ndarray]] = {name: [] for name in self.layouts}
+        self._kept: list[np.ndarray] = []
         self._kept_times: list[np.ndarray] = []
         self.DeclarePeriodicPublishEvent(period, 0.0, self._Publish)
 
@@ -107,8 +110,7 @@ class McapLogger(LeafSystem):
         t = context.get_time()
         self._seconds[row] = t
         self._times[row] = round(t * 1e9)
-        for name, port in self._ports.items():
-            self._batch[name][row] = port.Eval(context)
+        self._batch[row] = self._values.Eval(context)
         self._pending = row + 1
         if self._pending == BATCH_TICKS:
             self.WritePending()
@@ -117,30 +119,23 @@ class McapLogger(LeafSystem):
         """(tick times in s, channel name -> (ticks, size) rows) of everything written so far."""
         self.WritePending()
         t = np.concatenate(self._kept_times) if self._kept_times else np.zeros(0)
-        rows = {
-            name: np.concatenate(kept) if kept else np.zeros((0, self.layouts[name].size))
-            for name, kept in self._kept.items()
-        }
-        return t, rows
+        rows = np.concatenate(self._kept) if self._kept else np.zeros((0, self._batch.shape[1]))
+        return t, {name: rows[:, part] for name, part in self._parts.items()}
 
     def WritePending(self) -> None:
-        """Serialises and writes the ticks copied since the last call."""
+        """Encodes and writes the ticks copied since the last call."""
         count, self._pending = self._pending, 0
         if count == 0:
             return
         self._kept_times.append(self._seconds[:count].copy())
-        for name, batch in self._batch.items():
-            self._kept[name].append(batch[:count].copy())
+        batch = self._batch[:count].copy()
+        self._kept.append(batch)
         times = self._times[:count].tolist()
         for name, channel in self._channels.items():
-            fields = self._fields[name]
             log = channel.log
-            for values, log_time in zip(self._batch[name][:count].tolist(), times, strict=True):
-                message = {
-                    field: (values[part.start] if scalar else values[part]) for field, part, scalar in fields
-                }
-                # orjson: 1.6 us per message where json.dumps takes 35 us (70 floats).
-                log(orjson.dumps(message), log_time=log_time)
+            messages = self._codecs[name].Encode(batch[:, self._parts[name]])
+            for message, log_time in zip(messages, times, strict=True):
+                log(message, log_time=log_time)
 
 
 class OutputError(ValueError):
@@ -421,7 +416,7 @@ def AddMcapLogger(builder, context: foxglove.Context, channels: dict, *, period:
 
     ``channels``: channel name -> (a vector output port, its fields: see
     :func:`ChannelLayout`; ``None`` for a block's ``signals`` port, whose
-    layout the block has). Each becomes the JSON channel ``/<name>``.
+    layout the block has). Each becomes the protobuf channel ``/<name>``.
     """
     layouts, ports = {}, {}
     for channel, (port, fields) in channels.items():
@@ -430,8 +425,10 @@ def AddMcapLogger(builder, context: foxglove.Context, channels: dict, *, period:
         layouts[channel] = ChannelLayout(fields, port.size())
         ports[channel] = port
     sink = builder.AddNamedSystem(name, McapLogger(context, layouts, period=period))
-    for channel, port in ports.items():
-        builder.Connect(port, sink.GetInputPort(channel))
+    values = builder.AddNamedSystem(f"{name}_values", Multiplexer([port.size() for port in ports.values()]))
+    for i, port in enumerate(ports.values()):
+        builder.Connect(port, values.get_input_port(i))
+    builder.Connect(values.get_output_port(), sink.GetInputPort("values"))
     return sink
 
 
@@ -440,16 +437,21 @@ class LogReadError(RuntimeError):
 
 
 @dataclass
-class JsonLog:
-    """The metadata records and the JSON channels of an MCAP log."""
+class SignalLog:
+    """The metadata records and the signal channels of an MCAP log."""
 
     metadata: dict[str, dict[str, str]]  # record name -> its keys and values
-    times: dict[str, list[int]]  # topic -> log times, ns
-    messages: dict[str, list[dict]]  # topic -> decoded messages
+    times: dict[str, np.ndarray]  # topic -> log times, ns
+    channels: dict[str, dict[str, np.ndarray]]  # protobuf topic -> field -> (messages,) or (messages, size)
+    messages: dict[str, list[dict]]  # JSON topic (a plan's samples) -> decoded messages
 
 
-def ReadJsonLog(path: str | Path, topics: list[str] | None = None) -> JsonLog:
-    """Reads the metadata and the JSON messages (of ``topics``, or all) of an MCAP log, CRCs checked.
+def ReadSignalLog(path: str | Path, topics: list[str] | None = None) -> SignalLog:
+    """Reads the metadata and the signal channels (of ``topics``, or all) of an MCAP log, CRCs checked.
+
+    A channel of flat protobuf messages of doubles (:class:`McapLogger`'s)
+    comes out as arrays, one per field; a JSON channel as its decoded
+    messages; /tf and /scene are skipped (read them with a protobuf reader).
 
     Raises:
         LogReadError: no such file, or not a whole MCAP file (one line; a log whose run was
@@ -459,21 +461,45 @@ def ReadJsonLog(path: str | Path, topics: list[str] | None = None) -> JsonLog:
     if not path.is_file():
         raise LogReadError(f"no log {path}")
     times: dict[str, list[int]] = {}
+    raw: dict[str, list[bytes]] = {}
+    schemas: dict[str, object] = {}
     messages: dict[str, list[dict]] = {}
     try:
         with open(path, "rb") as f:
             reader = make_reader(f, validate_crcs=True)
             metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-            for _, channel, message in reader.iter_messages(topics=topics):
+            for schema, channel, message in reader.iter_messages(topics=topics):
                 if channel.message_encoding == "json":
                     messages.setdefault(channel.topic, []).append(orjson.loads(message.data))
-                    times.setdefault(channel.topic, []).append(message.log_time)
+                elif channel.message_encoding != "protobuf" or schema.name.startswith("foxglove."):
+                    continue
+                else:
+                    raw.setdefault(channel.topic, []).append(message.data)
+                    schemas[channel.topic] = schema
+                times.setdefault(channel.topic, []).append(message.log_time)
+        channels = {topic: _Columns(schemas[topic], data) for topic, data in raw.items()}
     except Exception as error:  # the mcap library raises many kinds; one line for the user
         raise LogReadError(
             f"{path}: not a readable MCAP log ({type(error).__name__}: {error}); "
             f"if its run was killed, try sm-drake repair {path}"
         ) from None
-    return JsonLog(metadata, times, messages)
+    return SignalLog(metadata, {t: np.array(v, dtype=np.int64) for t, v in times.items()}, channels, messages)
+
+
+def _Columns(schema, data: list[bytes]) -> dict[str, np.ndarray]:
+    """A protobuf channel's messages as arrays: all at once for flat messages of doubles, else one
+    message at a time with the protobuf runtime."""
+    codec = RowCodec.Reading(schema.name, schema.data, data[0])
+    columns = codec.Decode(data) if codec is not None else None
+    if columns is not None:
+        return columns
+    pool = descriptor_pool.DescriptorPool()
+    for file in descriptor_pb2.FileDescriptorSet.FromString(schema.data).file:
+        pool.Add(file)
+    message_class = message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
+    decoded = [message_class.FromString(m) for m in data]
+    names = [field.name for field in message_class.DESCRIPTOR.fields]
+    return {name: np.array([getattr(m, name) for m in decoded], dtype=float) for name in names}
 
 
 class RepairError(RuntimeError):
