@@ -184,6 +184,9 @@ class RedundancyResolution(TickSystem):
         self._sample_version = None  # the kinematics' state version the memo is for
         self._switch = None  # the switching law's values for the current sample ("measured")
         self._switch_key = None
+        self._by_active = {}  # active set -> what _switching derives from it, for the current sample
+        # 1 / (alpha K) - 1 of bound (30), per constraint.
+        self._rate_factor = 1.0 / (self.alpha * self.K) - 1.0
 
     def _at_sample(self, q, qdot):
         """J+, N and the constraints at the sampled (q, qdot): recomputed once per sample."""
@@ -197,6 +200,7 @@ class RedundancyResolution(TickSystem):
         sigma, gradient, curvature = EvaluateAll(self.constraints, kin, self._empty)
         self._sample = (J_pinv, N, sigma, gradient, curvature, kin.point_positions().ravel(), sigma_min)
         self._sample_version = kin.version
+        self._by_active = {}
         return self._sample
 
     def _switching(self, sample, velocity):
@@ -207,13 +211,25 @@ class RedundancyResolution(TickSystem):
         active = phi >= 0.0
         if not active.any():
             return phi, active, self._zero, 0.0, None, None, None
-        G = gradient[active]
-        # B u_RR, eqs. (28)-(29), with |u_SMb| = u+ |B^T k| (N k = B B^T k, |N k| = |B^T k|).
-        u, u_plus = SwitchingDirection(N @ G.sum(axis=0), self.amplitude, self._zero)
-        F_static = (1.0 / (self.alpha * self.K[active]) - 1.0) * sigma_dot[active] + curvature[
-            active
-        ] / self.alpha
-        return phi, active, u, u_plus, G, F_static, min_eigenvalue(G @ N @ G.T)
+        # What depends on the sample and the active set only, once per set and sample (the set
+        # seldom changes within a sample's 10 ticks).
+        key = active.tobytes()
+        memo = self._by_active.get(key)
+        if memo is None:
+            G = gradient[active]
+            # B u_RR, eqs. (28)-(29), with |u_SMb| = u+ |B^T k| (N k = B B^T k, |N k| = |B^T k|).
+            u, u_plus = SwitchingDirection(N @ G.sum(axis=0), self.amplitude, self._zero)
+            memo = self._by_active[key] = (
+                G,
+                u,
+                u_plus,
+                self._rate_factor[active],
+                curvature[active] / self.alpha,
+                min_eigenvalue(G @ N @ G.T),
+            )
+        G, u, u_plus, rate_factor, curvature_term, eig_min = memo
+        F_static = rate_factor * sigma_dot[active] + curvature_term
+        return phi, active, u, u_plus, G, F_static, eig_min
 
     def _CalcSignals(self, context, s):
         q = self._q.Eval(context)
