@@ -62,6 +62,9 @@ class ConfigurationConstraint(Protocol):
         """(sigma (h,), gradient (h, n), qdot^T H qdot (h,)) at the kinematics' state."""
         ...
 
+    # Optional: ``sigma(kinematics) -> (h,)``, sigma alone, equal to evaluate()[0]; the checks
+    # after a run (SigmaAlong) use it when a constraint has it (no Jacobians to compute).
+
 
 class SpeedConstraint(Protocol):
     """h velocity constraints sharing one SAA switch and filter (Section 7.1.1)."""
@@ -103,8 +106,14 @@ def SigmaAlong(
     for i, q in enumerate(q_rows):
         kinematics.set_positions(q)
         at = kinematics.tcp_position() if workspace else kinematics
-        out[i] = np.concatenate([c.evaluate(at)[0] for c in constraints])
+        out[i] = np.concatenate([_Sigma(c, at) for c in constraints])
     return out
+
+
+def _Sigma(constraint, at) -> np.ndarray:
+    """A constraint's sigma at ``at``: by its ``sigma`` method if it has one, else from evaluate()."""
+    sigma = getattr(constraint, "sigma", None)
+    return sigma(at) if sigma is not None else constraint.evaluate(at)[0]
 
 
 SWITCH_THRESHOLD = 1e-6  # |k| (PCA) or |B^T k| (RRS) below which u = 0, appendix pseudo-code lines 5-6
@@ -283,11 +292,14 @@ class PointPlanes:
             raise ValueError(f"wall planes out of order: need y_f < y_e, got y_e={y_e}, y_f={y_f}")
         return cls(("e", "f"), [[0, 1, 0], [0, -1, 0]], [y_e, -y_f], points, K)
 
-    def evaluate(self, kinematics: RobotKinematics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def sigma(self, kinematics: RobotKinematics) -> np.ndarray:
         P = kinematics.point_positions()[self.points]  # (k, 3)
+        return (self.normals @ P.T).ravel() - self._offsets
+
+    def evaluate(self, kinematics: RobotKinematics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         Jp = kinematics.point_jacobians()[self.points]  # (k, 3, n)
         A = kinematics.point_bias_accelerations()[self.points]  # (k, 3)
-        sigma = (self.normals @ P.T).ravel() - self._offsets
+        sigma = self.sigma(kinematics)
         # gradient[j, i] = n_j^T J_i, stacked planes outer, points inner.
         gradient = np.einsum("jc,icn->jin", self.normals, Jp).reshape(-1, Jp.shape[2])
         curvature = (self.normals @ A.T).ravel()
@@ -324,6 +336,9 @@ class JointLimits:
         """q_norm over the task joints, 1/1."""
         return (q - self.q_mid) / self.half_range
 
+    def sigma(self, kinematics: RobotKinematics) -> np.ndarray:
+        return np.abs(self.normalized(kinematics.task_positions())) - 1.0
+
     def evaluate(self, kinematics: RobotKinematics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         q_norm = self.normalized(kinematics.task_positions())
         gradient = np.diag(np.sign(q_norm) / self.half_range)
@@ -348,9 +363,12 @@ class ToolCone:
         self.K = _approach(K, 1, "ToolCone")
         self.canvas_normal = CanvasNormal(canvas_normal)
 
+    def sigma(self, kinematics: RobotKinematics) -> np.ndarray:
+        return np.array([kinematics.beta(self.canvas_normal) - self.beta_max])
+
     def evaluate(self, kinematics: RobotKinematics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         n = self.canvas_normal
-        sigma = np.array([kinematics.beta(n) - self.beta_max])
+        sigma = self.sigma(kinematics)
         return sigma, kinematics.beta_gradient(n)[None, :], np.array([kinematics.beta_curvature(n)])
 
 

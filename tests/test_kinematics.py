@@ -277,3 +277,26 @@ def test_setting_the_state_it_has_keeps_what_was_computed(poses):
     kinematics.set_state(q, 2 * v)
     assert kinematics.version == version + 1 and kinematics.tcp_jacobian() is not J
     np.testing.assert_allclose(kinematics.tcp_velocity(), J @ (2 * v)[:5], atol=1e-12)
+
+
+def test_a_constraints_sigma_alone_is_its_evaluations_first_part():
+    """SigmaAlong (the checks after a run) takes sigma from ``sigma(kinematics)`` where a constraint
+    has it, without the Jacobians: the very values ``evaluate`` returns."""
+    from sm_drake.blocks.redundancy_resolution import ConfigurationConstraints
+    from sm_drake.constraints import SigmaAlong
+    from sm_drake.robot.kinematics import RobotKinematics
+    from sm_drake.scenario import LoadScenario
+
+    constraints = ConfigurationConstraints(LoadScenario().redundancy_resolution)
+    assert {type(c).__name__ for c in constraints} == {"PointPlanes", "JointLimits", "ToolCone"}
+    kinematics = RobotKinematics.Puma560()
+    rows = np.random.default_rng(0).uniform(-2.0, 2.0, (5, 6))
+    for q in rows:
+        kinematics.set_positions(q)
+        for c in constraints:
+            assert c.sigma(kinematics).tobytes() == c.evaluate(kinematics)[0].tobytes()
+    expected = []
+    for q in rows:
+        kinematics.set_positions(q)
+        expected.append(np.concatenate([c.evaluate(kinematics)[0] for c in constraints]))
+    assert SigmaAlong(constraints, kinematics, rows).tobytes() == np.array(expected).tobytes()

@@ -468,7 +468,8 @@ def ReadSignalLog(path: str | Path, topics: list[str] | None = None) -> SignalLo
         with open(path, "rb") as f:
             reader = make_reader(f, validate_crcs=True)
             metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-            for schema, channel, message in reader.iter_messages(topics=topics):
+            # In the file's order: the reader's log-time merge costs more than the rest of the reading.
+            for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=False):
                 if channel.message_encoding == "json":
                     messages.setdefault(channel.topic, []).append(orjson.loads(message.data))
                 elif channel.message_encoding != "protobuf" or schema.name.startswith("foxglove."):
@@ -477,13 +478,26 @@ def ReadSignalLog(path: str | Path, topics: list[str] | None = None) -> SignalLo
                     raw.setdefault(channel.topic, []).append(message.data)
                     schemas[channel.topic] = schema
                 times.setdefault(channel.topic, []).append(message.log_time)
-        channels = {topic: _Columns(schemas[topic], data) for topic, data in raw.items()}
+        order = {topic: _TimeOrder(ts) for topic, ts in times.items()}
+        channels = {topic: _Columns(schemas[topic], _Take(data, order[topic])) for topic, data in raw.items()}
+        messages = {topic: _Take(data, order[topic]) for topic, data in messages.items()}
+        times = {topic: _Take(ts, order[topic]) for topic, ts in times.items()}
     except Exception as error:  # the mcap library raises many kinds; one line for the user
         raise LogReadError(
             f"{path}: not a readable MCAP log ({type(error).__name__}: {error}); "
             f"if its run was killed, try sm-drake repair {path}"
         ) from None
     return SignalLog(metadata, {t: np.array(v, dtype=np.int64) for t, v in times.items()}, channels, messages)
+
+
+def _TimeOrder(times: list[int]) -> np.ndarray | None:
+    """The permutation that sorts one channel's messages by log time (stable); None if they are."""
+    t = np.array(times, dtype=np.int64)
+    return None if np.all(t[1:] >= t[:-1]) else np.argsort(t, kind="stable")
+
+
+def _Take(items: list, order: np.ndarray | None) -> list:
+    return items if order is None else [items[i] for i in order]
 
 
 def _Columns(schema, data: list[bytes]) -> dict[str, np.ndarray]:
