@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -174,3 +175,21 @@ def test_a_logged_run_records_the_same_signals_as_an_unlogged_one(logged_run):
     for block, signals in plain.signals.items():
         for name, values in signals.items():
             np.testing.assert_array_equal(result.signals[block][name], values, err_msg=f"{block}.{name}")
+
+
+def test_a_channel_or_field_name_protobuf_cannot_hold_is_refused_when_the_log_is_added():
+    from pydrake.systems.framework import DiagramBuilder
+
+    from sm_drake.diagram import AddTrackingControl
+    from sm_drake.log.tracking_log import AddTrackingLog
+
+    for channels, what in [
+        ({"my-filter": (None, ["a", "b", "c"])}, "channel name 'my-filter' is not an identifier"),
+        ({"mine": (None, ["a", "b", "3c"])}, "field name of channel 'mine': '3c' is not an identifier"),
+    ]:
+        builder = DiagramBuilder()
+        handles = AddTrackingControl(builder, LoadScenario())
+        port = handles.kinematic_controller.GetOutputPort("p_dot")
+        channels = {name: (port, fields) for name, (_, fields) in channels.items()}
+        with pytest.raises(ValueError, match=re.escape(what)):
+            AddTrackingLog(builder, handles, channels=channels)
