@@ -86,3 +86,53 @@ def test_captions_say_whether_the_run_shows_the_paper_s_claim(short_log, tmp_pat
     assert departure is not None and "joint 4 reaches" in departure and "(limit 1)" in departure
     page = DrawFigures(literal, tmp_path / "figures")[-1].read_text()
     assert "Departs from the paper" in page and "joint 4 reaches" in page
+
+
+def test_a_log_of_json_channels_from_before_protobuf_reads_to_the_same_arrays(short_log, tmp_path):
+    """sm-drake wrote JSON channels (the same topics and fields, null for a non-finite number) before
+    issue 15: such a log, rebuilt here from a new one, reads to the same arrays."""
+    import orjson
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    old = tmp_path / "json.mcap"
+    with open(short_log, "rb") as source, open(old, "wb") as target:
+        reader = make_reader(source)
+        signals = ReadLog(short_log).channels
+        writer = Writer(target)
+        writer.start()
+        for record in reader.iter_metadata():
+            writer.add_metadata(record.name, record.metadata)
+        ids, index = {}, {topic: 0 for topic in signals}
+        for schema, channel, message in reader.iter_messages():
+            if channel.topic not in ids:
+                if channel.topic in signals:
+                    json_schema = writer.register_schema(f"sm_drake.{channel.topic[1:]}", "jsonschema", b"{}")
+                    ids[channel.topic] = writer.register_channel(channel.topic, "json", json_schema)
+                else:  # /tf and /scene: protobuf then as now
+                    kept = writer.register_schema(schema.name, schema.encoding, schema.data)
+                    ids[channel.topic] = writer.register_channel(
+                        channel.topic, channel.message_encoding, kept
+                    )
+            data = message.data
+            if channel.topic in signals:
+                row = index[channel.topic]
+                index[channel.topic] += 1
+                fields = {
+                    name: [None if not np.isfinite(x) else float(x) for x in np.atleast_1d(values[row])]
+                    if values.ndim > 1
+                    else (None if not np.isfinite(values[row]) else float(values[row]))
+                    for name, values in signals[channel.topic].items()
+                }
+                data = orjson.dumps(fields)
+            writer.add_message(ids[channel.topic], message.log_time, data, message.publish_time)
+        writer.finish()
+    read = ReadLog(old).channels
+    assert read.keys() == signals.keys()
+    for topic, fields in signals.items():
+        for name, values in fields.items():
+            finite = np.isfinite(values)
+            np.testing.assert_array_equal(
+                read[topic][name][finite], values[finite], err_msg=f"{topic}.{name}"
+            )
+            assert np.isnan(read[topic][name][~finite]).all()  # null reads as NaN

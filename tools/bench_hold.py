@@ -5,6 +5,8 @@ tick, the three variants alternating for --rounds rounds (medians):
 
 - ``python``: the block's discrete state, stored by its Python periodic update
   (what every block of sm_drake does);
+- ``vector ZOH``: a C++ ``ZeroOrderHold`` of the vector (which starts at zero,
+  whatever the block's initial state);
 - ``abstract ZOH``: a C++ ``ZeroOrderHold`` of an abstract ``BasicVector``
   (the only ZeroOrderHold with an initial value other than zero);
 - ``LinearSystem``: a C++ discrete ``LinearSystem`` x+ = 0 x + I u, y = I x
@@ -78,6 +80,8 @@ def PerTick(hold: str) -> float:
         block = builder.AddSystem(Block(hold))
         if hold == "abstract ZOH":
             memory = builder.AddSystem(ZeroOrderHold(T, Value(BasicVector(np.ones(SIZE)))))
+        elif hold == "vector ZOH":
+            memory = builder.AddSystem(ZeroOrderHold(T, SIZE))
         elif hold == "LinearSystem":
             memory = builder.AddSystem(Delay(np.ones(SIZE)))
         else:
@@ -103,7 +107,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--rounds", type=int, default=5)
     args = parser.parse_args()
-    variants = ("python", "abstract ZOH", "LinearSystem")
+    variants = ("python", "vector ZOH", "abstract ZOH", "LinearSystem")
     times = {name: [] for name in variants}
     for _ in range(args.rounds):
         for name in variants:

@@ -69,6 +69,7 @@ perturbation:                          # what a real cell adds (sm-drake monteca
 simulation:
   algorithm_period: 0.0005
   duration_max: 20.0
+  integration_scheme: runge_kutta2
   integrator_accuracy: 1.0e-6
   trap_time: 2.0                       # s: lambda standing still this long stops the run as trapped
   transient: 1.0

@@ -74,6 +74,7 @@ spray_gun:
 simulation:
   algorithm_period: 0.0005
   duration_max: 30.0
+  integration_scheme: runge_kutta2
   integrator_accuracy: 1.0e-6
   transient: 1.0
   trap_time: 2.0

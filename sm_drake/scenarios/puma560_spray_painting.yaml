@@ -78,6 +78,7 @@ perturbation:                          # what a real cell adds (sm-drake monteca
 simulation:
   algorithm_period: 0.0005             # (viii), s
   duration_max: 30.0                   # s
-  integrator_accuracy: 1.0e-6
+  integration_scheme: runge_kutta2             # the plant's: fixed steps of algorithm_period
+  integrator_accuracy: 1.0e-6                   # used by a scheme that controls its error (runge_kutta3, ...)
   trap_time: 2.0                       # s: lambda standing still this long stops the run as trapped
   transient: 1.0                       # s, excluded from tracking statistics
