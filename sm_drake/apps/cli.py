@@ -22,6 +22,7 @@ from sm_drake import __version__
 from sm_drake.apps.montecarlo import ClusterError
 from sm_drake.apps.plan import PlanError
 from sm_drake.apps.simulate import IntegrationError, NonFiniteError, TrappedError
+from sm_drake.log.live import LiveView, LiveViewError
 from sm_drake.log.mcap_log import (
     CheckOutputs,
     LockOutputs,
@@ -181,6 +182,20 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--html", metavar="FILE", type=_FileName, help="save a self-contained Meshcat replay page of the run"
+    )
+    run.add_argument(
+        "--foxglove",
+        action="store_true",
+        help="stream every channel of the log live to the Foxglove app over foxglove-sdk's WebSocket "
+        "server (prints its URL: in the app, Open connection, Foxglove WebSocket); with or without a file",
+    )
+    run.add_argument(
+        "--port", type=_Port, default=8765, help="with --foxglove: the server's port (default: %(default)s)"
+    )
+    run.add_argument(
+        "--realtime",
+        action="store_true",
+        help="with --foxglove: pace the run to simulated time (default: as fast as it computes)",
     )
     run.add_argument(
         "--print-scenario",
@@ -348,6 +363,7 @@ def _main(args) -> int:
         RepairError,
         LogReadError,
         PlanError,
+        LiveViewError,
     ) as error:
         print(f"sm-drake: error: {error}", file=sys.stderr)
         return EXIT_USAGE
@@ -597,6 +613,10 @@ def _run(args) -> int:
         raise ScenarioError("--open-loop replays a plan: give it with --plan FILE")
     if args.open_loop and (args.meshcat or args.html):
         raise ScenarioError("--meshcat and --html draw the scheme's runs; leave them out with --open-loop")
+    if not args.foxglove and (args.realtime or args.port != 8765):
+        raise ScenarioError("--port and --realtime set the live view: give them with --foxglove")
+    if args.foxglove and args.plan:
+        raise ScenarioError("--foxglove streams a run of the scheme; with --plan it is not available yet")
     _Watch(args, log_path)
     if args.open_loop:
         CheckOutputs(log_path, overwrite=args.overwrite, inputs=[args.plan, *_ScenarioFile(args)])
@@ -632,7 +652,10 @@ def _run_scheme(args, scenario, plan, log_path: Path | None, html: Path | None) 
         options = dict(progress=report, log_path=log_path, overwrite=args.overwrite, meshcat=meshcat)
         try:
             if plan is None:
-                result = simulate(scenario, **options)
+                live = None
+                if args.foxglove:
+                    live = LiveView(port=args.port, realtime=args.realtime, announce=_AnnounceLive)
+                result = simulate(scenario, live=live, **options)
             else:
                 result, comparison = ExecuteHybrid(plan, scenario, **options)
         except (TrappedError, NonFiniteError, IntegrationError, _StopRequestedError, KeyboardInterrupt):
@@ -662,6 +685,21 @@ def _run_scheme(args, scenario, plan, log_path: Path | None, html: Path | None) 
         print(f"sm-drake: the task completed outside its limits: {'; '.join(outside)}", file=sys.stderr)
         return EXIT_OUTSIDE_LIMITS
     return 0
+
+
+def _AnnounceLive(url: str) -> None:
+    print(f"foxglove: {url} (in the Foxglove app: Open connection, Foxglove WebSocket)", file=sys.stderr)
+
+
+def _Port(text: str) -> int:
+    """--port: a TCP port, 0 (any free one) to 65535."""
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number (0 to 65535)") from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{port} is not a port number (0 to 65535)")
+    return port
 
 
 def _WritePage(html: Path, meshcat) -> None:

@@ -13,6 +13,7 @@ scheme with the sinks a run records with.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from collections.abc import Callable
@@ -28,6 +29,7 @@ from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from sm_drake.constraints import SigmaAlong
 from sm_drake.diagram import AddTrackingControl, TrackingHandles, ValidateScenario
+from sm_drake.log.live import LiveServer, LiveView
 from sm_drake.log.mcap_log import CheckLogPath, RunLog
 from sm_drake.log.meshcat import AddMeshcat
 from sm_drake.log.tracking_log import AddTrackingLog, TrackingChannels, TrackingLog
@@ -172,6 +174,7 @@ def simulate(
     meshcat=None,
     offline: bool = False,
     log_extras: Callable[[SimulationResult, foxglove.Context, object], None] | None = None,
+    live: LiveView | None = None,
 ) -> SimulationResult:
     """Runs ``scenario`` to the end of its path (or ``duration_max``).
 
@@ -190,6 +193,8 @@ def simulate(
         log_extras: called as ``log_extras(result, mcap_context, writer)``
             after a run that ended normally, before the log is closed, to
             add channels or metadata to it.
+        live: stream every channel of the log to the Foxglove app while the
+            run goes (:mod:`sm_drake.log.live`), with or without a file.
 
     Raises:
         ScenarioError: a bad scenario value, before anything is written.
@@ -204,14 +209,20 @@ def simulate(
     if log_path is not None:
         CheckLogPath(log_path, overwrite=overwrite)
     diagram, handles, sinks = MakeTrackingDiagram(
-        scenario, log=log_path is not None, meshcat=meshcat, offline=offline
+        scenario, log=log_path is not None or live is not None, meshcat=meshcat, offline=offline
     )
-    if log_path is None:
-        return _run(scenario, diagram, handles, sinks, progress)
-    # The file is created only once the diagram is built.
-    with sinks.log.Open(log_path, overwrite=overwrite) as log:
-        result = _run(scenario, diagram, handles, sinks, progress, log)
-        if log_extras is not None:
+    with contextlib.ExitStack() as stack:
+        server = None
+        if live is not None:  # before the file: a port in use touches no log
+            server = stack.enter_context(LiveServer(live, sinks.log.context, len(sinks.log.sink.layouts)))
+            if log_path is None:  # no file to flush: the last rows go to the server however the run ends
+                stack.callback(sinks.log.sink.WritePending)
+            if live.announce is not None:
+                live.announce(server.url)
+        # The file is created only once the diagram is built.
+        log = stack.enter_context(sinks.log.Open(log_path, overwrite=overwrite)) if log_path else None
+        result = _run(scenario, diagram, handles, sinks, progress, log, server)
+        if log is not None and log_extras is not None:
             log_extras(result, sinks.log.context, log.writer)
         return result
 
@@ -347,7 +358,15 @@ def RunDiagram(
     return context, wall
 
 
-def _run(scenario, diagram, handles, sinks: Sinks, progress, log: RunLog | None = None) -> SimulationResult:
+def _run(
+    scenario,
+    diagram,
+    handles,
+    sinks: Sinks,
+    progress,
+    log: RunLog | None = None,
+    live: LiveServer | None = None,
+) -> SimulationResult:
     history = [(0.0, scenario.path.lambda_start)]  # (t, lambda) at every progress report
     trap_time = scenario.simulation.trap_time
 
@@ -359,6 +378,8 @@ def _run(scenario, diagram, handles, sinks: Sinks, progress, log: RunLog | None 
                 raise TrappedError(_TrapReport(handles, context, t, lam, trap_time))
         if progress is not None:
             progress(t, lam)
+        if live is not None:
+            live.Tick(t)
 
     meshcat = sinks.meshcat
     context, wall_time = RunToLambdaEnd(

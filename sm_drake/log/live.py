@@ -1,0 +1,93 @@
+"""The live view: a run's log channels streamed to the Foxglove app while it runs.
+
+foxglove-sdk's WebSocket server is one more sink of the log's private
+``foxglove.Context``, beside the MCAP file: the Foxglove app connected to
+``ws://HOST:PORT`` (*Open connection* → *Foxglove WebSocket*) receives every
+channel of the log (the blocks' signals, /tf, /scene) as the run writes it,
+and the simulated time. The logger writes 200 ticks at once, so the server's
+backlog per client holds several such batches: a connected client misses no
+message (the SDK's default of 1024 drops most of a batch). ``realtime`` paces
+the run to simulated time, so the view moves as the robot would; otherwise
+the run goes as fast as it computes.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import foxglove
+from foxglove.websocket import Capability
+
+from sm_drake.log.mcap_log import BATCH_TICKS
+
+# /tf and /scene write at most one message a tick each, beside the signal channels.
+SCENE_CHANNELS = 2
+BACKLOG_BATCHES = 4  # batches a client may fall behind by before the server drops messages
+
+
+class LiveViewError(RuntimeError):
+    """The live view's server could not start (a port in use, say)."""
+
+
+@dataclass
+class LiveView:
+    """Where and how to stream a run: foxglove-sdk's WebSocket server on ``host:port``."""
+
+    port: int = 8765  # 0: any free port
+    host: str = "127.0.0.1"
+    realtime: bool = False  # pace the run to simulated time
+    announce: Callable[[str], None] | None = None  # told the server's URL once it listens
+
+
+class LiveServer:
+    """The running server of a :class:`LiveView` (a context manager: stopped on exit, whatever ends
+    the run).
+
+    Args:
+        view: where and how.
+        context: the log's foxglove context (``TrackingLog.context``).
+        channels: how many signal channels the log has (sizes the backlog).
+
+    Raises:
+        LiveViewError: the server could not start; one line naming the address.
+    """
+
+    def __init__(self, view: LiveView, context: foxglove.Context, channels: int):
+        self.view = view
+        backlog = BACKLOG_BATCHES * BATCH_TICKS * (channels + SCENE_CHANNELS)
+        try:
+            self.server = foxglove.start_server(
+                name="sm-drake",
+                host=view.host,
+                port=view.port,
+                context=context,
+                capabilities=[Capability.Time],
+                message_backlog_size=backlog,
+            )
+        except Exception as error:  # the SDK raises its own kinds: one line for the user
+            raise LiveViewError(
+                f"cannot serve the live view on {view.host}:{view.port} ({error}); "
+                "choose another port with --port"
+            ) from None
+        self._start = time.perf_counter()
+
+    @property
+    def url(self) -> str:
+        return f"ws://{self.view.host}:{self.server.port}"
+
+    def Tick(self, t: float) -> None:
+        """Tells clients the simulated time ``t`` s; with ``realtime``, waits until it is due."""
+        self.server.broadcast_time(round(t * 1e9))
+        if self.view.realtime:
+            ahead = self._start + t - time.perf_counter()
+            if ahead > 0:
+                time.sleep(ahead)
+
+    def __enter__(self) -> LiveServer:
+        return self
+
+    def __exit__(self, *exc) -> bool:
+        self.server.stop()
+        return False

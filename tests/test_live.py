@@ -1,0 +1,153 @@
+"""The live view: a WebSocket client, as the Foxglove app connects, receives every message of a run."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import socket
+import struct
+import subprocess
+import sys
+import time
+
+import pytest
+import websockets
+from mcap.reader import make_reader
+
+MESSAGE_DATA = 1  # the Foxglove WebSocket protocol's binary opcode of a channel's message
+
+
+def _FreePort() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+async def _Receive(url: str, deadline: float) -> tuple[dict[int, str], dict[str, list[tuple[int, bytes]]]]:
+    """Connects as soon as the server listens, subscribes to every channel it advertises and keeps
+    every message until the server closes the connection: (channel id -> topic, topic -> messages)."""
+    while True:
+        try:
+            connection = await websockets.connect(url, subprotocols=["foxglove.sdk.v1"], max_size=None)
+            break
+        except OSError:
+            if time.monotonic() > deadline:
+                raise
+            await asyncio.sleep(0.02)
+    topics: dict[int, str] = {}
+    received: dict[str, list[tuple[int, bytes]]] = {}
+    subscription = 0
+    async with connection:
+        try:
+            async for message in connection:
+                if isinstance(message, str):
+                    text = json.loads(message)
+                    if text["op"] == "advertise":
+                        subscriptions = []
+                        for channel in text["channels"]:
+                            subscription += 1
+                            topics[subscription] = channel["topic"]
+                            subscriptions.append({"id": subscription, "channelId": channel["id"]})
+                        await connection.send(json.dumps({"op": "subscribe", "subscriptions": subscriptions}))
+                elif message[0] == MESSAGE_DATA:
+                    subscription_id, log_time = struct.unpack_from("<IQ", message, 1)
+                    received.setdefault(topics[subscription_id], []).append((log_time, bytes(message[13:])))
+        except websockets.ConnectionClosed:
+            pass
+    return topics, received
+
+
+def test_a_connected_client_receives_every_message_of_the_run_as_the_log_has_it(tmp_path):
+    port, log = _FreePort(), tmp_path / "live.mcap"
+    command = [sys.executable, "-m", "sm_drake", "run", "--foxglove", "--port", str(port), "--realtime"]
+    command += ["--out", str(log), "--set", "simulation.duration_max=1.0"]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        topics, received = asyncio.run(_Receive(f"ws://127.0.0.1:{port}", time.monotonic() + 60))
+        _, stderr = process.communicate(timeout=120)
+    finally:
+        process.kill()
+    assert process.returncode == 1, stderr  # 1 s is not the whole task: "not completed"
+    assert f"foxglove: ws://127.0.0.1:{port}" in stderr
+    logged: dict[str, list[tuple[int, bytes]]] = {}
+    with open(log, "rb") as f:
+        for _, channel, message in make_reader(f, validate_crcs=True).iter_messages(log_time_order=False):
+            logged.setdefault(channel.topic, []).append((message.log_time, message.data))
+    assert set(topics.values()) == set(logged) and set(received) == set(logged)
+    for topic, messages in logged.items():
+        got = received[topic]
+        # From the subscription on, every message, in order, byte for byte: a contiguous suffix.
+        assert got == messages[len(messages) - len(got) :], topic
+        assert got[0][0] <= 0.1e9, f"{topic}: the client subscribed late ({got[0][0] / 1e9} s)"
+    assert len(received["/redundancy_resolution"]) >= 1800  # of 2001 ticks
+
+
+def test_a_port_in_use_is_refused_in_one_line_before_any_log_is_written(tmp_path):
+    import foxglove
+
+    server = foxglove.start_server(port=0)
+    try:
+        log = tmp_path / "never.mcap"
+        result = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "sm_drake",
+                "run",
+                "--foxglove",
+                "--port",
+                str(server.port),
+                "--out",
+                str(log),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+    finally:
+        server.stop()
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines()[-1].startswith("sm-drake: error: cannot serve the live view on")
+    assert not log.exists()
+
+
+@pytest.mark.parametrize(
+    ("arguments", "message"),
+    [
+        (["--realtime"], "--port and --realtime set the live view: give them with --foxglove"),
+        (["--foxglove", "--port", "70000"], "70000 is not a port number"),
+    ],
+)
+def test_live_view_options_out_of_place(arguments, message):
+    result = subprocess.run(
+        [sys.executable, "-m", "sm_drake", "run", "--no-log", *arguments],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2 and message in result.stderr
+
+
+def test_ctrl_c_closes_the_server_and_the_log(tmp_path):
+    import signal
+
+    port, log = _FreePort(), tmp_path / "stopped.mcap"
+    command = [sys.executable, "-m", "sm_drake", "run", "--foxglove", "--port", str(port), "--realtime"]
+    with subprocess.Popen(
+        [*command, "--out", str(log)], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True
+    ) as process:
+        try:
+            for line in process.stderr:  # the server listens, then the run's progress comes at 0.1 s
+                if line.strip().startswith("t ="):
+                    break
+            process.send_signal(signal.SIGINT)
+            stderr = process.stderr.read()
+            process.wait(timeout=60)
+        finally:
+            process.kill()
+    assert process.returncode == 130, stderr
+    assert "interrupted; the log was closed and is valid up to here" in stderr
+    with open(log, "rb") as f:
+        assert make_reader(f, validate_crcs=True).get_summary().statistics.message_count > 0
+    with socket.socket() as s:  # the port is free again
+        s.bind(("127.0.0.1", port))
