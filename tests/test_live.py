@@ -57,25 +57,32 @@ async def _Receive(url: str, deadline: float) -> tuple[dict[int, str], dict[str,
     return topics, received
 
 
-def test_a_connected_client_receives_every_message_of_the_run_as_the_log_has_it(tmp_path):
+@pytest.mark.parametrize(
+    ("command", "code"),
+    [(["run"], 1), (["plan"], 5)],  # 1 s is not the whole task: "not completed", a plan that fails its check
+    ids=["run", "plan"],
+)
+def test_a_connected_client_receives_every_message_of_the_run_as_the_log_has_it(tmp_path, command, code):
     port, log = _FreePort(), tmp_path / "live.mcap"
-    command = [sys.executable, "-m", "sm_drake", "run", "--foxglove", "--port", str(port), "--realtime"]
+    command = [sys.executable, "-m", "sm_drake", *command, "--foxglove", "--port", str(port), "--realtime"]
     command += ["--out", str(log), "--set", "simulation.duration_max=1.0"]
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        topics, received = asyncio.run(_Receive(f"ws://127.0.0.1:{port}", time.monotonic() + 60))
-        _, stderr = process.communicate(timeout=120)
-    finally:
-        process.kill()
-    assert process.returncode == 1, stderr  # 1 s is not the whole task: "not completed"
+    with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as process:
+        try:
+            topics, received = asyncio.run(_Receive(f"ws://127.0.0.1:{port}", time.monotonic() + 60))
+            _, stderr = process.communicate(timeout=120)
+        finally:
+            process.kill()
+    assert process.returncode == code, stderr
     assert f"foxglove: ws://127.0.0.1:{port}" in stderr
     logged: dict[str, list[tuple[int, bytes]]] = {}
     with open(log, "rb") as f:
         for _, channel, message in make_reader(f, validate_crcs=True).iter_messages(log_time_order=False):
             logged.setdefault(channel.topic, []).append((message.log_time, message.data))
-    assert set(topics.values()) == set(logged) and set(received) == set(logged)
-    for topic, messages in logged.items():
-        got = received[topic]
+    # A plan's /plan is written after its run, when the file is made: not a live channel.
+    live = set(logged) - {"/plan"}
+    assert live <= set(topics.values()) and live == set(received) - {"/plan"}
+    for topic in live:
+        messages, got = logged[topic], received[topic]
         # From the subscription on, every message, in order, byte for byte: a contiguous suffix.
         assert got == messages[len(messages) - len(got) :], topic
         assert got[0][0] <= 0.1e9, f"{topic}: the client subscribed late ({got[0][0] / 1e9} s)"

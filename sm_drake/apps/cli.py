@@ -183,20 +183,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--html", metavar="FILE", type=_FileName, help="save a self-contained Meshcat replay page of the run"
     )
-    run.add_argument(
-        "--foxglove",
-        action="store_true",
-        help="stream every channel of the log live to the Foxglove app over foxglove-sdk's WebSocket "
-        "server (prints its URL: in the app, Open connection, Foxglove WebSocket); with or without a file",
-    )
-    run.add_argument(
-        "--port", type=_Port, default=8765, help="with --foxglove: the server's port (default: %(default)s)"
-    )
-    run.add_argument(
-        "--realtime",
-        action="store_true",
-        help="with --foxglove: pace the run to simulated time (default: as fast as it computes)",
-    )
+    _AddLiveOptions(run)
     run.add_argument(
         "--print-scenario",
         action="store_true",
@@ -253,6 +240,7 @@ def _parser() -> argparse.ArgumentParser:
         "--csv", metavar="FILE", type=_FileName, help="also write the plan as CSV (t, lambda, q_i, qdot_d_i)"
     )
     plan.add_argument("--overwrite", action="store_true", help="replace the plan files if they exist")
+    _AddLiveOptions(plan)
     figures = commands.add_parser(
         "figures",
         help="draw the paper's Figs. 5-12 from a run's MCAP log",
@@ -522,6 +510,7 @@ def _repair(args) -> int:
 
 def _plan(args) -> int:
     scenario = LoadScenario(args.scenario, args.overrides)
+    _Live(args)  # its options checked before any file
     out = Path(args.out or Path("logs") / f"{scenario.name}.plan.mcap")
     CheckOutputs(out, args.csv, overwrite=args.overwrite, inputs=_ScenarioFile(args))
     with LockOutputs(out, args.csv):
@@ -546,7 +535,12 @@ def _make_plan(args, scenario, out: Path) -> int:
 
         try:
             plan, result = MakePlan(
-                scenario, out=out, csv_path=args.csv, overwrite=args.overwrite, progress=report
+                scenario,
+                out=out,
+                csv_path=args.csv,
+                overwrite=args.overwrite,
+                progress=report,
+                live=_Live(args),
             )
         except LogWriteError:
             print("\nsm-drake: no plan written", file=sys.stderr)
@@ -613,10 +607,9 @@ def _run(args) -> int:
         raise ScenarioError("--open-loop replays a plan: give it with --plan FILE")
     if args.open_loop and (args.meshcat or args.html):
         raise ScenarioError("--meshcat and --html draw the scheme's runs; leave them out with --open-loop")
-    if not args.foxglove and (args.realtime or args.port != 8765):
-        raise ScenarioError("--port and --realtime set the live view: give them with --foxglove")
-    if args.foxglove and args.plan:
-        raise ScenarioError("--foxglove streams a run of the scheme; with --plan it is not available yet")
+    live = _Live(args)
+    if live is not None and args.open_loop:
+        raise ScenarioError("--foxglove streams the scheme's runs; with --open-loop it is not available yet")
     _Watch(args, log_path)
     if args.open_loop:
         CheckOutputs(log_path, overwrite=args.overwrite, inputs=[args.plan, *_ScenarioFile(args)])
@@ -649,13 +642,12 @@ def _run_scheme(args, scenario, plan, log_path: Path | None, html: Path | None) 
             stop.check()
             progress(t, lam)
 
-        options = dict(progress=report, log_path=log_path, overwrite=args.overwrite, meshcat=meshcat)
+        options = dict(
+            progress=report, log_path=log_path, overwrite=args.overwrite, meshcat=meshcat, live=_Live(args)
+        )
         try:
             if plan is None:
-                live = None
-                if args.foxglove:
-                    live = LiveView(port=args.port, realtime=args.realtime, announce=_AnnounceLive)
-                result = simulate(scenario, live=live, **options)
+                result = simulate(scenario, **options)
             else:
                 result, comparison = ExecuteHybrid(plan, scenario, **options)
         except (TrappedError, NonFiniteError, IntegrationError, _StopRequestedError, KeyboardInterrupt):
@@ -685,6 +677,32 @@ def _run_scheme(args, scenario, plan, log_path: Path | None, html: Path | None) 
         print(f"sm-drake: the task completed outside its limits: {'; '.join(outside)}", file=sys.stderr)
         return EXIT_OUTSIDE_LIMITS
     return 0
+
+
+def _AddLiveOptions(parser) -> None:
+    parser.add_argument(
+        "--foxglove",
+        action="store_true",
+        help="stream every channel of the log live to the Foxglove app over foxglove-sdk's WebSocket "
+        "server (prints its URL: in the app, Open connection, Foxglove WebSocket)",
+    )
+    parser.add_argument(
+        "--port", type=_Port, default=8765, help="with --foxglove: the server's port (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--realtime",
+        action="store_true",
+        help="with --foxglove: pace the run to simulated time (default: as fast as it computes)",
+    )
+
+
+def _Live(args) -> LiveView | None:
+    """The command's live view, if --foxglove."""
+    if not args.foxglove and (args.realtime or args.port != 8765):
+        raise ScenarioError("--port and --realtime set the live view: give them with --foxglove")
+    if not args.foxglove:
+        return None
+    return LiveView(port=args.port, realtime=args.realtime, announce=_AnnounceLive)
 
 
 def _AnnounceLive(url: str) -> None:

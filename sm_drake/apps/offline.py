@@ -26,6 +26,7 @@ def MakePlan(
     csv_path: str | Path | None = None,
     overwrite: bool = False,
     progress=None,
+    live=None,
 ) -> tuple[Plan, SimulationResult]:
     """Runs ``scenario`` offline and writes the plan to ``out`` (MCAP) and ``csv_path``.
 
@@ -36,6 +37,7 @@ def MakePlan(
     passes its check; a trapped or non-finite run raises as
     :func:`~sm_drake.apps.simulate.simulate` does and leaves the partial log (valid
     up to the stop, without ``/plan``) for a look, and any earlier plan as it was.
+    ``live``: a :class:`~sm_drake.log.live.LiveView` to stream the offline run to Foxglove.
     """
     out = Path(out)
     CheckLogPath(out, overwrite=overwrite)
@@ -51,7 +53,13 @@ def MakePlan(
 
     partial = PartialPath(out)
     result = simulate(
-        scenario, progress=progress, log_path=partial, overwrite=True, offline=True, log_extras=add_plan
+        scenario,
+        progress=progress,
+        log_path=partial,
+        overwrite=True,
+        offline=True,
+        log_extras=add_plan,
+        live=live,
     )
     partial.replace(out)
     plan = made["plan"]

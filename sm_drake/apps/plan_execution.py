@@ -134,9 +134,18 @@ def _Later(plan: Plan, after: float) -> Plan:
 
 
 def ExecuteHybrid(
-    plan: Plan, scenario: Scenario, *, log_path=None, overwrite: bool = False, progress=None, meshcat=None
+    plan: Plan,
+    scenario: Scenario,
+    *,
+    log_path=None,
+    overwrite: bool = False,
+    progress=None,
+    meshcat=None,
+    live=None,
 ) -> tuple[SimulationResult, PlanComparison]:
     """Section 6's hybrid execution: a checked plan, then the scheme online on the plant.
+
+    ``live``: a :class:`~sm_drake.log.live.LiveView` to stream the run to Foxglove.
 
     The scheme runs as in an online run (it corrects the initial error and
     the model's errors); the plan is its reference: the log gets the plan's
@@ -163,6 +172,7 @@ def ExecuteHybrid(
         overwrite=overwrite,
         meshcat=meshcat,
         log_extras=add_plan,
+        live=live,
     )
     comparison = ComparePlan(
         plan,
