@@ -72,7 +72,9 @@ def test_foxglove_layout_plots_only_what_the_log_has(short_log):
     """Every plot path of tools/foxglove_layout.json names a channel and field of a real log."""
     from layouts import CheckLayout
 
-    assert CheckLayout("foxglove_layout.json", ReadLog(short_log)) >= 20
+    from sm_drake.log.mcap_log import ReadSignalLog
+
+    assert CheckLayout("foxglove_layout.json", ReadSignalLog(short_log)) >= 20
 
 
 def test_captions_say_whether_the_run_shows_the_paper_s_claim(short_log, tmp_path):

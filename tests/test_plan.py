@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -86,16 +87,28 @@ def test_plans_reload_from_mcap_and_csv(default_plan):
         RequireMatchingScenario(loaded, LoadScenario())  # the scenario travels with the plan
 
 
-def test_saturated_plan_passes_every_check_and_replays_open_loop_with_a_small_deviation(saturated_plan):
+def test_saturated_plan_passes_every_check_and_replays_open_loop_with_a_small_deviation(
+    saturated_plan, tmp_path
+):
     plan = saturated_plan
     assert plan.passed, plan.failures()
-    replay = ReplayOpenLoop(plan, LoadScenario(overrides=SATURATED))
+    log = tmp_path / "open_loop.mcap"
+    replay = ReplayOpenLoop(plan, LoadScenario(overrides=SATURATED), log_path=log)
     comparison = replay.comparison
     assert comparison.samples == len(plan.t)
     # Measured: 6.5 mm at most (the first 0.2 s, joint 1 at its effort limit), 3.9 mm RMS.
     assert comparison.tcp_deviation < 0.010
     assert comparison.tcp_deviation_rms < 0.006
     assert comparison.joint_deviation < 0.02
+    # Its log's layout (no /tf or /scene in an open-loop log: plots only) resolves in it.
+    from layouts import CheckLayout
+
+    from sm_drake.log.foxglove_layout import LayoutOf
+    from sm_drake.log.mcap_log import ReadSignalLog
+
+    signals = ReadSignalLog(log)
+    layout = LayoutOf(signals)
+    assert CheckLayout(layout, signals) >= 12 and "Plot!replayed_qdot" in layout["configById"]
 
 
 def test_hybrid_execution_on_a_perturbed_plant_completes_with_constraints_held(saturated_plan, tmp_path):
@@ -113,11 +126,15 @@ def test_hybrid_execution_on_a_perturbed_plant_completes_with_constraints_held(s
     # and the plan layout for Foxglove plots both from it.
     with pytest.raises(PlanError, match="log of a plan's execution"):
         LoadPlan(log)
-    from layouts import CheckLayout
+    from layouts import TOOLS, CheckLayout
 
-    from sm_drake.apps.figures import ReadLog
+    from sm_drake.log.foxglove_layout import LayoutOf
+    from sm_drake.log.mcap_log import ReadSignalLog
 
-    assert CheckLayout("foxglove_plan_layout.json", ReadLog(log)) >= 16
+    signals = ReadSignalLog(log)
+    assert CheckLayout("foxglove_plan_layout.json", signals) >= 16
+    # The shipped plan layout is the one sm-drake layout makes from a hybrid log.
+    assert json.loads((TOOLS / "foxglove_plan_layout.json").read_text()) == LayoutOf(signals)
 
 
 def test_the_literal_main_loop_plans_with_joint_4_above_its_limit(literal_plan):

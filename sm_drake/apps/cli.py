@@ -30,6 +30,7 @@ from sm_drake.log.mcap_log import (
     LogReadError,
     LogWriteError,
     OutputError,
+    ReadSignalLog,
     RepairError,
     RepairMcapLog,
 )
@@ -283,6 +284,21 @@ def _parser() -> argparse.ArgumentParser:
         help="a Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: a local cluster)",
     )
     montecarlo.add_argument("--workers", type=int, help="local workers (default: one per core)")
+    layout = commands.add_parser(
+        "layout",
+        help="write a Foxglove layout made from a log's own channels (Layouts, Import from file)",
+        description=(
+            "Reads an MCAP log of sm-drake (a run, a plan, a hybrid or open-loop execution, a diagram "
+            "of yours) and writes a Foxglove layout for it: the 3D robot, paths and planes (if the log "
+            "has /tf and /scene) beside plots like the paper's figures, titled with their units and "
+            "labelled by constraint, axis and joint, every series a path of that log."
+        ),
+    )
+    layout.add_argument("log", metavar="LOG", help="an MCAP log of sm-drake")
+    layout.add_argument(
+        "--out", metavar="FILE", type=_FileName, help="the layout (default: LOG with .layout.json)"
+    )
+    layout.add_argument("--overwrite", action="store_true", help="replace FILE if it exists")
     repair = commands.add_parser(
         "repair",
         help="recover a damaged MCAP log (a killed run) into a valid file",
@@ -338,6 +354,8 @@ def _main(args) -> int:
             return _repair(args)
         if args.command == "figures":
             return _figures(args)
+        if args.command == "layout":
+            return _layout(args)
         if args.command == "bench":
             return _bench(args)
         if args.command == "montecarlo":
@@ -493,6 +511,23 @@ def _figures(args) -> int:
         )
     paths = DrawFigures(log, out)  # reads the whole log before it makes or writes anything
     print(f"wrote {len(paths) - 1} figures and {paths[-1]}")
+    return 0
+
+
+def _layout(args) -> int:
+    import json
+
+    from sm_drake.log.foxglove_layout import LayoutOf
+
+    log = Path(args.log)
+    out = Path(args.out) if args.out else log.with_name(log.stem + ".layout.json")
+    CheckOutputs(out, overwrite=args.overwrite, inputs=[log])
+    layout = LayoutOf(ReadSignalLog(log))  # the whole log read before anything is written
+    partial = out.with_name(out.name + ".partial")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    partial.write_text(json.dumps(layout, indent=2) + "\n")
+    partial.replace(out)
+    print(f"wrote {out}: {len(layout['configById'])} panels (in Foxglove: Layouts, Import from file)")
     return 0
 
 

@@ -23,7 +23,7 @@ import fcntl
 import importlib.metadata
 import logging
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import foxglove
@@ -444,6 +444,10 @@ class SignalLog:
     times: dict[str, np.ndarray]  # topic -> log times, ns
     channels: dict[str, dict[str, np.ndarray]]  # protobuf topic -> field -> (messages,) or (messages, size)
     messages: dict[str, list[dict]]  # JSON topic (a plan's samples) -> decoded messages
+    units: dict[str, dict[str, str]] = field(
+        default_factory=dict
+    )  # topic -> field -> unit (channel metadata)
+    has_scene: bool = False  # whether the log has /tf or /scene (foxglove's schemas, not read here)
 
 
 def ReadSignalLog(path: str | Path, topics: list[str] | None = None) -> SignalLog:
@@ -464,12 +468,17 @@ def ReadSignalLog(path: str | Path, topics: list[str] | None = None) -> SignalLo
     raw: dict[str, list[bytes]] = {}
     schemas: dict[str, object] = {}
     messages: dict[str, list[dict]] = {}
+    units: dict[str, dict[str, str]] = {}
+    has_scene = False
     try:
         with open(path, "rb") as f:
             reader = make_reader(f, validate_crcs=True)
             metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
             # In the file's order: the reader's log-time merge costs more than the rest of the reading.
             for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=False):
+                if channel.topic not in units:
+                    units[channel.topic] = _Units(channel.metadata.get("units"))
+                    has_scene = has_scene or channel.topic in ("/tf", "/scene")
                 if channel.message_encoding == "json":
                     messages.setdefault(channel.topic, []).append(orjson.loads(message.data))
                 elif channel.message_encoding != "protobuf" or schema.name.startswith("foxglove."):
@@ -487,7 +496,17 @@ def ReadSignalLog(path: str | Path, topics: list[str] | None = None) -> SignalLo
             f"{path}: not a readable MCAP log ({type(error).__name__}: {error}); "
             f"if its run was killed, try sm-drake repair {path}"
         ) from None
-    return SignalLog(metadata, {t: np.array(v, dtype=np.int64) for t, v in times.items()}, channels, messages)
+    times = {t: np.array(v, dtype=np.int64) for t, v in times.items()}
+    return SignalLog(metadata, times, channels, messages, units, has_scene)
+
+
+def _Units(text: str | None) -> dict[str, str]:
+    """A channel's ``units`` metadata (JSON: field -> unit); {} when absent or not that."""
+    try:
+        units = orjson.loads(text) if text else {}
+    except orjson.JSONDecodeError:
+        return {}
+    return {str(k): str(v) for k, v in units.items()} if isinstance(units, dict) else {}
 
 
 def _TimeOrder(times: list[int]) -> np.ndarray | None:

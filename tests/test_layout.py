@@ -1,0 +1,78 @@
+"""sm-drake layout: a Foxglove layout made from each log's own channels, for every kind of log."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+from layouts import TOOLS, CheckLayout
+
+from sm_drake.apps.simulate import simulate
+from sm_drake.log.foxglove_layout import LayoutOf
+from sm_drake.log.mcap_log import ReadSignalLog
+from sm_drake.scenario import LoadScenario
+
+SHORT = "simulation.duration_max=0.3"
+NONE = ["redundancy_resolution.constraints=[]", "path_conditioning.constraints=[]"]
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("layouts")
+    runs = {
+        "default": LoadScenario(overrides=[SHORT]),
+        "second robot": LoadScenario("arm4r_flower", overrides=[SHORT]),
+        "no constraints": LoadScenario(overrides=[SHORT, *NONE]),
+    }
+    paths = {}
+    for name, scenario in runs.items():
+        paths[name] = folder / f"{name.replace(' ', '_')}.mcap"
+        simulate(scenario, log_path=paths[name])
+    return paths
+
+
+def _Paths(layout) -> set[str]:
+    return {p["value"] for c in layout["configById"].values() for p in c.get("paths", [])}
+
+
+@pytest.mark.parametrize("name", ["default", "second robot", "no constraints"])
+def test_every_path_of_a_logs_layout_resolves_in_it(logs, name):
+    log = ReadSignalLog(logs[name])
+    layout = LayoutOf(log)
+    assert CheckLayout(layout, log) >= 10
+    assert "3D!sm_drake" in layout["configById"]
+
+
+def test_the_layout_follows_the_robot_and_the_constraints(logs):
+    default, arm = (LayoutOf(ReadSignalLog(logs[n])) for n in ("default", "second robot"))
+    assert "/robot.qdot[5]" in _Paths(default) and "/robot.qdot[4]" not in _Paths(arm)  # 6 and 4 joints
+    active = {p["label"] for p in default["configById"]["Plot!rrs_active"]["paths"]}
+    assert {"active p1e", "active q5", "active or"} <= active  # named after the constraints record
+    none = LayoutOf(ReadSignalLog(logs["no constraints"]))
+    assert "Plot!rrs_active" not in none["configById"] and "Plot!pca" in none["configById"]
+    assert not any("active" in p for p in _Paths(none))  # no constraint: no active series
+    titles = [c["foxglovePanelTitle"] for c in default["configById"].values()]
+    assert "Tracking error e_p [m]" in titles and "Joint speeds (Fig. 12c): qdot [rad/s]" in titles
+
+
+def test_the_shipped_layout_is_the_one_sm_drake_layout_makes(logs):
+    shipped = json.loads((TOOLS / "foxglove_layout.json").read_text())
+    assert shipped == LayoutOf(ReadSignalLog(logs["default"]))
+
+
+def test_the_layout_command_writes_beside_the_log_and_never_over_a_file(logs, tmp_path):
+    out = tmp_path / "mine.layout.json"
+    command = [sys.executable, "-m", "sm_drake", "layout", str(logs["default"]), "--out", str(out)]
+    first = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    assert first.returncode == 0, first.stderr
+    assert json.loads(out.read_text()) == LayoutOf(ReadSignalLog(logs["default"]))
+    again = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    assert again.returncode == 2 and "pass --overwrite" in again.stderr
+    missing = subprocess.run(
+        [sys.executable, "-m", "sm_drake", "layout", str(tmp_path / "none.mcap")],
+        capture_output=True,
+        text=True,
+    )
+    assert missing.returncode == 2 and missing.stderr.strip().startswith("sm-drake: error:")
