@@ -193,3 +193,41 @@ def test_a_channel_or_field_name_protobuf_cannot_hold_is_refused_when_the_log_is
         channels = {name: (port, fields) for name, (_, fields) in channels.items()}
         with pytest.raises(ValueError, match=re.escape(what)):
             AddTrackingLog(builder, handles, channels=channels)
+
+
+def test_every_scene_entity_has_a_lifetime_and_every_line_a_pose(logged_run):
+    """foxglove.SceneUpdate's JSON schema requires them; protobuf leaves an unset message out, so the
+    log sets them (a lifetime of 0: until deleted; the identity pose)."""
+    from google.protobuf.json_format import MessageToDict
+
+    _, path = logged_run
+    lines = 0
+    for _, update in _decoded(path, "/scene"):
+        message = MessageToDict(
+            update, preserving_proto_field_name=True, always_print_fields_with_no_presence=True
+        )
+        for entity in message["entities"]:
+            assert "lifetime" in entity, entity["id"]  # a google.protobuf.Duration: "0s" in JSON
+            for line in entity["lines"]:
+                assert set(line["pose"]) == {"position", "orientation"}, entity["id"]
+                lines += 1
+    assert lines >= 6  # the original path and five pieces of the modified one
+
+
+def test_the_scene_entities_are_the_ones_docs_log_md_names(logged_run):
+    """docs/log.md's paragraph on /scene names each entity id (<...> a part that varies): every entity of
+    the log is one of them, and each of them is in the log."""
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "log.md").read_text()
+    paragraph = text[text.index("`/scene` holds") :].split("\n\n")[0]
+    named = sorted(set(re.findall(r"`((?:robot|path|planes)/[\w/<>]+|spray)`", paragraph)))
+    patterns = {name: re.compile(re.sub(r"<\w+>", r"[^/]+", name) + r"\Z") for name in named}
+    _, path = logged_run
+    ids = {e.id for _, update in _decoded(path, "/scene") for e in update.entities}
+    ids |= {d.id for _, update in _decoded(path, "/scene") for d in update.deletions if d.id}
+    unnamed = sorted(i for i in ids if not any(p.match(i) for p in patterns.values()))
+    assert not unnamed, f"entities docs/log.md does not name: {unnamed}"
+    absent = sorted(name for name, p in patterns.items() if not any(p.match(i) for i in ids))
+    assert not absent, f"docs/log.md names entities the log does not have: {absent}"
+    assert len(named) >= 6

@@ -54,7 +54,14 @@ def saturated_plan(tmp_path_factory):
 
 def test_offline_plan_of_the_default_scenario_passes_without_saturating_the_commands(default_plan):
     """Issue 11: the paper's scenario as it is (saturate_commands off) plans within every limit."""
-    plan, result, _ = default_plan
+    plan, result, folder = default_plan
+    from layouts import CheckLayout
+
+    from sm_drake.log.foxglove_layout import LayoutOf
+    from sm_drake.log.mcap_log import ReadSignalLog
+
+    signals = ReadSignalLog(folder / "plan.mcap")  # the plan file's layout: the plan and its offline run
+    assert CheckLayout(LayoutOf(signals), signals) >= 50
     assert result.handles.offline and result.completed
     assert not result.scenario.limits.saturate_commands
     assert plan.passed, plan.failures()

@@ -23,6 +23,7 @@ from foxglove.messages import (
     Color,
     CubePrimitive,
     CylinderPrimitive,
+    Duration,
     FrameTransform,
     FrameTransforms,
     LinePrimitive,
@@ -52,6 +53,10 @@ MODIFIED_PATH_COLOR = Color(r=0.1, g=0.75, b=0.3, a=1.0)
 CANVAS_COLOR = Color(r=0.2, g=0.45, b=0.95, a=0.25)
 WALL_COLOR = Color(r=0.9, g=0.2, b=0.2, a=0.2)
 SPRAY_COLOR = Color(r=1.0, g=0.55, b=0.1, a=0.35)
+# Written on every entity and line, though they are protobuf's defaults: foxglove.SceneEntity's JSON
+# schema requires a lifetime (0: until deleted) and LinePrimitive's a pose.
+FOREVER = Duration(sec=0, nsec=0)
+IDENTITY = Pose(position=Vector3(x=0.0, y=0.0, z=0.0), orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0))
 
 
 def _timestamp(t: float) -> Timestamp:
@@ -133,6 +138,7 @@ def RobotEntities(plant, scene_graph, instance, t: float = 0.0) -> list[SceneEnt
         if cubes or spheres or cylinders:
             entities.append(
                 SceneEntity(
+                    lifetime=FOREVER,
                     timestamp=_timestamp(t),
                     frame_id=body.name(),
                     id=f"robot/{body.name()}",
@@ -148,6 +154,7 @@ def RobotEntities(plant, scene_graph, instance, t: float = 0.0) -> list[SceneEnt
 def _line(points: np.ndarray, color: Color, thickness: float = 3.0) -> LinePrimitive:
     return LinePrimitive(
         type=LinePrimitiveLineType.LineStrip,
+        pose=IDENTITY,  # the points are in the entity's frame
         thickness=thickness,
         scale_invariant=True,
         points=[Point3(x=p[0], y=p[1], z=p[2]) for p in points],
@@ -165,7 +172,9 @@ def PlaneEntity(entity_id: str, normals, offsets, near, color: Color) -> SceneEn
         )
         for n, d in zip(normals, offsets, strict=True)
     ]
-    return SceneEntity(timestamp=_timestamp(0.0), frame_id="world", id=entity_id, cubes=cubes)
+    return SceneEntity(
+        timestamp=_timestamp(0.0), frame_id="world", id=entity_id, lifetime=FOREVER, cubes=cubes
+    )
 
 
 class SceneLogger(LeafSystem):
@@ -211,6 +220,7 @@ class SceneLogger(LeafSystem):
         self._static = [*RobotEntities(plant, scene_graph, instance), *static_entities]
         self._static.append(
             SceneEntity(
+                lifetime=FOREVER,
                 timestamp=_timestamp(0.0),
                 frame_id="world",
                 id="path/original",
@@ -273,7 +283,12 @@ class SceneLogger(LeafSystem):
         return SceneUpdate(
             entities=[
                 SceneEntity(
-                    timestamp=stamp, frame_id=self._nozzle, id="spray", frame_locked=True, cylinders=[cone]
+                    timestamp=stamp,
+                    frame_id=self._nozzle,
+                    id="spray",
+                    lifetime=FOREVER,
+                    frame_locked=True,
+                    cylinders=[cone],
                 )
             ]
         )
@@ -285,6 +300,7 @@ class SceneLogger(LeafSystem):
         points = np.array(self._trail)
         self._trail = self._trail[-1:]  # the next piece starts where this one ends
         entity = SceneEntity(
+            lifetime=FOREVER,
             timestamp=_timestamp(t),
             frame_id="world",
             id=f"path/modified/{self._piece}",
