@@ -317,3 +317,30 @@ def test_an_edited_plan_is_refused(default_plan, tmp_path):
         assert path.read_text() != "".join(lines)
         with pytest.raises(PlanError, match="does not match its sha256 digest"):
             LoadPlan(path)
+
+
+def test_an_open_loop_replay_streams_live_to_a_connected_client(saturated_plan, tmp_path):
+    import asyncio
+    import time
+
+    from mcap.reader import make_reader
+    from test_live import _FreePort, _Receive
+
+    port, log = _FreePort(), tmp_path / "open_loop.mcap"
+    command = [sys.executable, "-m", "sm_drake", "run", "--plan", saturated_plan.source, "--open-loop"]
+    command += ["--foxglove", "--port", str(port), "--out", str(log)]
+    with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as process:
+        try:
+            _, received = asyncio.run(_Receive(f"ws://127.0.0.1:{port}", time.monotonic() + 60))
+            _, stderr = process.communicate(timeout=120)
+        finally:
+            process.kill()
+    assert process.returncode == 0, stderr
+    logged: dict[str, list] = {}
+    with open(log, "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(log_time_order=False):
+            logged.setdefault(channel.topic, []).append((message.log_time, message.data))
+    assert set(received) - {"/plan"} == {"/plan_player", "/joint_controller", "/robot"}
+    for topic in ("/plan_player", "/joint_controller", "/robot"):
+        got = received[topic]
+        assert got and got == logged[topic][len(logged[topic]) - len(got) :], topic

@@ -610,7 +610,7 @@ def _open_loop(args, scenario, plan, log_path) -> int:
 
         try:
             replay = ReplayOpenLoop(
-                plan, scenario, log_path=log_path, overwrite=args.overwrite, progress=report
+                plan, scenario, log_path=log_path, overwrite=args.overwrite, progress=report, live=_Live(args)
             )
         finally:
             if progress is not None:
@@ -642,9 +642,7 @@ def _run(args) -> int:
         raise ScenarioError("--open-loop replays a plan: give it with --plan FILE")
     if args.open_loop and (args.meshcat or args.html):
         raise ScenarioError("--meshcat and --html draw the scheme's runs; leave them out with --open-loop")
-    live = _Live(args)
-    if live is not None and args.open_loop:
-        raise ScenarioError("--foxglove streams the scheme's runs; with --open-loop it is not available yet")
+    _Live(args)  # its options checked before any file
     _Watch(args, log_path)
     if args.open_loop:
         CheckOutputs(log_path, overwrite=args.overwrite, inputs=[args.plan, *_ScenarioFile(args)])

@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 from dataclasses import dataclass
@@ -22,6 +23,7 @@ from sm_drake.apps.plan_file import WritePlanChannel
 from sm_drake.apps.simulate import RunDiagram, SimulationResult, simulate
 from sm_drake.blocks.plan_player import PlanPlayer
 from sm_drake.diagram import AddDrivenRobot, ValidateScenario
+from sm_drake.log.live import LiveServer
 from sm_drake.log.mcap_log import (
     AddMcapLogger,
     CheckLogPath,
@@ -198,14 +200,15 @@ class ReplayResult:
 
 
 def ReplayOpenLoop(
-    plan: Plan, scenario: Scenario, *, log_path=None, overwrite: bool = False, progress=None
+    plan: Plan, scenario: Scenario, *, log_path=None, overwrite: bool = False, progress=None, live=None
 ) -> ReplayResult:
     """Sends the plan's qdot_d to the joint controller on the plant, with no scheme in the loop.
 
     The plant and joint controller are the online run's (``scenario.perturbation``
     included). With ``log_path``, the MCAP log has ``/plan_player``,
     ``/joint_controller``, ``/robot`` (every T_R) and ``/plan``. ``progress(t, t_end)``
-    is called every 0.1 s of simulated time.
+    is called every 0.1 s of simulated time. ``live``: a :class:`~sm_drake.log.live.LiveView`
+    to stream those channels to Foxglove, with or without a file.
 
     Raises:
         ScenarioError: a bad scenario value (nothing is run or written).
@@ -223,8 +226,9 @@ def ReplayOpenLoop(
     builder.Connect(player.GetOutputPort("qdot_d"), joints.GetInputPort("qdot_d"))
     state = plant.get_state_output_port(robot)
     nq, nv = plant.num_positions(robot), plant.num_velocities(robot)
-    context_foxglove = foxglove.Context() if log_path is not None else None
-    if log_path is None:
+    logged = log_path is not None or live is not None
+    context_foxglove = foxglove.Context() if logged else None
+    if not logged:
         log = LogVectorOutput(state, builder, publish_period=T_R)
     else:
         channels = {
@@ -242,10 +246,12 @@ def ReplayOpenLoop(
         plant.SetPositions(plant_context, robot, plan.q[0])
         plant.SetVelocities(plant_context, robot, np.asarray(scenario.robot.qdot0, dtype=float))
 
-    def run(run_log=None):
+    def run(run_log=None, server=None):
         def report(t, value, context):
             if progress is not None:
                 progress(t, end)
+            if server is not None:
+                server.Tick(t)
 
         return RunDiagram(
             diagram,
@@ -259,17 +265,28 @@ def ReplayOpenLoop(
             log=run_log,
         )
 
-    if log_path is None:
+    if not logged:
         context, wall = run()
         found = log.FindLog(context)
         t, x = found.sample_times().copy(), found.data().T.copy()
     else:
-        with RunLog(
-            log_path, context_foxglove, mcap, {}, DumpScenario(scenario), overwrite=overwrite
-        ) as run_log:
-            context, wall = run(run_log)
+        with contextlib.ExitStack() as stack:
+            server = None
+            if live is not None:  # before the file: a port in use touches no log
+                server = stack.enter_context(LiveServer(live, context_foxglove, len(channels)))
+                if log_path is None:
+                    stack.callback(mcap.WritePending)
+                if live.announce is not None:
+                    live.announce(server.url)
+            run_log = None
+            if log_path is not None:
+                run_log = stack.enter_context(
+                    RunLog(log_path, context_foxglove, mcap, {}, DumpScenario(scenario), overwrite=overwrite)
+                )
+            context, wall = run(run_log, server)
             t, rows = mcap.Recorded()
             x = rows["robot"]
-            WritePlanChannel(plan, context_foxglove, run_log.writer, role="reference")
+            if run_log is not None:
+                WritePlanChannel(plan, context_foxglove, run_log.writer, role="reference")
     comparison = ComparePlan(plan, t, x[:, :nq], kinematics)
     return ReplayResult(t=t, q=x[:, :nq], qdot=x[:, nq:], comparison=comparison, wall_time=wall)
