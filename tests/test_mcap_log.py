@@ -231,3 +231,52 @@ def test_the_scene_entities_are_the_ones_docs_log_md_names(logged_run):
     absent = sorted(name for name, p in patterns.items() if not any(p.match(i) for i in ids))
     assert not absent, f"docs/log.md names entities the log does not have: {absent}"
     assert len(named) >= 6
+
+
+def test_a_robot_described_with_meshes_is_drawn_with_its_mesh_files(tmp_path):
+    """Most real robots are meshes: each becomes a ModelPrimitive holding the file (the log stays
+    self-contained), at its pose and scale; a colour the model gives overrides the mesh's own."""
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+    from pydrake.systems.framework import DiagramBuilder
+
+    from sm_drake.log.foxglove_scene import RobotEntities
+
+    cube = tmp_path / "cube.obj"
+    corners = [(x, y, z) for x in (0, 1) for y in (0, 1) for z in (0, 1)]
+    faces = [(1, 2, 4, 3), (5, 7, 8, 6), (1, 5, 6, 2), (3, 4, 8, 7), (1, 3, 7, 5), (2, 6, 8, 4)]
+    cube.write_text(
+        "".join(f"v {x} {y} {z}\n" for x, y, z in corners)
+        + "".join(f"f {a} {b} {c} {d}\n" for a, b, c, d in faces)
+    )
+    model = f"""<?xml version="1.0"?>
+<sdf version="1.9"><model name="meshed">
+  <link name="arm">
+    <inertial><mass>1</mass></inertial>
+    <visual name="shell"><pose>0.1 0 0.2 0 0 0</pose>
+      <geometry><mesh><uri>file://{cube}</uri><scale>0.5 0.5 2</scale></mesh></geometry>
+      <material><diffuse>0.9 0.1 0.1 1</diffuse></material>
+    </visual>
+  </link>
+</model></sdf>"""
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    (instance,) = Parser(plant).AddModelsFromString(model, "sdf")
+    plant.Finalize()
+    # Read back as Foxglove reads it: the SceneUpdate's protobuf, decoded from its own schema.
+    from foxglove.messages import SceneUpdate
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    schema = SceneUpdate.get_schema()
+    pool = descriptor_pool.DescriptorPool()
+    for file in descriptor_pb2.FileDescriptorSet.FromString(schema.data).file:
+        pool.Add(file)
+    update = message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
+    encoded = SceneUpdate(entities=RobotEntities(plant, scene_graph, instance)).encode()
+    (entity,) = update.FromString(encoded).entities
+    assert entity.id == "robot/arm" and entity.frame_locked
+    (mesh,) = entity.models
+    assert mesh.media_type == "model/obj" and mesh.data == cube.read_bytes()
+    assert (mesh.scale.x, mesh.scale.y, mesh.scale.z) == (0.5, 0.5, 2.0)
+    assert (mesh.pose.position.x, mesh.pose.position.z) == pytest.approx((0.1, 0.2))
+    assert mesh.override_color and mesh.color.r == pytest.approx(0.9)

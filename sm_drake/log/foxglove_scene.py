@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 
 import foxglove
 import numpy as np
@@ -28,6 +29,7 @@ from foxglove.messages import (
     FrameTransforms,
     LinePrimitive,
     LinePrimitiveLineType,
+    ModelPrimitive,
     Point3,
     Pose,
     Quaternion,
@@ -40,7 +42,7 @@ from foxglove.messages import (
     Vector3,
 )
 from pydrake.common.value import AbstractValue
-from pydrake.geometry import Box, Cylinder, Role, Sphere
+from pydrake.geometry import Box, Convex, Cylinder, Mesh, Role, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
@@ -98,7 +100,8 @@ def PlaneTransform(normal, offset: float, near) -> RigidTransform:
 
 
 def RobotEntities(plant, scene_graph, instance, t: float = 0.0) -> list[SceneEntity]:
-    """One frame-locked entity per body, drawn from its illustration geometry."""
+    """One frame-locked entity per body, drawn from its illustration geometry: cylinders, boxes and
+    spheres as Foxglove's primitives, meshes as ModelPrimitives holding the mesh file."""
     inspector = scene_graph.model_inspector()
     entities = []
     for index in plant.GetBodyIndices(instance):
@@ -106,7 +109,7 @@ def RobotEntities(plant, scene_graph, instance, t: float = 0.0) -> list[SceneEnt
         frame_id = plant.GetBodyFrameIdIfExists(index)
         if frame_id is None:
             continue
-        cubes, spheres, cylinders = [], [], []
+        cubes, spheres, cylinders, models = [], [], [], []
         for geometry in inspector.GetGeometries(frame_id, Role.kIllustration):
             shape = inspector.GetShape(geometry)
             pose = _pose(inspector.GetPoseInFrame(geometry))
@@ -135,7 +138,11 @@ def RobotEntities(plant, scene_graph, instance, t: float = 0.0) -> list[SceneEnt
             elif isinstance(shape, Sphere):
                 d = 2 * shape.radius()
                 spheres.append(SpherePrimitive(pose=pose, size=Vector3(x=d, y=d, z=d), color=color))
-        if cubes or spheres or cylinders:
+            elif isinstance(shape, Mesh | Convex):
+                model = _Model(shape, pose, None if rgba is None else color)
+                if model is not None:
+                    models.append(model)
+        if cubes or spheres or cylinders or models:
             entities.append(
                 SceneEntity(
                     lifetime=FOREVER,
@@ -146,9 +153,43 @@ def RobotEntities(plant, scene_graph, instance, t: float = 0.0) -> list[SceneEnt
                     cubes=cubes,
                     spheres=spheres,
                     cylinders=cylinders,
+                    models=models,
                 )
             )
     return entities
+
+
+# The mesh files Foxglove's 3D panel draws, by extension: their media types.
+MESH_MEDIA_TYPES = {
+    ".glb": "model/gltf-binary",
+    ".gltf": "model/gltf+json",
+    ".stl": "model/stl",
+    ".obj": "model/obj",
+    ".dae": "model/vnd.collada+xml",
+}
+
+
+def _Model(shape, pose: Pose, color: Color | None) -> ModelPrimitive | None:
+    """A mesh of the model as a ModelPrimitive with the file's bytes in it (the log stays
+    self-contained); None for a kind of file Foxglove does not draw. ``color`` overrides the
+    mesh's own (the illustration's diffuse colour, if the model gives one)."""
+    media_type = MESH_MEDIA_TYPES.get(shape.extension().lower())
+    if media_type is None:
+        return None
+    source = shape.source()
+    if source.is_path():
+        data = Path(source.path()).read_bytes()
+    else:
+        data = bytes(source.in_memory().mesh_file.contents())
+    sx, sy, sz = (float(v) for v in shape.scale3())
+    return ModelPrimitive(
+        pose=pose,
+        scale=Vector3(x=sx, y=sy, z=sz),
+        color=color,
+        override_color=color is not None,
+        media_type=media_type,
+        data=data,
+    )
 
 
 def _line(points: np.ndarray, color: Color, thickness: float = 3.0) -> LinePrimitive:
