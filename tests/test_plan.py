@@ -107,15 +107,26 @@ def test_saturated_plan_passes_every_check_and_replays_open_loop_with_a_small_de
     assert comparison.tcp_deviation < 0.010
     assert comparison.tcp_deviation_rms < 0.006
     assert comparison.joint_deviation < 0.02
-    # Its log's layout (no /tf or /scene in an open-loop log: plots only) resolves in it.
+    # Its log draws the robot in 3D as a run's does (the plan's tcp as its path, the planes), and
+    # its layout resolves in it.
     from layouts import CheckLayout
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
 
     from sm_drake.log.foxglove_layout import LayoutOf
     from sm_drake.log.mcap_log import ReadSignalLog
 
+    with open(log, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        (_, _, _, scene), *_ = reader.iter_decoded_messages(topics=["/scene"])
+        tf = sum(1 for _ in reader.iter_messages(topics=["/tf"]))
+    ids = {e.id for e in scene.entities}
+    assert {"robot/link6", "path/original", "planes/pca/0", "planes/rrs/0"} <= ids
+    assert tf >= 100 * plan.t[-1]  # 100 Hz over the replay
     signals = ReadSignalLog(log)
     layout = LayoutOf(signals)
-    assert CheckLayout(layout, signals) >= 12 and "Plot!replayed_qdot" in layout["configById"]
+    assert CheckLayout(layout, signals) >= 12
+    assert {"Plot!replayed_qdot", "3D!sm_drake"} <= set(layout["configById"])
 
 
 def test_hybrid_execution_on_a_perturbed_plant_completes_with_constraints_held(saturated_plan, tmp_path):
@@ -328,7 +339,14 @@ def test_an_open_loop_replay_streams_live_to_a_connected_client(saturated_plan, 
 
     port, log = _FreePort(), tmp_path / "open_loop.mcap"
     command = [sys.executable, "-m", "sm_drake", "run", "--plan", saturated_plan.source, "--open-loop"]
-    command += ["--foxglove", "--port", str(port), "--out", str(log)]
+    command += [
+        "--foxglove",
+        "--port",
+        str(port),
+        "--realtime",
+        "--out",
+        str(log),
+    ]  # so the client is in time
     with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as process:
         try:
             _, received = asyncio.run(_Receive(f"ws://127.0.0.1:{port}", time.monotonic() + 60))
@@ -340,7 +358,8 @@ def test_an_open_loop_replay_streams_live_to_a_connected_client(saturated_plan, 
     with open(log, "rb") as f:
         for _, channel, message in make_reader(f).iter_messages(log_time_order=False):
             logged.setdefault(channel.topic, []).append((message.log_time, message.data))
-    assert set(received) - {"/plan"} == {"/plan_player", "/joint_controller", "/robot"}
-    for topic in ("/plan_player", "/joint_controller", "/robot"):
+    assert set(received) <= set(logged)
+    for topic in ("/plan_player", "/joint_controller", "/robot", "/tf"):
         got = received[topic]
-        assert got and got == logged[topic][len(logged[topic]) - len(got) :], topic
+        assert got == logged[topic][len(logged[topic]) - len(got) :], topic
+        assert got[0][0] <= 1e9, f"{topic}: the client subscribed late ({got[0][0] / 1e9} s)"

@@ -23,6 +23,7 @@ from sm_drake.apps.plan_file import WritePlanChannel
 from sm_drake.apps.simulate import RunDiagram, SimulationResult, simulate
 from sm_drake.blocks.plan_player import PlanPlayer
 from sm_drake.diagram import AddDrivenRobot, ValidateScenario
+from sm_drake.log.foxglove_scene import AddReplaySceneLogger
 from sm_drake.log.live import LiveServer
 from sm_drake.log.mcap_log import (
     AddMcapLogger,
@@ -206,7 +207,8 @@ def ReplayOpenLoop(
 
     The plant and joint controller are the online run's (``scenario.perturbation``
     included). With ``log_path``, the MCAP log has ``/plan_player``,
-    ``/joint_controller``, ``/robot`` (every T_R) and ``/plan``. ``progress(t, t_end)``
+    ``/joint_controller``, ``/robot`` (every T_R), ``/plan``, and /tf and /scene (the robot, the
+    plan's tcp path, the scenario's planes). ``progress(t, t_end)``
     is called every 0.1 s of simulated time. ``live``: a :class:`~sm_drake.log.live.LiveView`
     to stream those channels to Foxglove, with or without a file.
 
@@ -221,7 +223,7 @@ def ReplayOpenLoop(
         CheckLogPath(log_path, overwrite=overwrite)
     builder = DiagramBuilder()
     T_R = plan.period
-    plant, robot, _, joints = AddDrivenRobot(builder, scenario)
+    plant, robot, scene_graph, joints = AddDrivenRobot(builder, scenario)
     player = builder.AddNamedSystem("plan_player", PlanPlayer(plan.q, plan.qdot_d, period=T_R))
     builder.Connect(player.GetOutputPort("qdot_d"), joints.GetInputPort("qdot_d"))
     state = plant.get_state_output_port(robot)
@@ -237,6 +239,7 @@ def ReplayOpenLoop(
             "robot": (state, robot_layout(nq, nv)),
         }
         mcap = AddMcapLogger(builder, context_foxglove, channels, period=T_R)
+        AddReplaySceneLogger(builder, scenario, plant, scene_graph, robot, context_foxglove, path=plan.p)
     diagram = builder.Build()
     kinematics = MakeKinematics(scenario.robot, joints.plant, joints.instance)
     end = float(plan.t[-1]) + 0.5 * T_R  # past the last sample, so it is recorded

@@ -46,6 +46,9 @@ from pydrake.geometry import Box, Convex, Cylinder, Mesh, Role, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
+from sm_drake.blocks.path_conditioning import WorkspaceConstraints
+from sm_drake.blocks.redundancy_resolution import ConfigurationConstraints
+
 TF_PERIOD_S = 0.01  # 100 Hz
 PATH_PERIOD_S = 0.1  # a piece of the modified path every 100 ms
 PLANE_SIDE_M = 0.8  # drawn size of a constraint plane
@@ -230,7 +233,8 @@ class SceneLogger(LeafSystem):
         path_points: (N, 3) points of the original path.
         static_entities: more entities drawn at t = 0 (the constraint planes).
 
-    Its input ``gun_on`` is the spray gun block's ``on``.
+    Its input ``gun_on`` is the spray gun block's ``on``, ``p_ref_star`` the PCA's. With ``scheme``
+    False (a robot replaying a plan) they are not declared: the robot, its path and the planes only.
     """
 
     def __init__(
@@ -245,8 +249,10 @@ class SceneLogger(LeafSystem):
         stand_off: float,
         path_points: np.ndarray,
         static_entities: Sequence[SceneEntity],
+        scheme: bool = True,
     ):
         super().__init__()
+        self._scheme = scheme
         self._plant = plant
         self._bodies = [plant.get_body(i) for i in plant.GetBodyIndices(instance)]
         self._body_indices = [int(body.index()) for body in self._bodies]
@@ -269,8 +275,9 @@ class SceneLogger(LeafSystem):
             )
         )
         self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
-        self._p_ref_star = self.DeclareVectorInputPort("p_ref_star", 3)
-        self._gun_on_port = self.DeclareVectorInputPort("gun_on", 1)
+        if scheme:
+            self._p_ref_star = self.DeclareVectorInputPort("p_ref_star", 3)
+            self._gun_on_port = self.DeclareVectorInputPort("gun_on", 1)
         self._trail: list[np.ndarray] = []
         self._piece = 0
         self._gun_on = False
@@ -284,7 +291,7 @@ class SceneLogger(LeafSystem):
     def _Publish(self, context):
         self._PublishTf(context)
         self._tf_count += 1
-        if self._tf_count % self._tf_per_path == 1 and self._tf_count > 1:
+        if self._scheme and self._tf_count % self._tf_per_path == 1 and self._tf_count > 1:
             self._PublishPath(context)
 
     def _PublishStatic(self, context):
@@ -300,6 +307,8 @@ class SceneLogger(LeafSystem):
         ]
         transforms += [_transform(stamp, body, name, X_BF) for name, body, X_BF in self._named]
         self._tf.log(FrameTransforms(transforms=transforms), log_time=log_time)
+        if not self._scheme:  # a robot without the scheme (a replay): no modified path, no spray
+            return
         self._trail.append(self._p_ref_star.Eval(context).copy())
         on = bool(self._gun_on_port.Eval(context)[0] > 0.5)
         if on != self._gun_on:
@@ -368,35 +377,60 @@ def ConstraintPlaneEntities(pca_constraints, rrs_constraints, path_centre, robot
     return entities
 
 
+def _SceneLogger(context, scenario, plant, scene_graph, robot, path, pca, rrs, *, scheme=True) -> SceneLogger:
+    nozzle, tcp = scenario.spray_gun.nozzle_frame, scenario.robot.tcp_frame
+    stand_off = _Distance(plant, plant.GetFrameByName(nozzle, robot), plant.GetFrameByName(tcp, robot))
+    planes = ConstraintPlaneEntities(
+        pca, rrs, path_centre=np.asarray(scenario.path.centre, dtype=float), robot_origin=np.zeros(3)
+    )
+    return SceneLogger(
+        context,
+        plant,
+        scene_graph,
+        robot,
+        named_frames=[nozzle, tcp],
+        nozzle_frame=nozzle,
+        stand_off=stand_off,
+        path_points=path,
+        static_entities=planes,
+        scheme=scheme,
+    )
+
+
 def AddSceneLogger(builder, handles, context: foxglove.Context) -> SceneLogger:
     """Adds the /tf and /scene publisher of a tracking diagram (``handles`` from
     :func:`sm_drake.diagram.AddTrackingControl`), for Foxglove's 3D panel (docs/log.md)."""
-    scenario, plant, robot = handles.scenario, handles.plant, handles.robot
-    nozzle, tcp = scenario.spray_gun.nozzle_frame, scenario.robot.tcp_frame
-    stand_off = _Distance(plant, plant.GetFrameByName(nozzle, robot), plant.GetFrameByName(tcp, robot))
     source = handles.path_source
     scene = builder.AddNamedSystem(
         "scene_log",
-        SceneLogger(
+        _SceneLogger(
             context,
-            plant,
+            handles.scenario,
+            handles.plant,
             handles.scene_graph,
-            robot,
-            named_frames=[nozzle, tcp],
-            nozzle_frame=nozzle,
-            stand_off=stand_off,
-            path_points=path_points(source.path, source.lambda_start, source.lambda_end),
-            static_entities=ConstraintPlaneEntities(
-                handles.path_conditioning.constraints,
-                handles.redundancy_resolution.constraints,
-                path_centre=np.asarray(scenario.path.centre, dtype=float),
-                robot_origin=np.zeros(3),
-            ),
+            handles.robot,
+            path_points(source.path, source.lambda_start, source.lambda_end),
+            handles.path_conditioning.constraints,
+            handles.redundancy_resolution.constraints,
         ),
     )
     builder.Connect(handles.loop.body_poses_port(), scene.GetInputPort("body_poses"))
     builder.Connect(handles.path_conditioning.GetOutputPort("p_ref_star"), scene.GetInputPort("p_ref_star"))
     builder.Connect(handles.spray_gun.GetOutputPort("on"), scene.GetInputPort("gun_on"))
+    return scene
+
+
+def AddReplaySceneLogger(
+    builder, scenario, plant, scene_graph, robot, context: foxglove.Context, *, path: np.ndarray
+) -> SceneLogger:
+    """Adds /tf and /scene for a robot replaying a plan with no scheme in the loop (open loop): the
+    robot, ``path`` (the plan's tcp, (N, 3)) and the scenario's constraint planes."""
+    pca = WorkspaceConstraints(scenario.path_conditioning)
+    rrs = ConfigurationConstraints(scenario.redundancy_resolution)
+    scene = builder.AddNamedSystem(
+        "scene_log", _SceneLogger(context, scenario, plant, scene_graph, robot, path, pca, rrs, scheme=False)
+    )
+    builder.Connect(plant.get_body_poses_output_port(), scene.GetInputPort("body_poses"))
     return scene
 
 
