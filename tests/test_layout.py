@@ -76,3 +76,17 @@ def test_the_layout_command_writes_beside_the_log_and_never_over_a_file(logs, tm
         text=True,
     )
     assert missing.returncode == 2 and missing.stderr.strip().startswith("sm-drake: error:")
+
+
+def test_a_run_writes_its_layout_beside_its_log_and_checks_it_first(tmp_path):
+    log = tmp_path / "run.mcap"
+    command = [sys.executable, "-m", "sm_drake", "run", "--layout", "--out", str(log), "--set", SHORT]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 1, result.stderr  # 0.3 s: not completed
+    layout = tmp_path / "run.layout.json"
+    assert f"layout: {layout}" in result.stdout
+    assert json.loads(layout.read_text()) == LayoutOf(ReadSignalLog(log))
+    # An existing layout is an output like the log: refused before anything runs, the log untouched.
+    log.unlink()
+    again = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 2 and "pass --overwrite" in again.stderr and not log.exists()

@@ -185,6 +185,7 @@ def _parser() -> argparse.ArgumentParser:
         "--html", metavar="FILE", type=_FileName, help="save a self-contained Meshcat replay page of the run"
     )
     _AddLiveOptions(run)
+    _AddLayoutOption(run)
     run.add_argument(
         "--print-scenario",
         action="store_true",
@@ -242,6 +243,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     plan.add_argument("--overwrite", action="store_true", help="replace the plan files if they exist")
     _AddLiveOptions(plan)
+    _AddLayoutOption(plan)
     figures = commands.add_parser(
         "figures",
         help="draw the paper's Figs. 5-12 from a run's MCAP log",
@@ -515,19 +517,11 @@ def _figures(args) -> int:
 
 
 def _layout(args) -> int:
-    import json
-
-    from sm_drake.log.foxglove_layout import LayoutOf
-
     log = Path(args.log)
     out = Path(args.out) if args.out else log.with_name(log.stem + ".layout.json")
     CheckOutputs(out, overwrite=args.overwrite, inputs=[log])
-    layout = LayoutOf(ReadSignalLog(log))  # the whole log read before anything is written
-    partial = out.with_name(out.name + ".partial")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    partial.write_text(json.dumps(layout, indent=2) + "\n")
-    partial.replace(out)
-    print(f"wrote {out}: {len(layout['configById'])} panels (in Foxglove: Layouts, Import from file)")
+    panels = _WriteLayout(log, out)
+    print(f"wrote {out}: {panels} panels (in Foxglove: Layouts, Import from file)")
     return 0
 
 
@@ -547,8 +541,9 @@ def _plan(args) -> int:
     scenario = LoadScenario(args.scenario, args.overrides)
     _Live(args)  # its options checked before any file
     out = Path(args.out or Path("logs") / f"{scenario.name}.plan.mcap")
-    CheckOutputs(out, args.csv, overwrite=args.overwrite, inputs=_ScenarioFile(args))
-    with LockOutputs(out, args.csv):
+    layout = _LayoutPath(args, out)
+    CheckOutputs(out, args.csv, layout, overwrite=args.overwrite, inputs=_ScenarioFile(args))
+    with LockOutputs(out, args.csv, layout):
         from sm_drake.apps.plan_file import PartialPath
 
         _Watch(args, PartialPath(out))
@@ -588,6 +583,10 @@ def _make_plan(args, scenario, out: Path) -> int:
     print(summarize(result).format("sm-drake plan (offline)"))
     print(plan.format())
     print(f"  plan: {out}" + (f" and {args.csv}" if args.csv else ""))
+    layout = _LayoutPath(args, out)
+    if layout is not None:
+        _WriteLayout(out, layout)
+        print(f"  layout: {layout}")
     if not plan.passed:
         failures = "; ".join(plan.failures())
         print(f"sm-drake: the plan failed its check: {failures}{RemedyHint(plan)}", file=sys.stderr)
@@ -620,7 +619,15 @@ def _open_loop(args, scenario, plan, log_path) -> int:
     print(f"  wall time {replay.wall_time:.2f} s")
     if log_path is not None:
         print(f"  log: {log_path}")
+    _RunLayout(args, log_path)
     return 0
+
+
+def _RunLayout(args, log_path: Path | None) -> None:
+    layout = _LayoutPath(args, log_path)
+    if layout is not None:
+        _WriteLayout(log_path, layout)
+        print(f"  layout: {layout}")
 
 
 def _run(args) -> int:
@@ -643,14 +650,15 @@ def _run(args) -> int:
     if args.open_loop and (args.meshcat or args.html):
         raise ScenarioError("--meshcat and --html draw the scheme's runs; leave them out with --open-loop")
     _Live(args)  # its options checked before any file
+    layout = _LayoutPath(args, log_path)
     _Watch(args, log_path)
     if args.open_loop:
-        CheckOutputs(log_path, overwrite=args.overwrite, inputs=[args.plan, *_ScenarioFile(args)])
-        with LockOutputs(log_path):
+        CheckOutputs(log_path, layout, overwrite=args.overwrite, inputs=[args.plan, *_ScenarioFile(args)])
+        with LockOutputs(log_path, layout):
             return _open_loop(args, scenario, plan, log_path)
     html = Path(args.html) if args.html else None
-    CheckOutputs(log_path, html, overwrite=args.overwrite, inputs=[args.plan, *_ScenarioFile(args)])
-    with LockOutputs(log_path, html):
+    CheckOutputs(log_path, html, layout, overwrite=args.overwrite, inputs=[args.plan, *_ScenarioFile(args)])
+    with LockOutputs(log_path, html, layout):
         return _run_scheme(args, scenario, plan, log_path, html)
 
 
@@ -698,6 +706,7 @@ def _run_scheme(args, scenario, plan, log_path: Path | None, html: Path | None) 
         print(comparison.format())
     if log_path is not None:
         print(f"  log: {log_path}")
+    _RunLayout(args, log_path)
     if html is not None:
         print(f"  replay page: {html}")
     if args.meshcat and sys.stdin.isatty():
@@ -727,6 +736,38 @@ def _AddLiveOptions(parser) -> None:
         action="store_true",
         help="with --foxglove: pace the run to simulated time (default: as fast as it computes)",
     )
+
+
+def _AddLayoutOption(parser) -> None:
+    parser.add_argument(
+        "--layout",
+        action="store_true",
+        help="also write the log's Foxglove layout beside it (LOG with .layout.json; see sm-drake layout)",
+    )
+
+
+def _LayoutPath(args, log: Path | None) -> Path | None:
+    """The layout file --layout writes beside ``log`` (None without --layout)."""
+    if not args.layout:
+        return None
+    if log is None:
+        raise ScenarioError("--layout writes the log's layout beside it: leave out --no-log")
+    return log.with_name(log.stem + ".layout.json")
+
+
+def _WriteLayout(log: Path, out: Path) -> int:
+    """Writes the Foxglove layout of ``log`` to ``out``, whole (through a temporary name); returns its
+    panel count."""
+    import json
+
+    from sm_drake.log.foxglove_layout import LayoutOf
+
+    layout = LayoutOf(ReadSignalLog(log))  # the whole log read before anything is written
+    out.parent.mkdir(parents=True, exist_ok=True)
+    partial = out.with_name(out.name + ".partial")
+    partial.write_text(json.dumps(layout, indent=2) + "\n")
+    partial.replace(out)
+    return len(layout["configById"])
 
 
 def _Live(args) -> LiveView | None:
