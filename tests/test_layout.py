@@ -90,3 +90,34 @@ def test_a_run_writes_its_layout_beside_its_log_and_checks_it_first(tmp_path):
     log.unlink()
     again = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert again.returncode == 2 and "pass --overwrite" in again.stderr and not log.exists()
+
+
+def test_a_channel_of_your_own_gets_a_plot_of_its_own(tmp_path):
+    """examples/log_your_own_diagram.py's channel, beside the scheme's."""
+    import math
+
+    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import FirstOrderLowPassFilter
+
+    from sm_drake.diagram import AddTrackingControl
+    from sm_drake.log.tracking_log import AddTrackingLog
+
+    builder = DiagramBuilder()
+    handles = AddTrackingControl(builder, LoadScenario())
+    smooth = builder.AddSystem(FirstOrderLowPassFilter(time_constant=1 / (2 * math.pi * 10), size=3))
+    builder.Connect(handles.kinematic_controller.GetOutputPort("p_dot"), smooth.get_input_port())
+    log = AddTrackingLog(
+        builder, handles, channels={"tcp_filtered": (smooth.get_output_port(), [("p_dot", 3, "m/s")])}
+    )
+    simulator = Simulator(builder.Build())
+    ApplySimulatorConfig(handles.simulator_config, simulator)
+    path = tmp_path / "mine.mcap"
+    with log.Open(path):
+        simulator.AdvanceTo(0.1)
+    signals = ReadSignalLog(path)
+    layout = LayoutOf(signals)
+    CheckLayout(layout, signals)
+    mine = layout["configById"]["Plot!channel_tcp_filtered"]
+    assert mine["foxglovePanelTitle"] == "/tcp_filtered [m/s]"
+    assert [p["value"] for p in mine["paths"]] == [f"/tcp_filtered.p_dot[{i}]" for i in range(3)]

@@ -23,6 +23,16 @@ from foxglove import layouts
 from sm_drake.log.mcap_log import SignalLog
 
 XYZ = ("x", "y", "z")
+# The channels the plots above draw from (or leave out on purpose); any other gets a plot of its own.
+SCHEME_TOPICS = {
+    f"/{name}"
+    for name in (
+        "path_source", "speed_auto_regulation", "path_conditioning", "kinematic_controller",
+        "redundancy_resolution", "joint_controller", "sensor_hold", "spray_gun", "kinematic_robot",
+        "robot", "plan", "plan_player",
+    )
+}  # fmt: skip
+MAX_SERIES = 24  # in one plot of a channel of yours
 
 
 @dataclass
@@ -155,6 +165,13 @@ def _Plots(f: _Fields) -> list[_Plot]:
         add("replayed_qdot", title, f.elements("/plan_player", "qdot_d"))
     if f.has(robot, "qdot"):
         add("qdot", _Title("Joint speeds (Fig. 12c): qdot", f.unit(robot, "qdot")), f.elements(robot, "qdot"))
+    for topic in sorted(set(f.sizes) - SCHEME_TOPICS):  # a channel of yours: all of it, in one plot
+        series = [element for field in f.sizes[topic] for element in f.elements(topic, field)]
+        units = {f.unit(topic, field) for field in f.sizes[topic]} - {""}
+        title = _Title(topic, units.pop()) if len(units) == 1 else topic
+        if len(series) > MAX_SERIES:
+            title += f" (the first {MAX_SERIES} of {len(series)} values)"
+        add(f"channel{topic.replace('/', '_')}", title, series[:MAX_SERIES])
     return plots
 
 
