@@ -10,6 +10,13 @@ STAMP := $(VENV)/.installed
 
 .PHONY: run test lint format clean
 
+# Foxglove's own TypeScript reader and schemas check the logs in the suite (tests/test_foxglove_check.py),
+# where Node.js is installed.
+CHECK := tools/foxglove_check
+ifneq ($(shell command -v npm),)
+NODE_DEPS := $(CHECK)/node_modules/.installed
+endif
+
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
@@ -20,7 +27,11 @@ run: $(STAMP)
 	$(BIN)/sm-drake run --overwrite
 	$(BIN)/sm-drake figures --overwrite logs/puma560_spray_painting.mcap
 
-test: lint
+$(CHECK)/node_modules/.installed: $(CHECK)/package-lock.json
+	cd $(CHECK) && npm ci --no-audit --no-fund --loglevel=error
+	touch $@
+
+test: lint $(NODE_DEPS)
 	$(BIN)/pytest
 
 lint: $(STAMP)
@@ -32,4 +43,4 @@ format: $(STAMP)
 	$(BIN)/ruff format .
 
 clean:
-	rm -rf $(VENV) build dist *.egg-info .pytest_cache .ruff_cache
+	rm -rf $(VENV) build dist *.egg-info .pytest_cache .ruff_cache $(CHECK)/node_modules

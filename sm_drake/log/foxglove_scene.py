@@ -188,7 +188,7 @@ def _Model(shape, pose: Pose, color: Color | None) -> ModelPrimitive | None:
     return ModelPrimitive(
         pose=pose,
         scale=Vector3(x=sx, y=sy, z=sz),
-        color=color,
+        color=color or Color(r=1.0, g=1.0, b=1.0, a=1.0),  # the schema requires one, even unused
         override_color=color is not None,
         media_type=media_type,
         data=data,
