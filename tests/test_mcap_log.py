@@ -280,3 +280,29 @@ def test_a_robot_described_with_meshes_is_drawn_with_its_mesh_files(tmp_path):
     assert (mesh.scale.x, mesh.scale.y, mesh.scale.z) == (0.5, 0.5, 2.0)
     assert (mesh.pose.position.x, mesh.pose.position.z) == pytest.approx((0.1, 0.2))
     assert mesh.override_color and mesh.color.r == pytest.approx(0.9)
+
+
+def test_a_channel_of_other_messages_is_left_out_of_the_signals(tmp_path):
+    """A protobuf channel that is not numbers (a text field here) beside the signals: read past, not
+    an error that would keep sm-drake figures from the log."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+    from mcap.writer import Writer
+
+    file = descriptor_pb2.FileDescriptorProto(name="note.proto", package="mine", syntax="proto3")
+    message = file.message_type.add(name="note")
+    message.field.add(name="text", number=1, type=descriptor_pb2.FieldDescriptorProto.TYPE_STRING, label=1)
+    pool = descriptor_pool.DescriptorPool()
+    pool.Add(file)
+    note = message_factory.GetMessageClass(pool.FindMessageTypeByName("mine.note"))
+    path = tmp_path / "notes.mcap"
+    with open(path, "wb") as f:
+        writer = Writer(f)
+        writer.start()
+        schema = descriptor_pb2.FileDescriptorSet(file=[file]).SerializeToString()
+        channel = writer.register_channel(
+            "/notes", "protobuf", writer.register_schema("mine.note", "protobuf", schema)
+        )
+        writer.add_message(channel, 0, note(text="hello").SerializeToString(), 0)
+        writer.finish()
+    log = ReadSignalLog(path)
+    assert "/notes" not in log.channels and "/notes" not in log.times

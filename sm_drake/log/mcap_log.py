@@ -488,7 +488,13 @@ def ReadSignalLog(path: str | Path, topics: list[str] | None = None) -> SignalLo
                     schemas[channel.topic] = schema
                 times.setdefault(channel.topic, []).append(message.log_time)
         order = {topic: _TimeOrder(ts) for topic, ts in times.items()}
-        channels = {topic: _Columns(schemas[topic], _Take(data, order[topic])) for topic, data in raw.items()}
+        channels = {}
+        for topic, data in raw.items():
+            columns = _Columns(schemas[topic], _Take(data, order[topic]))
+            if columns is not None:  # a channel of other messages (nested ones, texts) is not signals
+                channels[topic] = columns
+            else:
+                del times[topic]
         messages = {topic: _Take(data, order[topic]) for topic, data in messages.items()}
         times = {topic: _Take(ts, order[topic]) for topic, ts in times.items()}
     except Exception as error:  # the mcap library raises many kinds; one line for the user
@@ -519,9 +525,9 @@ def _Take(items: list, order: np.ndarray | None) -> list:
     return items if order is None else [items[i] for i in order]
 
 
-def _Columns(schema, data: list[bytes]) -> dict[str, np.ndarray]:
+def _Columns(schema, data: list[bytes]) -> dict[str, np.ndarray] | None:
     """A protobuf channel's messages as arrays: all at once for flat messages of doubles, else one
-    message at a time with the protobuf runtime."""
+    message at a time with the protobuf runtime; None if they are not numbers of fixed sizes."""
     codec = RowCodec.Reading(schema.name, schema.data, data[0])
     columns = codec.Decode(data) if codec is not None else None
     if columns is not None:
@@ -532,7 +538,10 @@ def _Columns(schema, data: list[bytes]) -> dict[str, np.ndarray]:
     message_class = message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
     decoded = [message_class.FromString(m) for m in data]
     names = [field.name for field in message_class.DESCRIPTOR.fields]
-    return {name: np.array([getattr(m, name) for m in decoded], dtype=float) for name in names}
+    try:
+        return {name: np.array([getattr(m, name) for m in decoded], dtype=float) for name in names}
+    except (TypeError, ValueError):
+        return None
 
 
 class RepairError(RuntimeError):
