@@ -190,6 +190,15 @@ def _cases() -> list[Case]:
         ),
         Case("an unknown command", ["paint"], {2}),
         Case("no command", [], {2}),
+        Case("layout of a text file", ["layout", "keep.txt", "--out", "k.layout.json"], {2}),
+        Case("layout of nothing", ["layout", "missing.mcap"], {2}),
+        Case("layout over its log", ["layout", "keep.txt", "--out", "keep.txt", "--overwrite"], {2}),
+        Case("layout into a folder", ["layout", "keep.txt", "--out", "sub/"], {2}),
+        Case("layout onto a pipe", ["layout", "keep.txt", "--out", "pipe"], {2}, fifos=["pipe"]),
+        Case("a layout without a log", ["run", "--no-log", "--layout"], {2}),
+        Case("a negative port", ["run", "--no-log", "--foxglove", "--port", "-1"], {2}),
+        Case("a port that is a word", ["run", "--no-log", "--foxglove", "--port", "web"], {2}),
+        Case("realtime without foxglove", ["plan", "--realtime", "--set", SHORT], {2}),
     ]
 
 
