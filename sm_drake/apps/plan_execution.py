@@ -24,7 +24,7 @@ from sm_drake.apps.simulate import RunDiagram, SimulationResult, simulate
 from sm_drake.blocks.plan_player import PlanPlayer
 from sm_drake.diagram import AddDrivenRobot, ValidateScenario
 from sm_drake.log.foxglove_scene import AddReplaySceneLogger
-from sm_drake.log.live import LiveServer
+from sm_drake.log.live import ServeLive
 from sm_drake.log.mcap_log import (
     AddMcapLogger,
     CheckLogPath,
@@ -253,8 +253,6 @@ def ReplayOpenLoop(
         def report(t, value, context):
             if progress is not None:
                 progress(t, end)
-            if server is not None:
-                server.Tick(t)
 
         return RunDiagram(
             diagram,
@@ -266,6 +264,7 @@ def ReplayOpenLoop(
             on_chunk=report,
             tick=T_R,
             log=run_log,
+            live=server,
         )
 
     if not logged:
@@ -275,12 +274,8 @@ def ReplayOpenLoop(
     else:
         with contextlib.ExitStack() as stack:
             server = None
-            if live is not None:  # before the file: a port in use touches no log
-                server = stack.enter_context(LiveServer(live, context_foxglove, len(channels)))
-                if log_path is None:
-                    stack.callback(mcap.WritePending)
-                if live.announce is not None:
-                    live.announce(server.url)
+            if live is not None:
+                server = ServeLive(stack, live, context_foxglove, mcap, file=log_path is not None)
             run_log = None
             if log_path is not None:
                 run_log = stack.enter_context(

@@ -29,7 +29,7 @@ from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from sm_drake.constraints import SigmaAlong
 from sm_drake.diagram import AddTrackingControl, TrackingHandles, ValidateScenario
-from sm_drake.log.live import LiveServer, LiveView
+from sm_drake.log.live import LiveServer, LiveView, ServeLive
 from sm_drake.log.mcap_log import CheckLogPath, RunLog
 from sm_drake.log.meshcat import AddMeshcat
 from sm_drake.log.tracking_log import AddTrackingLog, TrackingChannels, TrackingLog
@@ -200,7 +200,9 @@ def simulate(
         ScenarioError: a bad scenario value, before anything is written.
         LogExistsError: ``log_path`` exists and ``overwrite`` is False.
         NonFiniteError: a NaN or infinity stopped the run (the log is valid up to it).
+        IntegrationError: Drake's integrator gave up (the log is valid up to it).
         TrappedError: lambda stood still for ``simulation.trap_time`` (the log is valid).
+        LiveViewError: ``live``'s server could not start (nothing is written).
 
     Warns:
         ScenarioWarning: q0 outside the model's joint limits.
@@ -213,12 +215,8 @@ def simulate(
     )
     with contextlib.ExitStack() as stack:
         server = None
-        if live is not None:  # before the file: a port in use touches no log
-            server = stack.enter_context(LiveServer(live, sinks.log.context, len(sinks.log.sink.layouts)))
-            if log_path is None:  # no file to flush: the last rows go to the server however the run ends
-                stack.callback(sinks.log.sink.WritePending)
-            if live.announce is not None:
-                live.announce(server.url)
+        if live is not None:
+            server = ServeLive(stack, live, sinks.log.context, sinks.log.sink, file=log_path is not None)
         # The file is created only once the diagram is built.
         log = stack.enter_context(sinks.log.Open(log_path, overwrite=overwrite)) if log_path else None
         result = _run(scenario, diagram, handles, sinks, progress, log, server)
@@ -233,7 +231,7 @@ def RunToLambdaEnd(diagram, loop, scenario: Scenario, on_chunk=None, diagnose=No
     ``loop`` is the diagram's :class:`~sm_drake.diagram.RobotLoop` (or the
     :class:`~sm_drake.diagram.TrackingHandles`, which hold one);
     ``on_chunk(t, lambda, context)`` is called every 0.1 s of simulated time;
-    ``run`` goes on to :func:`RunDiagram` (``log``, ``meshcat``).
+    ``run`` goes on to :func:`RunDiagram` (``log``, ``meshcat``, ``live``).
     Returns (the simulator's root context, wall time in s); raises as :func:`RunDiagram`.
     """
     loop = getattr(loop, "loop", loop)
@@ -268,6 +266,7 @@ def RunDiagram(
     tick=None,
     log: RunLog | None = None,
     meshcat: MeshcatVisualizer | None = None,
+    live: LiveServer | None = None,
 ):
     """Simulates ``diagram`` to ``end`` s, or until a system's event ends it (the path source's).
 
@@ -277,7 +276,8 @@ def RunDiagram(
     (it may raise to stop the run).
     ``log`` is flushed every 0.5 s of simulated time (a killed run loses at
     most that); ``meshcat`` records the run and publishes the recording
-    however the run ends.
+    however the run ends; ``live`` is told the simulated time every step
+    (and paces the run, if it was asked to).
     The 0.1 s steps end at whole ticks of ``tick`` (default: the scenario's
     algorithm period), at times equal to the diagram's own event times, so
     that they add no integration step: the run is bit for bit the one
@@ -290,6 +290,8 @@ def RunDiagram(
             infinity from anywhere upstream reaches it within one 5 ms
             sample), found at the end of a step; ``diagnose(context)`` names
             where it came from.
+        IntegrationError: Drake's integrator gave up (an error-controlled
+            scheme asked for more accuracy than it can reach).
     """
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
@@ -333,6 +335,8 @@ def RunDiagram(
                 next_flush += FLUSH_INTERVAL_S
             if on_chunk is not None:
                 on_chunk(t, value(context), context)
+            if live is not None:
+                live.Tick(t)
             if status.reason() == status.ReturnReason.kReachedTerminationCondition:
                 return None
         return None
@@ -378,12 +382,10 @@ def _run(
                 raise TrappedError(_TrapReport(handles, context, t, lam, trap_time))
         if progress is not None:
             progress(t, lam)
-        if live is not None:
-            live.Tick(t)
 
     meshcat = sinks.meshcat
     context, wall_time = RunToLambdaEnd(
-        diagram, handles, scenario, on_chunk, _Diagnose(handles), log=log, meshcat=meshcat
+        diagram, handles, scenario, on_chunk, _Diagnose(handles), log=log, meshcat=meshcat, live=live
     )
     return _collect(scenario, handles, sinks, context, wall_time)
 

@@ -91,3 +91,18 @@ class LiveServer:
     def __exit__(self, *exc) -> bool:
         self.server.stop()
         return False
+
+
+def ServeLive(stack, view: LiveView, context: foxglove.Context, sink, *, file: bool) -> LiveServer:
+    """Starts the live view of a run's log on ``stack`` (a ``contextlib.ExitStack``: stopped with it).
+
+    ``sink``: the run's :class:`~sm_drake.log.mcap_log.McapLogger`. Without a
+    ``file`` to flush it, its last rows go to the server however the run ends.
+    Start it before the file is opened: a port in use then touches no log.
+    """
+    server = stack.enter_context(LiveServer(view, context, len(sink.layouts)))
+    if not file:
+        stack.callback(sink.WritePending)
+    if view.announce is not None:
+        view.announce(server.url)
+    return server
