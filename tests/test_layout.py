@@ -43,6 +43,10 @@ def test_every_path_of_a_logs_layout_resolves_in_it(logs, name):
     layout = LayoutOf(log)
     assert CheckLayout(layout, log) >= 10
     assert "3D!sm_drake" in layout["configById"]
+    # What the commands make it from: each channel's first message only.
+    first = ReadSignalLog(logs[name], first=True)
+    assert all(len(t) == 1 for t in first.times.values()) and set(first.times) == set(log.times)
+    assert LayoutOf(first) == layout
 
 
 def test_the_layout_follows_the_robot_and_the_constraints(logs):

@@ -30,9 +30,11 @@ from sm_drake.log.mcap_log import (
     LogReadError,
     LogWriteError,
     OutputError,
+    PartialPath,
     ReadSignalLog,
     RepairError,
     RepairMcapLog,
+    WriteWhole,
 )
 from sm_drake.robot.models import (
     PUMA560_POSES_URL,
@@ -539,21 +541,18 @@ def _repair(args) -> int:
 
 def _plan(args) -> int:
     scenario = LoadScenario(args.scenario, args.overrides)
-    _Live(args)  # its options checked before any file
+    live = _Live(args)  # its options checked before any file
     out = Path(args.out or Path("logs") / f"{scenario.name}.plan.mcap")
     layout = _LayoutPath(args, out)
     CheckOutputs(out, args.csv, layout, overwrite=args.overwrite, inputs=_ScenarioFile(args))
     with LockOutputs(out, args.csv, layout):
-        from sm_drake.apps.plan_file import PartialPath
-
         _Watch(args, PartialPath(out))
-        return _make_plan(args, scenario, out)
+        return _make_plan(args, scenario, out, live, layout)
 
 
-def _make_plan(args, scenario, out: Path) -> int:
+def _make_plan(args, scenario, out: Path, live: LiveView | None, layout: Path | None) -> int:
     from sm_drake.apps.offline import MakePlan
     from sm_drake.apps.plan import RemedyHint
-    from sm_drake.apps.plan_file import PartialPath
     from sm_drake.apps.summary import summarize
 
     progress = _Progress(scenario.path.lambda_start, scenario.path.lambda_end)
@@ -570,7 +569,7 @@ def _make_plan(args, scenario, out: Path) -> int:
                 csv_path=args.csv,
                 overwrite=args.overwrite,
                 progress=report,
-                live=_Live(args),
+                live=live,
             )
         except LogWriteError:
             print("\nsm-drake: no plan written", file=sys.stderr)
@@ -583,10 +582,7 @@ def _make_plan(args, scenario, out: Path) -> int:
     print(summarize(result).format("sm-drake plan (offline)"))
     print(plan.format())
     print(f"  plan: {out}" + (f" and {args.csv}" if args.csv else ""))
-    layout = _LayoutPath(args, out)
-    if layout is not None:
-        _WriteLayout(out, layout)
-        print(f"  layout: {layout}")
+    _ReportLayout(out, layout)
     if not plan.passed:
         failures = "; ".join(plan.failures())
         print(f"sm-drake: the plan failed its check: {failures}{RemedyHint(plan)}", file=sys.stderr)
@@ -594,7 +590,7 @@ def _make_plan(args, scenario, out: Path) -> int:
     return 0
 
 
-def _open_loop(args, scenario, plan, log_path) -> int:
+def _open_loop(args, scenario, plan, log_path, live: LiveView | None, layout: Path | None) -> int:
     """run --plan FILE --open-loop: the plan's qdot_d to the joint controller, no scheme."""
     from sm_drake.apps.plan_execution import ReplayOpenLoop
 
@@ -609,7 +605,7 @@ def _open_loop(args, scenario, plan, log_path) -> int:
 
         try:
             replay = ReplayOpenLoop(
-                plan, scenario, log_path=log_path, overwrite=args.overwrite, progress=report, live=_Live(args)
+                plan, scenario, log_path=log_path, overwrite=args.overwrite, progress=report, live=live
             )
         finally:
             if progress is not None:
@@ -619,14 +615,14 @@ def _open_loop(args, scenario, plan, log_path) -> int:
     print(f"  wall time {replay.wall_time:.2f} s")
     if log_path is not None:
         print(f"  log: {log_path}")
-    _RunLayout(args, log_path)
+    _ReportLayout(log_path, layout)
     return 0
 
 
-def _RunLayout(args, log_path: Path | None) -> None:
-    layout = _LayoutPath(args, log_path)
+def _ReportLayout(log: Path | None, layout: Path | None) -> None:
+    """With --layout: writes the log's layout beside it after the run and says so."""
     if layout is not None:
-        _WriteLayout(log_path, layout)
+        _WriteLayout(log, layout)
         print(f"  layout: {layout}")
 
 
@@ -649,20 +645,22 @@ def _run(args) -> int:
         raise ScenarioError("--open-loop replays a plan: give it with --plan FILE")
     if args.open_loop and (args.meshcat or args.html):
         raise ScenarioError("--meshcat and --html draw the scheme's runs; leave them out with --open-loop")
-    _Live(args)  # its options checked before any file
+    live = _Live(args)  # its options checked before any file
     layout = _LayoutPath(args, log_path)
     _Watch(args, log_path)
     if args.open_loop:
         CheckOutputs(log_path, layout, overwrite=args.overwrite, inputs=[args.plan, *_ScenarioFile(args)])
         with LockOutputs(log_path, layout):
-            return _open_loop(args, scenario, plan, log_path)
+            return _open_loop(args, scenario, plan, log_path, live, layout)
     html = Path(args.html) if args.html else None
     CheckOutputs(log_path, html, layout, overwrite=args.overwrite, inputs=[args.plan, *_ScenarioFile(args)])
     with LockOutputs(log_path, html, layout):
-        return _run_scheme(args, scenario, plan, log_path, html)
+        return _run_scheme(args, scenario, plan, log_path, html, live, layout)
 
 
-def _run_scheme(args, scenario, plan, log_path: Path | None, html: Path | None) -> int:
+def _run_scheme(
+    args, scenario, plan, log_path: Path | None, html: Path | None, live: LiveView | None, layout: Path | None
+) -> int:
     """run, online or hybrid: the scheme on the plant, its summary and exit code."""
     from sm_drake.apps.plan import CheckRun
     from sm_drake.apps.plan_execution import ExecuteHybrid
@@ -684,7 +682,7 @@ def _run_scheme(args, scenario, plan, log_path: Path | None, html: Path | None) 
             progress(t, lam)
 
         options = dict(
-            progress=report, log_path=log_path, overwrite=args.overwrite, meshcat=meshcat, live=_Live(args)
+            progress=report, log_path=log_path, overwrite=args.overwrite, meshcat=meshcat, live=live
         )
         try:
             if plan is None:
@@ -706,7 +704,7 @@ def _run_scheme(args, scenario, plan, log_path: Path | None, html: Path | None) 
         print(comparison.format())
     if log_path is not None:
         print(f"  log: {log_path}")
-    _RunLayout(args, log_path)
+    _ReportLayout(log_path, layout)
     if html is not None:
         print(f"  replay page: {html}")
     if args.meshcat and sys.stdin.isatty():
@@ -729,7 +727,7 @@ def _AddLiveOptions(parser) -> None:
         "server (prints its URL: in the app, Open connection, Foxglove WebSocket)",
     )
     parser.add_argument(
-        "--port", type=_Port, default=8765, help="with --foxglove: the server's port (default: %(default)s)"
+        "--port", type=_Port, help=f"with --foxglove: the server's port (default: {LiveView.port})"
     )
     parser.add_argument(
         "--realtime",
@@ -756,27 +754,24 @@ def _LayoutPath(args, log: Path | None) -> Path | None:
 
 
 def _WriteLayout(log: Path, out: Path) -> int:
-    """Writes the Foxglove layout of ``log`` to ``out``, whole (through a temporary name); returns its
-    panel count."""
+    """Writes the Foxglove layout of ``log`` to ``out``, whole; returns its panel count."""
     import json
 
     from sm_drake.log.foxglove_layout import LayoutOf
 
-    layout = LayoutOf(ReadSignalLog(log))  # the whole log read before anything is written
-    out.parent.mkdir(parents=True, exist_ok=True)
-    partial = out.with_name(out.name + ".partial")
-    partial.write_text(json.dumps(layout, indent=2) + "\n")
-    partial.replace(out)
+    layout = LayoutOf(ReadSignalLog(log, first=True))  # read before anything is written
+    WriteWhole(out, json.dumps(layout, indent=2) + "\n")
     return len(layout["configById"])
 
 
 def _Live(args) -> LiveView | None:
     """The command's live view, if --foxglove."""
-    if not args.foxglove and (args.realtime or args.port != 8765):
+    if not args.foxglove and (args.realtime or args.port is not None):
         raise ScenarioError("--port and --realtime set the live view: give them with --foxglove")
     if not args.foxglove:
         return None
-    return LiveView(port=args.port, realtime=args.realtime, announce=_AnnounceLive)
+    port = LiveView.port if args.port is None else args.port
+    return LiveView(port=port, realtime=args.realtime, announce=_AnnounceLive)
 
 
 def _AnnounceLive(url: str) -> None:
@@ -795,11 +790,8 @@ def _Port(text: str) -> int:
 
 
 def _WritePage(html: Path, meshcat) -> None:
-    """Meshcat's self-contained replay page, written whole (through a temporary name)."""
-    html.parent.mkdir(parents=True, exist_ok=True)
-    partial = html.with_name(html.name + ".partial")
-    partial.write_text(meshcat.StaticHtml())
-    partial.replace(html)
+    """Meshcat's self-contained replay page, written whole."""
+    WriteWhole(html, meshcat.StaticHtml())
 
 
 class _Progress:

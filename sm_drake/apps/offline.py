@@ -11,10 +11,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from sm_drake.apps.plan import Plan, PlanFromRun
-from sm_drake.apps.plan_file import PartialPath, WritePlanChannel, WritePlanCsv
+from sm_drake.apps.plan_file import WritePlanChannel, WritePlanCsv
 from sm_drake.apps.simulate import SimulationResult, simulate
 from sm_drake.log.mcap_log import (
     CheckLogPath,
+    PartialPath,
 )
 from sm_drake.scenario import Scenario
 

@@ -15,10 +15,7 @@ import numpy as np
 import orjson
 
 from sm_drake.apps.plan import Plan, PlanCheck, PlanError, TcpPositions
-from sm_drake.log.mcap_log import (
-    LogReadError,
-    ReadSignalLog,
-)
+from sm_drake.log.mcap_log import LogReadError, ReadSignalLog, WriteWhole
 from sm_drake.robot.models import MakePlant
 from sm_drake.robot.plant import MakeKinematics
 from sm_drake.scenario import DumpScenario, ParseScenario, Scenario
@@ -27,12 +24,6 @@ PLAN_FORMAT = "sm-drake plan 1"
 
 
 PLAN_TOPIC = "/plan"
-
-
-def PartialPath(out: str | Path) -> Path:
-    """Where ``sm-drake plan`` records its offline run before the plan is whole: ``out`` + ``.partial``."""
-    out = Path(out)
-    return out.with_name(out.name + ".partial")
 
 
 def _plan_fields(plan: Plan) -> dict[str, str]:
@@ -122,9 +113,7 @@ def WritePlanCsv(plan: Plan, path: str | Path) -> None:
         writer.writerow(
             [repr(float(t)), repr(float(lam)), *map(repr, q.tolist()), *map(repr, qdot_d.tolist())]
         )
-    partial = PartialPath(path)
-    partial.write_text(buffer.getvalue())
-    partial.replace(path)
+    WriteWhole(path, buffer.getvalue())
 
 
 def LoadPlan(path: str | Path) -> Plan:

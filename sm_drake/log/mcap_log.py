@@ -224,6 +224,21 @@ class LockOutputs:
         return False
 
 
+def PartialPath(out: str | Path) -> Path:
+    """Where an output is written before it is whole: ``out`` + ``.partial``, renamed to ``out`` then."""
+    out = Path(out)
+    return out.with_name(out.name + ".partial")
+
+
+def WriteWhole(path: str | Path, text: str) -> None:
+    """Writes ``text`` to ``path`` whole or not at all: through :func:`PartialPath`, then renamed."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = PartialPath(path)
+    partial.write_text(text)
+    partial.replace(path)
+
+
 def CheckLogPath(path: str | Path, *, overwrite: bool = False) -> None:
     """Raises LogExistsError if ``path`` exists and ``overwrite`` is False; touches nothing."""
     path = Path(path)
@@ -450,12 +465,15 @@ class SignalLog:
     has_scene: bool = False  # whether the log has /tf or /scene (foxglove's schemas, not read here)
 
 
-def ReadSignalLog(path: str | Path, topics: list[str] | None = None) -> SignalLog:
+def ReadSignalLog(path: str | Path, topics: list[str] | None = None, *, first: bool = False) -> SignalLog:
     """Reads the metadata and the signal channels (of ``topics``, or all) of an MCAP log, CRCs checked.
 
     A channel of flat protobuf messages of doubles (:class:`McapLogger`'s)
     comes out as arrays, one per field; a JSON channel as its decoded
     messages; /tf and /scene are skipped (read them with a protobuf reader).
+    With ``first``, only each channel's first message is read (what a
+    channel holds, its sizes and units; the reading stops once every channel
+    has given one).
 
     Raises:
         LogReadError: no such file, or not a whole MCAP file (one line; a log whose run was
@@ -474,11 +492,18 @@ def ReadSignalLog(path: str | Path, topics: list[str] | None = None) -> SignalLo
         with open(path, "rb") as f:
             reader = make_reader(f, validate_crcs=True)
             metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-            # In the file's order: the reader's log-time merge costs more than the rest of the reading.
-            for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=False):
+            summary = reader.get_summary() if first and topics is None else None
+            channel_count = len(summary.channels) if summary is not None else None
+            # Whole, in the file's order: the reader's log-time merge costs more than the rest of the
+            # reading. The first messages, in log-time order: it reads the chunks it needs, no more.
+            for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=first):
                 if channel.topic not in units:
                     units[channel.topic] = _Units(channel.metadata.get("units"))
                     has_scene = has_scene or channel.topic in ("/tf", "/scene")
+                elif first:
+                    if len(units) == channel_count:
+                        break
+                    continue
                 if channel.message_encoding == "json":
                     messages.setdefault(channel.topic, []).append(orjson.loads(message.data))
                 elif channel.message_encoding != "protobuf" or schema.name.startswith("foxglove."):
@@ -580,7 +605,7 @@ def RepairMcapLog(damaged: str | Path, repaired: str | Path) -> RepairReport:
     schemas: dict[int, int] = {}
     channels: dict[int, int] = {}
     count, last, complete = 0, None, False
-    partial = repaired.with_name(repaired.name + ".partial")
+    partial = PartialPath(repaired)
     try:
         with open(damaged, "rb") as source, open(partial, "wb") as target:
             writer = Writer(target)
