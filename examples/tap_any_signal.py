@@ -3,7 +3,8 @@
 AddTrackingControl adds the PUMA-560 and every block of Fig. 1; every signal
 of a block is an output port of its own name (sizes and units: each block's
 module docstring). The diagram starts where the scenario does, so a plain
-Simulator runs exactly what ``sm-drake run`` runs.
+Simulator given the run's integration (handles.simulator_config) runs exactly
+what ``sm-drake run`` runs.
 
     python examples/tap_any_signal.py
 """

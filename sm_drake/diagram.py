@@ -6,7 +6,9 @@ and wires them; each block is added by its own ``Add<Block>`` function, which
 checks its section of the scenario. It returns the handles, so a user can add
 sinks (every signal is an output port of its block), visualizers or more
 systems before building. The diagram it leaves starts where the scenario
-does: a plain ``Simulator(diagram).AdvanceTo(t)`` runs exactly what
+does: a plain ``Simulator(diagram)``, given the run's integration
+(``ApplySimulatorConfig(handles.simulator_config, simulator)``) and, for a
+scenario with qdot0 != 0, ``handles.SetInitialState``, runs exactly what
 :func:`sm_drake.apps.simulate.simulate` runs. ``AddRobotLoop`` is the part
 every controller shares (plant, path source, sensors, joint controller); the
 QP baselines of ``sm_drake.apps.baselines`` use it too. With ``offline=True``

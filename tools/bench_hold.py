@@ -1,7 +1,7 @@
 """Where a block's previous-tick values can live: its own Python update, or a C++ system.
 
 Seven blocks in a chain of 28 held values each, 1 s at 0.5 ms, CPU time per
-tick, the three variants alternating for --rounds rounds (medians):
+tick, the four variants alternating for --rounds rounds (medians):
 
 - ``python``: the block's discrete state, stored by its Python periodic update
   (what every block of sm_drake does);

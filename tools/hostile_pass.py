@@ -4,8 +4,8 @@ Each case runs ``python -m sm_drake ...`` in a fresh folder that also holds
 a file the case must not touch, and is held to the README's contract: an
 exit code from its table; for bad input (2) exactly one stderr line, and no
 file written; never a traceback; files that existed before unchanged unless
-the case says ``--overwrite``; a log left behind either valid or
-recoverable; done within the case's time bound. The cases are not the ones
+the case says ``--overwrite``; a log left behind valid (it reads whole,
+CRCs checked); done within the case's time bound. The cases are not the ones
 issue 14 listed (tests/test_hostile_inputs.py and test_outputs.py hold
 those); each found defect was fixed at its cause.
 
@@ -24,6 +24,8 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from mcap.reader import make_reader
 
 EXIT_CODES = {0, 1, 2, 3, 4, 5, 6, 74, 130, 143}
 SHORT = "simulation.duration_max=0.3"
@@ -213,6 +215,18 @@ def _digest(folder: Path) -> dict[str, str]:
     }
 
 
+def _Readable(log: Path) -> bool:
+    """Whether an MCAP file reads whole (its summary, every chunk's CRC); a torn one, say, does not."""
+    try:
+        with open(log, "rb") as f:
+            reader = make_reader(f, validate_crcs=True)
+            for _ in reader.iter_messages():  # every chunk decompressed, its CRC checked
+                pass
+            return reader.get_summary() is not None
+    except Exception:
+        return False
+
+
 def Run(case: Case) -> list[str]:
     """The contract's breaches in one case (none: it held)."""
     with tempfile.TemporaryDirectory() as name:
@@ -255,6 +269,9 @@ def Run(case: Case) -> list[str]:
             new = sorted(set(after) - set(before))
             if new:
                 problems.append(f"bad input, yet wrote {new}")
+        for log in sorted(set(after) - set(before)):
+            if log.endswith(".mcap") and not _Readable(folder / log):
+                problems.append(f"left a log that does not read: {log}")
         print(f"  {done.returncode:3d} {took:5.1f} s  {case.name}: {err[-1] if err else ''}"[:160])
         return problems
 

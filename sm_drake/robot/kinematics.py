@@ -133,8 +133,7 @@ class RobotKinematics:
         self._tcp = FindFrame(plant, instance, tcp_frame)
         self._tool = FindFrame(plant, instance, tool_frame or tcp_frame)
         self._tool_axis_T = _unit(tool_axis, "tool_axis")
-        self.canvas_normal = CanvasNormal(canvas_normal)
-        # a x n = S a, with S = -[n]x: a matrix product costs far less than np.cross.
+        self.canvas_normal = CanvasNormal(canvas_normal)  # beta's when a caller gives none
         self.characteristic_frames = tuple(characteristic_frames)
         self.task_joints = tuple(task_joints)
 
@@ -407,7 +406,10 @@ class RobotKinematics:
 
 
 class CanvasNormal:
-    """A canvas normal n in world, unit, with the matrix of a -> a x n (for beta, eq. (39))."""
+    """A canvas normal n in world, unit, with the matrix of a -> a x n (for beta, eq. (39)).
+
+    a x n = S a with S = -[n]x: a matrix product costs far less than np.cross.
+    """
 
     def __init__(self, normal: Sequence[float]):
         self.n_W = n = _unit(normal, "canvas_normal")
