@@ -57,6 +57,34 @@ async def _Receive(url: str, deadline: float) -> tuple[dict[int, str], dict[str,
     return topics, received
 
 
+def Serve(command: list[str], port: int) -> tuple[dict, dict, int, str]:
+    """Runs the command (with ``--foxglove --port port``) while a client receives:
+    (channel id -> topic, topic -> messages received, exit code, stderr)."""
+    with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as process:
+        try:
+            topics, received = asyncio.run(_Receive(f"ws://127.0.0.1:{port}", time.monotonic() + 60))
+            _, stderr = process.communicate(timeout=120)
+        finally:
+            process.kill()
+    return topics, received, process.returncode, stderr
+
+
+def Logged(log) -> dict[str, list[tuple[int, bytes]]]:
+    """topic -> (log time, bytes) of every message of an MCAP file, in its order."""
+    logged: dict[str, list[tuple[int, bytes]]] = {}
+    with open(log, "rb") as f:
+        for _, channel, message in make_reader(f, validate_crcs=True).iter_messages(log_time_order=False):
+            logged.setdefault(channel.topic, []).append((message.log_time, message.data))
+    return logged
+
+
+def AssertStreamed(logged: list, got: list, topic: str, within: float) -> None:
+    """From the subscription on, every message, in order, byte for byte (a contiguous suffix of the
+    log's), the first within ``within`` s of simulated time."""
+    assert got == logged[len(logged) - len(got) :], topic
+    assert got and got[0][0] <= within * 1e9, f"{topic}: the client subscribed late"
+
+
 @pytest.mark.parametrize(
     ("command", "code"),
     [(["run"], 1), (["plan"], 5)],  # 1 s is not the whole task: "not completed", a plan that fails its check
@@ -66,26 +94,15 @@ def test_a_connected_client_receives_every_message_of_the_run_as_the_log_has_it(
     port, log = _FreePort(), tmp_path / "live.mcap"
     command = [sys.executable, "-m", "sm_drake", *command, "--foxglove", "--port", str(port), "--realtime"]
     command += ["--out", str(log), "--set", "simulation.duration_max=1.0"]
-    with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as process:
-        try:
-            topics, received = asyncio.run(_Receive(f"ws://127.0.0.1:{port}", time.monotonic() + 60))
-            _, stderr = process.communicate(timeout=120)
-        finally:
-            process.kill()
-    assert process.returncode == code, stderr
+    topics, received, returncode, stderr = Serve(command, port)
+    assert returncode == code, stderr
     assert f"foxglove: ws://127.0.0.1:{port}" in stderr
-    logged: dict[str, list[tuple[int, bytes]]] = {}
-    with open(log, "rb") as f:
-        for _, channel, message in make_reader(f, validate_crcs=True).iter_messages(log_time_order=False):
-            logged.setdefault(channel.topic, []).append((message.log_time, message.data))
+    logged = Logged(log)
     # A plan's /plan is written after its run, when the file is made: not a live channel.
     live = set(logged) - {"/plan"}
     assert live <= set(topics.values()) and live == set(received) - {"/plan"}
     for topic in live:
-        messages, got = logged[topic], received[topic]
-        # From the subscription on, every message, in order, byte for byte: a contiguous suffix.
-        assert got == messages[len(messages) - len(got) :], topic
-        assert got[0][0] <= 0.1e9, f"{topic}: the client subscribed late ({got[0][0] / 1e9} s)"
+        AssertStreamed(logged[topic], received[topic], topic, within=0.1)
     assert len(received["/redundancy_resolution"]) >= 1800  # of 2001 ticks
 
 

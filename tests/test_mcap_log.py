@@ -24,20 +24,19 @@ def logged_run(tmp_path_factory):
     return result, path
 
 
-def _messages(path):
+def _messages(path, topics=None):
     """topic -> (log time, message decoded by the protobuf runtime, schema, channel) per message."""
     out: dict[str, list] = {}
     with open(path, "rb") as f:
         reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
-        for schema, channel, message, decoded in reader.iter_decoded_messages():
+        for schema, channel, message, decoded in reader.iter_decoded_messages(topics=topics):
             out.setdefault(channel.topic, []).append((message.log_time, decoded, schema, channel))
     return out
 
 
 def _decoded(path, topic):
-    with open(path, "rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        return [(m.log_time, decoded) for _, _, m, decoded in reader.iter_decoded_messages(topics=[topic])]
+    """(log time, decoded message) of one topic."""
+    return [(log_time, decoded) for log_time, decoded, _, _ in _messages(path, [topic]).get(topic, [])]
 
 
 def test_every_channel_has_its_schema_and_one_message_per_tick(logged_run):

@@ -331,35 +331,14 @@ def test_an_edited_plan_is_refused(default_plan, tmp_path):
 
 
 def test_an_open_loop_replay_streams_live_to_a_connected_client(saturated_plan, tmp_path):
-    import asyncio
-    import time
-
-    from mcap.reader import make_reader
-    from test_live import _FreePort, _Receive
+    from test_live import AssertStreamed, Logged, Serve, _FreePort
 
     port, log = _FreePort(), tmp_path / "open_loop.mcap"
     command = [sys.executable, "-m", "sm_drake", "run", "--plan", saturated_plan.source, "--open-loop"]
-    command += [
-        "--foxglove",
-        "--port",
-        str(port),
-        "--realtime",
-        "--out",
-        str(log),
-    ]  # so the client is in time
-    with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as process:
-        try:
-            _, received = asyncio.run(_Receive(f"ws://127.0.0.1:{port}", time.monotonic() + 60))
-            _, stderr = process.communicate(timeout=120)
-        finally:
-            process.kill()
-    assert process.returncode == 0, stderr
-    logged: dict[str, list] = {}
-    with open(log, "rb") as f:
-        for _, channel, message in make_reader(f).iter_messages(log_time_order=False):
-            logged.setdefault(channel.topic, []).append((message.log_time, message.data))
+    command += ["--foxglove", "--port", str(port), "--realtime", "--out", str(log)]  # the client in time
+    _, received, returncode, stderr = Serve(command, port)
+    assert returncode == 0, stderr
+    logged = Logged(log)
     assert set(received) <= set(logged)
     for topic in ("/plan_player", "/joint_controller", "/robot", "/tf"):
-        got = received[topic]
-        assert got == logged[topic][len(logged[topic]) - len(got) :], topic
-        assert got[0][0] <= 1e9, f"{topic}: the client subscribed late ({got[0][0] / 1e9} s)"
+        AssertStreamed(logged[topic], received[topic], topic, within=1.0)
