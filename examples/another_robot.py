@@ -13,10 +13,10 @@ from sm_drake.apps.simulate import simulate
 from sm_drake.apps.summary import summarize
 from sm_drake.scenario import (
     Canvas,
+    Flower,
     JointRange,
     LimitsConfig,
     PathConditioningConfig,
-    PathConfig,
     RedundancyResolutionConfig,
     RobotConfig,
     Scenario,
@@ -38,7 +38,7 @@ scenario = Scenario(
         qdot0=[0.0] * 7,
     ),
     limits=LimitsConfig(p_dot_max=0.3, qdot_max=[2.175] * 4 + [2.61] * 3),  # Franka's datasheet
-    path=PathConfig(centre=[0.65, 0.0, 0.45], radius=0.15),  # the flower on a wall at x = 0.65 m
+    path=Flower(centre=[0.65, 0.0, 0.45], radius=0.15),  # the flower on a wall at x = 0.65 m
     path_conditioning=PathConditioningConfig(
         amplitude=0.1, constraints=[Canvas(y_a=0.12, y_b=-0.12, z_c=0.58, z_d=0.32)]
     ),

@@ -52,7 +52,7 @@ from sm_drake.blocks.path_conditioning import (
     CheckPathConditioningConfig,
     PathConditioning,
 )
-from sm_drake.blocks.path_source import AddPathSource, CheckPathConfig, PathSource
+from sm_drake.blocks.path_source import AddPathSource, MakePath, PathSource
 from sm_drake.blocks.redundancy_resolution import (
     AddRedundancyResolution,
     CheckRedundancyResolutionConfig,
@@ -77,6 +77,7 @@ from sm_drake.scenario import (
     PerturbationConfig,
     PlantSimulatorConfig,
     Scenario,
+    ScenarioError,
 )
 
 BLOCKS = (
@@ -276,6 +277,7 @@ def AddRobotLoop(
     plant=None,
     robot=None,
     scene_graph=None,
+    path=None,
 ) -> RobotLoop:
     """Adds the robot, the path source and the 5 ms sensors, wired.
 
@@ -285,7 +287,8 @@ def AddRobotLoop(
     controller's own model of it is still ``scenario.robot.model``, which must
     describe the same robot. ``scene_graph``: the plant's SceneGraph, for the
     scene log and Meshcat (default: the builder's system named
-    ``scene_graph``, as ``AddMultibodyPlantSceneGraph`` names it).
+    ``scene_graph``, as ``AddMultibodyPlantSceneGraph`` names it). ``path``:
+    a path of your own instead of the scenario's (see :func:`AddTrackingControl`).
 
     Online (the default), the robot is the simulated plant, continuous
     (time_step = 0), under the 5 ms joint controller; the controller uses its
@@ -322,7 +325,7 @@ def AddRobotLoop(
         )
         kinematic_robot = None
         control_plant, control_robot = joints.plant, joints.instance
-    path_source = AddPathSource(builder, scenario.path, period=T)
+    path_source = AddPathSource(builder, scenario.path, period=T, path=path)
     sensors = AddSensorHold(
         builder,
         jc,
@@ -349,6 +352,7 @@ def AddTrackingControl(
     plant=None,
     robot=None,
     scene_graph=None,
+    path=None,
 ) -> TrackingHandles:
     """Adds the robot and every block of Fig. 1 to ``builder``, wired as in Fig. 1.
 
@@ -358,6 +362,10 @@ def AddTrackingControl(
         plant, robot, scene_graph: your own finalized plant and the robot's
             model instance in it, for the scheme to drive instead of adding a
             plant of its own (see :func:`AddRobotLoop`).
+        path: a path of your own instead of the scenario's ``path`` section: a
+            Drake ``Trajectory`` of a 3-vector (``PiecewisePolynomial``,
+            ``BsplineTrajectory``; lambda is its time) or any object with the
+            methods of ``sm_drake.paths.Path``; at least C2 (checked).
         workspace_constraints: constraints of your own for the PCA, after the
             scenario's (objects with the methods of ``sm_drake.constraints``).
         configuration_constraints: the same for the RRS.
@@ -370,28 +378,31 @@ def AddTrackingControl(
     CheckName(scenario.name)
     CheckSimulationConfig(scenario.simulation)
     T = scenario.simulation.algorithm_period
-    loop = AddRobotLoop(builder, scenario, offline=offline, plant=plant, robot=robot, scene_graph=scene_graph)
+    loop = AddRobotLoop(
+        builder, scenario, offline=offline, plant=plant, robot=robot, scene_graph=scene_graph, path=path
+    )
     plant, robot = loop.plant, loop.robot
     nv = plant.num_velocities(robot)
     # One kinematics for the two blocks that use the sampled (q, qdot): computed once per sample.
     kinematics = MakeKinematics(scenario.robot, loop.control_plant, loop.control_robot)
+    CheckPathInReach(loop.path_source.path, kinematics)
     limits = scenario.limits
     qdot_max = JointSpeedLimits(limits, nv)
     saturate = limits.saturate_commands
-    path = scenario.path
+    source = loop.path_source
     speed = AddSpeedAutoRegulation(
         builder,
         scenario.speed_auto_regulation,
         limits,
         qdot_max=qdot_max,
         period=T,
-        path_span=path.lambda_end - path.lambda_start,
+        path_span=source.lambda_end - source.lambda_start,
         constraints=speed_constraints,
     )
     conditioning = AddPathConditioning(
         builder,
         scenario.path_conditioning,
-        p_ref_initial=loop.path_source.path.evaluate(path.lambda_start)[0],
+        p_ref_initial=source.path.evaluate(source.lambda_start)[0],
         period=T,
         constraints=workspace_constraints,
     )
@@ -450,6 +461,29 @@ def AddTrackingControl(
     )
 
 
+def CheckPathInReach(path, kinematics: RobotKinematics, where: str = "path") -> None:
+    """Every point of ``path`` (600 samples) within the robot's reach: no farther from its first
+    moving joint than the chain's length to the tracked point (:meth:`RobotKinematics.reach`).
+
+    Raises:
+        ScenarioError: the first point out of reach, with its lambda, its distance and the reach.
+    """
+    origin, reach = kinematics.reach()
+    if not np.isfinite(reach):
+        return
+    lams = np.linspace(path.lambda_start, path.lambda_end, 600)
+    points = np.array([path.evaluate(lam)[0] for lam in lams])
+    distances = np.linalg.norm(points - origin, axis=1)
+    far = np.flatnonzero(distances > reach)
+    if far.size:
+        i = int(far[0])
+        raise ScenarioError(
+            f"{where}: the point {np.round(points[i], 4).tolist()} m at lambda = {lams[i]:.4g} is "
+            f"{distances[i]:.3f} m from the robot's first joint at {np.round(origin, 4).tolist()} m; "
+            f"expected every point within its reach of {reach:.3f} m"
+        )
+
+
 def ValidateScenario(scenario: Scenario) -> None:
     """Every rule of every block that needs no robot model, without building anything.
 
@@ -465,8 +499,7 @@ def ValidateScenario(scenario: Scenario) -> None:
     T = scenario.simulation.algorithm_period
     CheckJointControllerConfig(scenario.joint_controller, scenario.perturbation, algorithm_period=T)
     CheckKinematicControllerConfig(scenario.kinematic_controller)
-    path = scenario.path
-    CheckPathConfig(path)
+    path = MakePath(scenario.path)
     CheckLimitsConfig(scenario.limits)
     CheckSpeedAutoRegulationConfig(
         scenario.speed_auto_regulation, period=T, path_span=path.lambda_end - path.lambda_start

@@ -100,8 +100,8 @@ class LimitsConfig:
 
 
 @dataclass
-class PathConfig:
-    """The flower of eq. (40), lambda in [lambda_start, lambda_end]."""
+class Flower:
+    """The flower of eq. (40), lambda in [lambda_start, lambda_end] (the default path)."""
 
     centre: list[float] = field(default_factory=lambda: [0.7818, -0.1501, 0.0266])  # m
     radius: float = 0.255  # m
@@ -109,6 +109,40 @@ class PathConfig:
     phase: float = math.pi / 8  # rad
     lambda_start: float = 0.0  # 1
     lambda_end: float = 2 * math.pi  # 1
+
+
+@dataclass
+class Waypoints:
+    """Points joined by a C2 cubic spline (Drake's ``CubicWithContinuousSecondDerivatives``).
+
+    lambda is the chord length from the first point (m, so lambda_dot_d is the
+    desired tcp speed, m/s) unless ``lambdas`` gives it at every point. A
+    ``file`` (CSV rows ``x,y,z`` or ``lambda,x,y,z``, an optional header, a
+    path relative to the scenario file) is read into ``points`` and
+    ``lambdas`` when the scenario loads, so a log or a plan carries the path
+    itself.
+    """
+
+    points: list[list[float]] = field(default_factory=list)  # m, each [x, y, z]
+    lambdas: list[float] = field(default_factory=list)  # 1, strictly increasing; empty: chord length, m
+    file: str = ""  # a CSV of the points, instead of points
+
+
+@dataclass
+class Raster:
+    """A spray raster over the rectangle corner + a edge_u + b edge_v, a, b in [0, 1].
+
+    Strokes run along ``edge_u``, each ``spacing`` further along ``edge_v``,
+    alternating in direction; each turn is a quintic that joins two strokes
+    with equal position, velocity and acceleration (C2), outside the
+    rectangle. lambda is the length along the strokes and about along the
+    turns (m).
+    """
+
+    corner: list[float] = field(default_factory=lambda: [0.65, 0.15, 0.3])  # m, where the first stroke starts
+    edge_u: list[float] = field(default_factory=lambda: [0.0, -0.3, 0.0])  # m, the strokes
+    edge_v: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.3])  # m, across the strokes
+    spacing: float = 0.05  # m between strokes
 
 
 @dataclass
@@ -278,7 +312,7 @@ class Scenario:
     name: str = DEFAULT_SCENARIO
     robot: RobotConfig = field(default_factory=RobotConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)
-    path: PathConfig = field(default_factory=PathConfig)
+    path: Flower | Waypoints | Raster = field(default_factory=Flower)  # tagged: !Waypoints, !Raster
     speed_auto_regulation: SpeedAutoRegulationConfig = field(default_factory=SpeedAutoRegulationConfig)
     path_conditioning: PathConditioningConfig = field(default_factory=PathConditioningConfig)
     kinematic_controller: KinematicControllerConfig = field(default_factory=KinematicControllerConfig)
@@ -315,6 +349,7 @@ def LoadScenario(name_or_path: str = DEFAULT_SCENARIO, overrides: list[str] = ()
         known = ", ".join(available_scenarios())
         raise ScenarioError(f"no scenario {name_or_path!r}: not a file, nor one of: {known}")
     scenario = _LoadTyped(str(path), schema=Scenario, filename=str(path), defaults=Scenario())
+    _ReadPathFile(scenario, path.parent)
     for override in overrides:
         scenario = apply_override(scenario, override)
     return scenario
@@ -352,7 +387,10 @@ def apply_override(scenario: Scenario, override: str) -> Scenario:
         else:
             setattr(holder, part, replaced)
         replaced = holder
-    return chain[0] if len(chain) > 1 else replaced
+    scenario = chain[0] if len(chain) > 1 else replaced
+    if isinstance(scenario, Scenario):
+        _ReadPathFile(scenario, Path.cwd())  # a file named on the command line: from the current folder
+    return scenario
 
 
 def _child(holder, part: str, key: str):
@@ -368,9 +406,16 @@ def _child(holder, part: str, key: str):
     raise ScenarioError(f"override {key!r}: unknown field {part!r}{_known(holder)}")
 
 
+class _TagsAsMappings(yaml.SafeLoader):
+    """YAML that reads a tagged value (``!Waypoints {...}``) as its plain mapping."""
+
+
+_TagsAsMappings.add_multi_constructor("!", lambda loader, _, node: loader.construct_mapping(node))
+
+
 def _ParseValue(value: str, key: str):
     try:
-        return yaml.safe_load(value)
+        return yaml.load(value, Loader=_TagsAsMappings)
     except yaml.YAMLError as error:
         raise ScenarioError(f"override {key!r}: {_one_line(error)}") from None
 
@@ -410,6 +455,76 @@ def ParseScenario(text: str, where: str = "scenario") -> Scenario:
     return _LoadTyped(where, schema=Scenario, data=text, defaults=Scenario())
 
 
+def ReadWaypointsFile(file: str | Path, where: str = "path.file") -> tuple[list[list[float]], list[float]]:
+    """(points, lambdas) from a CSV of rows ``x,y,z`` (m) or ``lambda,x,y,z``; a first row that is not
+    numbers is a header, ``#`` starts a comment. lambdas is empty for three columns.
+
+    Raises:
+        ScenarioError: the file is missing, too big, or a row is not 3 or 4 finite numbers.
+    """
+    import csv
+
+    path = Path(file)
+    try:
+        if path.stat().st_size > MAX_WAYPOINTS_FILE_BYTES:
+            raise ScenarioError(f"{where} = {str(file)!r}: over {MAX_WAYPOINTS_FILE_BYTES:,} bytes")
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as error:
+        raise ScenarioError(f"{where} = {str(file)!r}: cannot be read ({_one_line(error)})") from None
+    rows = [
+        (number, row)
+        for number, row in enumerate(csv.reader(text.splitlines()), start=1)
+        if row and "".join(row).strip() and not row[0].lstrip().startswith("#")
+    ]
+    if rows and not all(_IsNumber(x) for x in rows[0][1]):
+        rows = rows[1:]  # the header
+    values = []
+    for number, row in rows:
+        if len(row) not in (3, 4) or not all(_finite(x) for x in row):
+            raise ScenarioError(
+                f"{where} = {str(file)!r}, line {number}: {_SHORT.repr(row)}; expected 3 finite numbers "
+                "x,y,z (m) or 4, lambda,x,y,z"
+            )
+        values.append([float(x) for x in row])
+    widths = {len(row) for row in values}
+    if len(widths) > 1:
+        raise ScenarioError(f"{where} = {str(file)!r}: rows of 3 and of 4 numbers; expected one kind")
+    if widths == {4}:
+        return [row[1:] for row in values], [row[0] for row in values]
+    return values, []
+
+
+def _IsNumber(text: str) -> bool:
+    try:
+        float(text)
+        return True
+    except ValueError:
+        return False
+
+
+def _ReadPathFile(scenario: Scenario, folder: Path) -> None:
+    """Reads a waypoints file into the path's points (a relative name from ``folder``), so the
+    scenario carries the path itself (its log and its plans)."""
+    path = scenario.path
+    if isinstance(path, Waypoints) and path.file:
+        CheckWaypointsSource(path)
+        file = Path(path.file)
+        path.points, path.lambdas = ReadWaypointsFile(file if file.is_absolute() else folder / file)
+        path.file = ""
+
+
+def CheckWaypointsSource(path: Waypoints, where: str = "path") -> None:
+    """Points, or a file of them, not both (and not neither)."""
+    c = Checker()
+    c.require(
+        f"{where}.points",
+        f"{len(path.points)} points",
+        not (path.points and path.file),
+        f"points or a file of them, not both ({where}.file = {path.file!r})",
+    )
+    c.require(f"{where}.points", path.points, bool(path.points or path.file), f"points or {where}.file")
+
+
 # What a run can do, and what the validation holds every scenario to:
 MAX_TICKS = 2_000_000  # duration_max / algorithm_period
 MIN_TICKS_PER_PATH = 100  # (lambda_end - lambda_start) / (lambda_dot_d T)
@@ -421,6 +536,7 @@ _NAME_EXPECTED = (
     "letters, digits, '_', '.' or '-' (at most 100, no path separator), starting with a letter or digit"
 )
 MAX_SCENARIO_BYTES = 1_000_000  # a scenario file or override: far more than any robot cell needs
+MAX_WAYPOINTS_FILE_BYTES = 2_000_000  # a CSV of waypoints: 10,000 points (sm_drake.paths.MAX_WAYPOINTS)
 
 
 def _LoadTyped(where: str, **kwargs):

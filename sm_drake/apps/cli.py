@@ -555,7 +555,7 @@ def _make_plan(args, scenario, out: Path, live: LiveView | None, layout: Path | 
     from sm_drake.apps.plan import RemedyHint
     from sm_drake.apps.summary import summarize
 
-    progress = _Progress(scenario.path.lambda_start, scenario.path.lambda_end)
+    progress = _Progress(*_LambdaRange(scenario))
     with _StopOnSignal() as stop:
 
         def report(t, lam):
@@ -673,7 +673,7 @@ def _run_scheme(
 
         meshcat = StartMeshcat()
         print(f"meshcat: {meshcat.web_url()}", file=sys.stderr)
-    progress = _Progress(scenario.path.lambda_start, scenario.path.lambda_end)
+    progress = _Progress(*_LambdaRange(scenario))
     comparison = None
     with _StopOnSignal() as stop:
 
@@ -792,6 +792,14 @@ def _Port(text: str) -> int:
 def _WritePage(html: Path, meshcat) -> None:
     """Meshcat's self-contained replay page, written whole."""
     WriteWhole(html, meshcat.StaticHtml())
+
+
+def _LambdaRange(scenario) -> tuple[float, float]:
+    """The scenario's path's lambda range, for the progress line."""
+    from sm_drake.blocks.path_source import MakePath
+
+    path = MakePath(scenario.path)
+    return path.lambda_start, path.lambda_end
 
 
 class _Progress:

@@ -371,7 +371,7 @@ def _run(
     log: RunLog | None = None,
     live: LiveServer | None = None,
 ) -> SimulationResult:
-    history = [(0.0, scenario.path.lambda_start)]  # (t, lambda) at every progress report
+    history = [(0.0, handles.path_source.lambda_start)]  # (t, lambda) at every progress report
     trap_time = scenario.simulation.trap_time
 
     def on_chunk(t, lam, context):

@@ -27,69 +27,31 @@ out ``signals``      12           all of the above, in this order
 
 from __future__ import annotations
 
-import math
-from typing import Protocol
-
 import numpy as np
 from pydrake.systems.framework import EventStatus
 
 from sm_drake.blocks.signals import SignalLayout, TickSystem
-from sm_drake.scenario import ALGORITHM_PERIOD_S, Checker, PathConfig
+from sm_drake.paths import AsPath, FlowerPath, Path, RasterTrajectory, TrajectoryPath, WaypointsTrajectory
+from sm_drake.scenario import (
+    ALGORITHM_PERIOD_S,
+    Checker,
+    CheckWaypointsSource,
+    Flower,
+    Raster,
+    ReadWaypointsFile,
+    Waypoints,
+)
 
-
-class Path(Protocol):
-    """A twice-differentiable path v(lambda) in the workspace."""
-
-    def evaluate(self, lam: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(v, dv/dlambda, d2v/dlambda2), each (3,), m."""
-        ...
-
-
-class FlowerPath:
-    """The eight-petal flower of eq. (40), in a plane x = const.
-
-    v(lambda) = centre + radius sin(k lambda) [0, cos(lambda - phase), sin(lambda - phase)]
-
-    with k = 4 and phase = pi/8 in the paper (centre [0.7818, -0.1501, 0.0266] m,
-    radius 0.255 m).
-    """
-
-    def __init__(self, centre=(0.7818, -0.1501, 0.0266), radius=0.255, frequency=4.0, phase=math.pi / 8):
-        self.centre = np.asarray(centre, dtype=float)
-        self.radius = float(radius)
-        self.frequency = float(frequency)
-        self.phase = float(phase)
-        if self.centre.shape != (3,) or not np.all(np.isfinite(self.centre)):
-            raise ValueError(f"FlowerPath: centre must be a finite 3-vector, got {centre}")
-        if not (math.isfinite(self.radius) and self.radius > 0):
-            raise ValueError(f"FlowerPath: radius must be finite and > 0 m, got {radius}")
-        self._centre = tuple(self.centre.tolist())
-
-    def evaluate(self, lam: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        k, r = self.frequency, self.radius
-        angle = lam - self.phase
-        c, s = math.cos(angle), math.sin(angle)
-        sk, ck = math.sin(k * lam), math.cos(k * lam)
-        # u = [0, cos, sin], u' = [0, -sin, cos], u'' = -u; scalar arithmetic, one array.
-        x, y, z = self._centre
-        a, b = (k * k + 1) * sk, 2 * k * ck
-        rows = np.array(
-            [
-                [x, y + r * sk * c, z + r * sk * s],
-                [0.0, r * (k * ck * c - sk * s), r * (k * ck * s + sk * c)],
-                [0.0, r * (-a * c - b * s), r * (-a * s + b * c)],
-            ]
-        )
-        return rows[0], rows[1], rows[2]
+__all__ = ["AddPathSource", "CheckPathConfig", "FlowerPath", "MakePath", "Path", "PathSource"]
 
 
 class PathSource(TickSystem):
     """lambda integrator and path v(lambda), Main Loop lines 3-4.
 
     Args:
-        path: the path v(lambda).
-        lambda_start: lambda at t = 0.
-        lambda_end: the last lambda; lambda stops there.
+        path: the path v(lambda) (``sm_drake.paths``).
+        lambda_start: lambda at t = 0 (default: the path's start).
+        lambda_end: the last lambda; lambda stops there (default: the path's end).
         period: the algorithm period T, s.
         terminate_at_end: end the simulation at the tick lambda reaches
             lambda_end (the Main Loop's ``while lambda < lambda_end``), through
@@ -100,13 +62,15 @@ class PathSource(TickSystem):
         self,
         path: Path,
         *,
-        lambda_start: float = 0.0,
-        lambda_end: float = 2 * math.pi,
+        lambda_start: float | None = None,
+        lambda_end: float | None = None,
         period: float = ALGORITHM_PERIOD_S,
         terminate_at_end: bool = False,
     ):
         super().__init__()
         self.terminate_at_end = bool(terminate_at_end)
+        lambda_start = path.lambda_start if lambda_start is None else lambda_start
+        lambda_end = path.lambda_end if lambda_end is None else lambda_end
         if not lambda_start < lambda_end:
             raise ValueError(f"PathSource: need lambda_start < lambda_end, got {lambda_start}, {lambda_end}")
         self.path = path
@@ -153,38 +117,77 @@ class PathSource(TickSystem):
         return EventStatus.Succeeded()
 
 
-def CheckPathConfig(config: PathConfig, where: str = "path") -> None:
-    """The flower's fields (eq. (40)) and lambda's range."""
+def CheckPathConfig(config: Flower | Waypoints | Raster, where: str = "path") -> None:
+    """The fields of the path's kind (the curve itself is checked when it is made: :func:`MakePath`)."""
     c = Checker()
-    c.vector(f"{where}.centre", config.centre, 3, "m")
-    c.positive(f"{where}.radius", config.radius, "m")
-    c.number(f"{where}.frequency", config.frequency, "1")
-    c.number(f"{where}.phase", config.phase, "rad")
-    c.number(f"{where}.lambda_start", config.lambda_start, "1")
-    c.number(f"{where}.lambda_end", config.lambda_end, "1")
-    c.require(
-        f"{where}.lambda_end",
-        config.lambda_end,
-        config.lambda_end > config.lambda_start,
-        f"> {where}.lambda_start",
-    )
+    if isinstance(config, Flower):
+        c.vector(f"{where}.centre", config.centre, 3, "m")
+        c.positive(f"{where}.radius", config.radius, "m")
+        c.number(f"{where}.frequency", config.frequency, "1")
+        c.number(f"{where}.phase", config.phase, "rad")
+        c.number(f"{where}.lambda_start", config.lambda_start, "1")
+        c.number(f"{where}.lambda_end", config.lambda_end, "1")
+        c.require(
+            f"{where}.lambda_end",
+            config.lambda_end,
+            config.lambda_end > config.lambda_start,
+            f"> {where}.lambda_start",
+        )
+    elif isinstance(config, Waypoints):
+        CheckWaypointsSource(config, where)
+    elif isinstance(config, Raster):
+        for name in ("corner", "edge_u", "edge_v"):
+            c.vector(f"{where}.{name}", getattr(config, name), 3, "m")
+        c.positive(f"{where}.spacing", config.spacing, "m")
+    else:  # pragma: no cover - the scenario's types are closed
+        raise TypeError(f"unknown path kind {config!r}")
 
 
-def AddPathSource(builder, config: PathConfig, *, period: float = ALGORITHM_PERIOD_S, where: str = "path"):
-    """Adds the path source of the flower ``config`` describes, checked, named ``path_source``.
-
-    It ends the simulation at the tick lambda reaches its end (``terminate_at_end``).
+def MakePath(config: Flower | Waypoints | Raster, where: str = "path") -> Path:
+    """The path the scenario's ``path`` section describes, checked (:func:`sm_drake.paths.CheckPath`).
 
     Raises:
-        ScenarioError: a field of ``config`` is wrong; the message names it (``where.field``).
+        ScenarioError: a field is wrong or the curve breaks a rule; the message names the field.
     """
     CheckPathConfig(config, where)
-    flower = FlowerPath(config.centre, config.radius, config.frequency, config.phase)
-    source = PathSource(
-        flower,
-        lambda_start=config.lambda_start,
-        lambda_end=config.lambda_end,
-        period=period,
-        terminate_at_end=True,
-    )
+    if isinstance(config, Flower):
+        path = FlowerPath(
+            config.centre,
+            config.radius,
+            config.frequency,
+            config.phase,
+            lambda_start=config.lambda_start,
+            lambda_end=config.lambda_end,
+        )
+    elif isinstance(config, Waypoints):
+        points, lambdas = (config.points, config.lambdas)
+        if config.file:
+            points, lambdas = ReadWaypointsFile(config.file, f"{where}.file")
+        path = TrajectoryPath(WaypointsTrajectory(points, lambdas, where), where=where)
+    else:
+        trajectory = RasterTrajectory(config.corner, config.edge_u, config.edge_v, config.spacing, where)
+        path = TrajectoryPath(trajectory, where=where)
+    return AsPath(path, where)
+
+
+def AddPathSource(
+    builder,
+    config: Flower | Waypoints | Raster,
+    *,
+    period: float = ALGORITHM_PERIOD_S,
+    path: Path | None = None,
+    where: str = "path",
+):
+    """Adds the path source of the path ``config`` describes, checked, named ``path_source``.
+
+    ``path``: a path of your own instead (any object with the methods of
+    ``sm_drake.paths.Path``, or a Drake ``Trajectory``), with its own lambda
+    range; ``config`` is then not read. It ends the simulation at the tick
+    lambda reaches its end (``terminate_at_end``).
+
+    Raises:
+        ScenarioError: a field of ``config`` is wrong, or the path breaks a rule; the message names it.
+    """
+    path = MakePath(config, where) if path is None else AsPath(path, where)
+    source = PathSource(path, period=period, terminate_at_end=True)
     return builder.AddNamedSystem("path_source", source)

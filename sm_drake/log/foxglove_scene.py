@@ -47,7 +47,9 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
 from sm_drake.blocks.path_conditioning import WorkspaceConstraints
+from sm_drake.blocks.path_source import MakePath
 from sm_drake.blocks.redundancy_resolution import ConfigurationConstraints
+from sm_drake.paths import PathCentre
 
 TF_PERIOD_S = 0.01  # 100 Hz
 PATH_PERIOD_S = 0.1  # a piece of the modified path every 100 ms
@@ -377,12 +379,12 @@ def ConstraintPlaneEntities(pca_constraints, rrs_constraints, path_centre, robot
     return entities
 
 
-def _SceneLogger(context, scenario, plant, scene_graph, robot, path, pca, rrs, *, scheme=True) -> SceneLogger:
+def _SceneLogger(
+    context, scenario, plant, scene_graph, robot, path, pca, rrs, *, path_centre, scheme=True
+) -> SceneLogger:
     nozzle, tcp = scenario.spray_gun.nozzle_frame, scenario.robot.tcp_frame
     stand_off = _Distance(plant, plant.GetFrameByName(nozzle, robot), plant.GetFrameByName(tcp, robot))
-    planes = ConstraintPlaneEntities(
-        pca, rrs, path_centre=np.asarray(scenario.path.centre, dtype=float), robot_origin=np.zeros(3)
-    )
+    planes = ConstraintPlaneEntities(pca, rrs, path_centre=path_centre, robot_origin=np.zeros(3))
     return SceneLogger(
         context,
         plant,
@@ -401,6 +403,7 @@ def AddSceneLogger(builder, handles, context: foxglove.Context) -> SceneLogger:
     """Adds the /tf and /scene publisher of a tracking diagram (``handles`` from
     :func:`sm_drake.diagram.AddTrackingControl`), for Foxglove's 3D panel (docs/log.md)."""
     source = handles.path_source
+    points = path_points(source.path, source.lambda_start, source.lambda_end)
     scene = builder.AddNamedSystem(
         "scene_log",
         _SceneLogger(
@@ -409,9 +412,10 @@ def AddSceneLogger(builder, handles, context: foxglove.Context) -> SceneLogger:
             handles.plant,
             handles.scene_graph,
             handles.robot,
-            path_points(source.path, source.lambda_start, source.lambda_end),
+            points,
             handles.path_conditioning.constraints,
             handles.redundancy_resolution.constraints,
+            path_centre=PathCentre(source.path, points),
         ),
     )
     builder.Connect(handles.loop.body_poses_port(), scene.GetInputPort("body_poses"))
@@ -427,9 +431,11 @@ def AddReplaySceneLogger(
     robot, ``path`` (the plan's tcp, (N, 3)) and the scenario's constraint planes."""
     pca = WorkspaceConstraints(scenario.path_conditioning)
     rrs = ConfigurationConstraints(scenario.redundancy_resolution)
-    scene = builder.AddNamedSystem(
-        "scene_log", _SceneLogger(context, scenario, plant, scene_graph, robot, path, pca, rrs, scheme=False)
+    centre = PathCentre(MakePath(scenario.path), path)
+    logger = _SceneLogger(
+        context, scenario, plant, scene_graph, robot, path, pca, rrs, path_centre=centre, scheme=False
     )
+    scene = builder.AddNamedSystem("scene_log", logger)
     builder.Connect(plant.get_body_poses_output_port(), scene.GetInputPort("body_poses"))
     return scene
 

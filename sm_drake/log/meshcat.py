@@ -6,6 +6,7 @@ import numpy as np
 from pydrake.geometry import Box, Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Rgba
 
 from sm_drake.log.foxglove_scene import PLANE_SIDE_M, PlaneTransform, path_points
+from sm_drake.paths import PathCentre
 
 
 def AddMeshcat(builder, handles, meshcat: Meshcat) -> MeshcatVisualizer:
@@ -17,7 +18,7 @@ def AddMeshcat(builder, handles, meshcat: Meshcat) -> MeshcatVisualizer:
     source = handles.path_source
     points = path_points(source.path, source.lambda_start, source.lambda_end)
     meshcat.SetLine("paths/original", points.T, 2.0, Rgba(0.55, 0.55, 0.6, 1.0))
-    centre = np.asarray(handles.scenario.path.centre, dtype=float)
+    centre = PathCentre(source.path, points)
     for group, constraints, near, rgba in (
         ("pca", handles.path_conditioning.constraints, centre, Rgba(0.2, 0.45, 0.95, 0.25)),
         ("rrs", handles.redundancy_resolution.constraints, np.zeros(3), Rgba(0.9, 0.2, 0.2, 0.2)),

@@ -47,6 +47,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import (
     Frame,
     JacobianWrtVariable,
+    JointIndex,
     ModelInstanceIndex,
 )
 
@@ -238,6 +239,39 @@ class RobotKinematics:
         self._cache.clear()
         self._key = key
         self.version += 1
+
+    def reach(self) -> tuple[np.ndarray, float]:
+        """(o, r): the tracked point is never farther than r (m) from o, the first moving joint's origin
+        in world (m), in any configuration.
+
+        r sums the fixed distances between the origins of the moving joints on
+        the chain from the world to the tcp, and the tcp (the joints of a
+        revolute, universal or ball joint stay together), plus each prismatic
+        joint's travel; a joint of another kind, or an unlimited prismatic
+        joint, makes r infinite.
+        """
+        plant, world = self._plant, self._plant.world_body().index()
+        joint_of_child = {}
+        for index in range(plant.num_joints()):
+            joint = plant.get_joint(JointIndex(index))
+            joint_of_child[joint.child_body().index()] = joint
+        chain, body = [], self._tcp.body().index()
+        while body != world and body in joint_of_child:
+            joint = joint_of_child[body]
+            if joint.num_velocities() > 0:
+                chain.append(joint)
+            body = joint.parent_body().index()
+        chain.reverse()
+        points = [joint.frame_on_child().CalcPoseInWorld(self._context).translation() for joint in chain]
+        points.append(self.tcp_position())
+        radius = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+        for joint in chain:
+            kind = joint.type_name()
+            if kind == "prismatic":
+                radius += float(joint.position_upper_limits()[0] - joint.position_lower_limits()[0])
+            elif kind not in ("revolute", "universal", "ball"):
+                radius = math.inf
+        return np.array(points[0]), radius
 
     def forget(self) -> None:
         """Drops the memo: the next ``set_state`` computes everything again (for benchmarks)."""
