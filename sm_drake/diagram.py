@@ -65,6 +65,7 @@ from sm_drake.blocks.speed_auto_regulation import (
     SpeedAutoRegulation,
 )
 from sm_drake.blocks.spray_gun import AddSprayGun, CheckSprayGunConfig, SprayGun
+from sm_drake.naming import CheckPrefix
 from sm_drake.robot.kinematics import RobotKinematics
 from sm_drake.robot.models import AddModel, MakePlant
 from sm_drake.robot.plant import AddRobot, CheckStateAgainstModel, MakeKinematics, UseRobot
@@ -191,6 +192,7 @@ class TrackingHandles:
     sensor_hold: SensorHold
     spray_gun: SprayGun
     loop: RobotLoop
+    prefix: str = ""  # before the name of every system the scheme added ("left/": left/path_source)
 
     @property
     def simulator_config(self) -> SimulatorConfig:
@@ -236,24 +238,30 @@ class TrackingHandles:
         self.loop.SetInitialState(root_context, robot.q0, robot.qdot0)
 
 
-def AddDrivenRobot(builder: DiagramBuilder, scenario: Scenario, *, plant=None, robot=None, scene_graph=None):
+def AddDrivenRobot(
+    builder: DiagramBuilder, scenario: Scenario, *, plant=None, robot=None, scene_graph=None, prefix: str = ""
+):
     """The simulated robot under its 5 ms joint controller, wired both ways.
 
     The robot is the scenario's, on a plant of its own (:func:`AddRobot`), or
     ``robot`` of your finalized ``plant`` (:func:`UseRobot`); ``scene_graph``
-    defaults to the builder's system named ``scene_graph``. The joint
+    defaults to the builder's system named ``<prefix>scene_graph``, else
+    ``scene_graph``. The joint
     controller has its own model of the robot (``joints.plant``), off by
-    ``scenario.perturbation``. Left open: its ``qdot_d`` input.
+    ``scenario.perturbation``. Left open: its ``qdot_d`` input. ``prefix``
+    goes before the names of the systems added (:func:`sm_drake.naming.CheckPrefix`).
     Returns (plant, robot instance, scene_graph, joint_controller).
     """
+    CheckPrefix(prefix)
     if (plant is None) != (robot is None):
         raise ValueError("give both plant and robot (its model instance), or neither")
     if plant is None:
-        plant, robot, scene_graph = AddRobot(builder, scenario.robot)
+        plant, robot, scene_graph = AddRobot(builder, scenario.robot, prefix=prefix)
     else:
         UseRobot(scenario.robot, plant, robot)
-        if scene_graph is None and builder.HasSubsystemNamed("scene_graph"):
-            scene_graph = builder.GetSubsystemByName("scene_graph")
+        for name in dict.fromkeys((f"{prefix}scene_graph", "scene_graph")):
+            if scene_graph is None and builder.HasSubsystemNamed(name):
+                scene_graph = builder.GetSubsystemByName(name)
     control_plant, control_robot = MakePlant(scenario.robot.model)
     joints = AddJointController(
         builder,
@@ -262,6 +270,7 @@ def AddDrivenRobot(builder: DiagramBuilder, scenario: Scenario, *, plant=None, r
         control_robot,
         algorithm_period=scenario.simulation.algorithm_period,
         perturbation=scenario.perturbation,
+        name=f"{prefix}joint_controller",
     )
     builder.Connect(plant.get_state_output_port(robot), joints.GetInputPort("state"))
     builder.Connect(joints.GetOutputPort("tau"), plant.get_actuation_input_port(robot))
@@ -276,6 +285,7 @@ def AddRobotLoop(
     plant=None,
     robot=None,
     scene_graph=None,
+    prefix: str = "",
 ) -> RobotLoop:
     """Adds the robot, the path source and the 5 ms sensors, wired.
 
@@ -295,10 +305,15 @@ def AddRobotLoop(
     ``scenario.perturbation`` is ignored: it describes the real robot, which a
     plan cannot know.
 
+    ``prefix`` goes before the name of every system added
+    (:func:`sm_drake.naming.CheckPrefix`: ``"left/"`` names them
+    ``left/plant``, ``left/path_source``...); the default keeps their names.
+
     Left open: the path source's ``lambda_dot`` input and
     ``loop.qdot_d_input()``, for the controller in between. The path source
     ends the simulation at the tick lambda reaches its end.
     """
+    CheckPrefix(prefix)
     T = scenario.simulation.algorithm_period
     jc, perturbation = scenario.joint_controller, scenario.perturbation
     if offline and (plant is not None or robot is not None):
@@ -314,15 +329,17 @@ def AddRobotLoop(
         CheckStateAgainstModel(scenario.robot, plant, robot)
         perturbation = PerturbationConfig()
         joints = None
-        kinematic_robot = AddKinematicRobot(builder, plant, robot, scenario.robot, period=jc.period)
+        kinematic_robot = AddKinematicRobot(
+            builder, plant, robot, scenario.robot, period=jc.period, name=f"{prefix}kinematic_robot"
+        )
         control_plant, control_robot = MakePlant(scenario.robot.model)
     else:
         plant, robot, scene_graph, joints = AddDrivenRobot(
-            builder, scenario, plant=plant, robot=robot, scene_graph=scene_graph
+            builder, scenario, plant=plant, robot=robot, scene_graph=scene_graph, prefix=prefix
         )
         kinematic_robot = None
         control_plant, control_robot = joints.plant, joints.instance
-    path_source = AddPathSource(builder, scenario.path, period=T)
+    path_source = AddPathSource(builder, scenario.path, period=T, name=f"{prefix}path_source")
     sensors = AddSensorHold(
         builder,
         jc,
@@ -330,6 +347,7 @@ def AddRobotLoop(
         num_velocities=plant.num_velocities(robot),
         period=T,
         perturbation=perturbation,
+        name=f"{prefix}sensor_hold",
     )
     loop = RobotLoop(
         plant, robot, scene_graph, control_plant, control_robot, path_source, sensors, joints, kinematic_robot
@@ -349,6 +367,7 @@ def AddTrackingControl(
     plant=None,
     robot=None,
     scene_graph=None,
+    prefix: str = "",
 ) -> TrackingHandles:
     """Adds the robot and every block of Fig. 1 to ``builder``, wired as in Fig. 1.
 
@@ -362,15 +381,24 @@ def AddTrackingControl(
             scenario's (objects with the methods of ``sm_drake.constraints``).
         configuration_constraints: the same for the RRS.
         speed_constraints: velocity-constraint groups for the SAA, after W and J.
+        prefix: goes before the name of every system the scheme adds, the
+            plant's and scene graph's too when it adds them (``"left/"``:
+            ``left/path_source``, ``left/plant``...), so that several schemes
+            share one builder; ``""`` keeps the names (see
+            :func:`sm_drake.naming.CheckPrefix`). The handles keep it.
 
     Raises:
         ScenarioError: a field of the scenario is wrong; the message names it.
         ModelError: the robot's model cannot be loaded.
+        ValueError: a bad ``prefix``.
     """
+    CheckPrefix(prefix)
     CheckName(scenario.name)
     CheckSimulationConfig(scenario.simulation)
     T = scenario.simulation.algorithm_period
-    loop = AddRobotLoop(builder, scenario, offline=offline, plant=plant, robot=robot, scene_graph=scene_graph)
+    loop = AddRobotLoop(
+        builder, scenario, offline=offline, plant=plant, robot=robot, scene_graph=scene_graph, prefix=prefix
+    )
     plant, robot = loop.plant, loop.robot
     nv = plant.num_velocities(robot)
     # One kinematics for the two blocks that use the sampled (q, qdot): computed once per sample.
@@ -387,6 +415,7 @@ def AddTrackingControl(
         period=T,
         path_span=path.lambda_end - path.lambda_start,
         constraints=speed_constraints,
+        name=f"{prefix}speed_auto_regulation",
     )
     conditioning = AddPathConditioning(
         builder,
@@ -394,9 +423,14 @@ def AddTrackingControl(
         p_ref_initial=loop.path_source.path.evaluate(path.lambda_start)[0],
         period=T,
         constraints=workspace_constraints,
+        name=f"{prefix}path_conditioning",
     )
     controller = AddKinematicController(
-        builder, scenario.kinematic_controller, kinematics, p_dot_max=limits.p_dot_max if saturate else None
+        builder,
+        scenario.kinematic_controller,
+        kinematics,
+        p_dot_max=limits.p_dot_max if saturate else None,
+        name=f"{prefix}kinematic_controller",
     )
     redundancy = AddRedundancyResolution(
         builder,
@@ -405,9 +439,16 @@ def AddTrackingControl(
         qdot_max=qdot_max if saturate else None,
         period=T,
         constraints=configuration_constraints,
+        name=f"{prefix}redundancy_resolution",
     )
     gun = AddSprayGun(
-        builder, scenario.spray_gun, p_dot_max=limits.p_dot_max, period=T, plant=plant, instance=robot
+        builder,
+        scenario.spray_gun,
+        p_dot_max=limits.p_dot_max,
+        period=T,
+        plant=plant,
+        instance=robot,
+        name=f"{prefix}spray_gun",
     )
     path_source, sensors = loop.path_source, loop.sensor_hold
     wire = SignalWiring(builder)
@@ -447,6 +488,7 @@ def AddTrackingControl(
         sensor_hold=sensors,
         spray_gun=gun,
         loop=loop,
+        prefix=prefix,
     )
 
 

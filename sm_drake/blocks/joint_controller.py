@@ -140,8 +140,9 @@ def AddJointController(
     algorithm_period: float,
     perturbation: PerturbationConfig | None = None,
     where: str = "joint_controller",
+    name: str = "joint_controller",
 ) -> JointController:
-    """Adds the joint controller of ``config``, checked, named ``joint_controller``.
+    """Adds the joint controller of ``config``, checked, named ``name``.
 
     ``plant`` is the controller's own model of the robot (finalized, the robot
     alone); ``perturbation`` its errors (mass scales, a gain error; default: none).
@@ -161,4 +162,4 @@ def AddJointController(
         period=config.period,
         mass_scales=perturbation.mass_scales,
     )
-    return builder.AddNamedSystem("joint_controller", block)
+    return builder.AddNamedSystem(name, block)

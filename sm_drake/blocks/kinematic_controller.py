@@ -95,8 +95,9 @@ def AddKinematicController(
     *,
     p_dot_max: float | None = None,
     where: str = "kinematic_controller",
+    name: str = "kinematic_controller",
 ) -> KinematicController:
-    """Adds the kinematic controller of ``config``, checked, named ``kinematic_controller``.
+    """Adds the kinematic controller of ``config``, checked, named ``name``.
 
     ``p_dot_max``: cap ``p_dot_d_sat`` at this speed (``limits.saturate_commands``), m/s.
 
@@ -105,4 +106,4 @@ def AddKinematicController(
     """
     CheckKinematicControllerConfig(config, where)
     block = KinematicController(kinematics, K_p=config.K_p, p_dot_max=p_dot_max)
-    return builder.AddNamedSystem("kinematic_controller", block)
+    return builder.AddNamedSystem(name, block)

@@ -112,9 +112,15 @@ class KinematicRobot(TickSystem):
 
 
 def AddKinematicRobot(
-    builder, plant: MultibodyPlant, instance: ModelInstanceIndex, config: RobotConfig, *, period: float
+    builder,
+    plant: MultibodyPlant,
+    instance: ModelInstanceIndex,
+    config: RobotConfig,
+    *,
+    period: float,
+    name: str = "kinematic_robot",
 ) -> KinematicRobot:
     """Adds Section 6's integrator robot on ``plant``'s model, starting at ``config``'s q0, qdot0,
-    named ``kinematic_robot``; ``period``: T_R, how often it samples qdot_d, s."""
+    named ``name``; ``period``: T_R, how often it samples qdot_d, s."""
     block = KinematicRobot(plant, instance, period=period, q0=config.q0, qdot0=config.qdot0)
-    return builder.AddNamedSystem("kinematic_robot", block)
+    return builder.AddNamedSystem(name, block)

@@ -225,8 +225,9 @@ def AddPathConditioning(
     period: float = ALGORITHM_PERIOD_S,
     constraints: Sequence[WorkspaceConstraint] = (),
     where: str = "path_conditioning",
+    name: str = "path_conditioning",
 ) -> PathConditioning:
-    """Adds the PCA of ``config``, checked, named ``path_conditioning``.
+    """Adds the PCA of ``config``, checked, named ``name``.
 
     Args:
         p_ref_initial: p_ref at t = 0 (the path source's), m.
@@ -244,4 +245,4 @@ def AddPathConditioning(
         p_ref_initial=p_ref_initial,
         period=period,
     )
-    return builder.AddNamedSystem("path_conditioning", block)
+    return builder.AddNamedSystem(name, block)

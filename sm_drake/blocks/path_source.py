@@ -170,8 +170,15 @@ def CheckPathConfig(config: PathConfig, where: str = "path") -> None:
     )
 
 
-def AddPathSource(builder, config: PathConfig, *, period: float = ALGORITHM_PERIOD_S, where: str = "path"):
-    """Adds the path source of the flower ``config`` describes, checked, named ``path_source``.
+def AddPathSource(
+    builder,
+    config: PathConfig,
+    *,
+    period: float = ALGORITHM_PERIOD_S,
+    where: str = "path",
+    name: str = "path_source",
+):
+    """Adds the path source of the flower ``config`` describes, checked, named ``name``.
 
     It ends the simulation at the tick lambda reaches its end (``terminate_at_end``).
 
@@ -187,4 +194,4 @@ def AddPathSource(builder, config: PathConfig, *, period: float = ALGORITHM_PERI
         period=period,
         terminate_at_end=True,
     )
-    return builder.AddNamedSystem("path_source", source)
+    return builder.AddNamedSystem(name, source)

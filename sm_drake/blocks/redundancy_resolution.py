@@ -362,8 +362,9 @@ def AddRedundancyResolution(
     period: float = ALGORITHM_PERIOD_S,
     constraints: Sequence[ConfigurationConstraint] = (),
     where: str = "redundancy_resolution",
+    name: str = "redundancy_resolution",
 ) -> RedundancyResolution:
-    """Adds the RRS of ``config`` on ``kinematics``, checked, named ``redundancy_resolution``.
+    """Adds the RRS of ``config`` on ``kinematics``, checked, named ``name``.
 
     Args:
         qdot_max: scale ``qdot_d_sat`` within these joint speeds (``limits.saturate_commands``), rad/s.
@@ -387,4 +388,4 @@ def AddRedundancyResolution(
         qdot_max=qdot_max,
         period=period,
     )
-    return builder.AddNamedSystem("redundancy_resolution", block)
+    return builder.AddNamedSystem(name, block)

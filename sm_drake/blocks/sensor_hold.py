@@ -129,8 +129,9 @@ def AddSensorHold(
     num_velocities: int,
     period: float = ALGORITHM_PERIOD_S,
     perturbation: PerturbationConfig | None = None,
+    name: str = "sensor_hold",
 ) -> SensorHold:
-    """Adds the sensors, sampled at the joint controller's period T_R, named ``sensor_hold``.
+    """Adds the sensors, sampled at the joint controller's period T_R, named ``name``.
 
     ``perturbation``: their noise and latency (default: exact readings).
 
@@ -148,4 +149,4 @@ def AddSensorHold(
         latency_ticks=perturbation.latency_ticks,
         seed=perturbation.seed,
     )
-    return builder.AddNamedSystem("sensor_hold", block)
+    return builder.AddNamedSystem(name, block)

@@ -165,8 +165,9 @@ def AddSpeedAutoRegulation(
     path_span: float | None = None,
     constraints: Sequence[SpeedConstraint] = (),
     where: str = "speed_auto_regulation",
+    name: str = "speed_auto_regulation",
 ) -> SpeedAutoRegulation:
-    """Adds the SAA of ``config`` on the speed limits, checked, named ``speed_auto_regulation``.
+    """Adds the SAA of ``config`` on the speed limits, checked, named ``name``.
 
     Args:
         qdot_max: the joint speed limits, one per velocity of the robot
@@ -185,4 +186,4 @@ def AddSpeedAutoRegulation(
         f_initial=config.f_initial,
         period=period,
     )
-    return builder.AddNamedSystem("speed_auto_regulation", block)
+    return builder.AddNamedSystem(name, block)

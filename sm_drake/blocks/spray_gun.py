@@ -91,8 +91,9 @@ def AddSprayGun(
     plant=None,
     instance=None,
     where: str = "spray_gun",
+    name: str = "spray_gun",
 ) -> SprayGun:
-    """Adds the spray gun of ``config``, checked, named ``spray_gun``.
+    """Adds the spray gun of ``config``, checked, named ``name``.
 
     ``p_dot_max``: the speed of flow 1 (``limits.p_dot_max``), m/s. With ``plant``
     and ``instance`` (the robot), ``config.nozzle_frame`` must be one of its
@@ -114,4 +115,4 @@ def AddSprayGun(
         proportional_flow=config.proportional_flow,
         period=period,
     )
-    return builder.AddNamedSystem("spray_gun", block)
+    return builder.AddNamedSystem(name, block)

@@ -397,12 +397,12 @@ def _SceneLogger(context, scenario, plant, scene_graph, robot, path, pca, rrs, *
     )
 
 
-def AddSceneLogger(builder, handles, context: foxglove.Context) -> SceneLogger:
+def AddSceneLogger(builder, handles, context: foxglove.Context, *, name: str = "scene_log") -> SceneLogger:
     """Adds the /tf and /scene publisher of a tracking diagram (``handles`` from
-    :func:`sm_drake.diagram.AddTrackingControl`), for Foxglove's 3D panel (docs/log.md)."""
+    :func:`sm_drake.diagram.AddTrackingControl`), for Foxglove's 3D panel (docs/log.md), named ``name``."""
     source = handles.path_source
     scene = builder.AddNamedSystem(
-        "scene_log",
+        name,
         _SceneLogger(
             context,
             handles.scenario,

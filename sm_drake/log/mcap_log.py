@@ -299,7 +299,15 @@ class RunLog:
     """
 
     def __init__(
-        self, path, context, sink: McapLogger, constraint_names, scenario_yaml: str, *, overwrite=False
+        self,
+        path,
+        context,
+        sink: McapLogger,
+        constraint_names,
+        scenario_yaml: str,
+        *,
+        overwrite=False,
+        prefix: str = "",
     ):
         self.path = Path(path)
         self.context, self.sink = context, sink
@@ -313,7 +321,7 @@ class RunLog:
             self._sdk_log.removeFilter(self._failures)
             raise
         try:
-            WriteRunMetadata(self.writer, constraint_names, scenario_yaml)
+            WriteRunMetadata(self.writer, constraint_names, scenario_yaml, prefix=prefix)
         except BaseException as error:
             self._failed = True
             try:
@@ -389,8 +397,15 @@ def _HoldsAMessage(path: Path) -> bool:
     return False
 
 
-def WriteRunMetadata(writer, constraint_names: dict[str, tuple[str, ...]], scenario_yaml: str) -> None:
-    """The metadata records that make a log explain itself."""
+def WriteRunMetadata(
+    writer, constraint_names: dict[str, tuple[str, ...]], scenario_yaml: str, *, prefix: str = ""
+) -> None:
+    """The metadata records that make a log explain itself.
+
+    ``prefix``: the names' prefix of the scheme logged, when its diagram holds
+    several (``AddTrackingControl(..., prefix=)``); written as the record
+    ``scheme`` only when not ``""``, so a one-scheme log is as it always was.
+    """
     writer.write_metadata(
         "constraints", {block: ",".join(names) for block, names in constraint_names.items()}
     )
@@ -403,6 +418,8 @@ def WriteRunMetadata(writer, constraint_names: dict[str, tuple[str, ...]], scena
     writer.write_metadata(
         "scenario", {"yaml": scenario_yaml, **{f"version.{k}": v for k, v in versions.items()}}
     )
+    if prefix:
+        writer.write_metadata("scheme", {"prefix": prefix})
 
 
 def robot_layout(num_positions: int, num_velocities: int) -> SignalLayout:

@@ -11,7 +11,10 @@
         simulator.AdvanceTo(2.0)
 
 The file is the one ``sm-drake run`` writes (docs/log.md), with your channels
-beside the scheme's: Foxglove and ``sm-drake figures`` read it.
+beside the scheme's: Foxglove and ``sm-drake figures`` read it. A diagram of
+several schemes (``AddTrackingControl(..., prefix="left/")``) logs each to a
+file of its own, with the usual topics; the file's ``scheme`` record holds
+the prefix.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ class TrackingLog:
     scene: SceneLogger
     constraint_names: dict[str, tuple[str, ...]]
     scenario_yaml: str
+    prefix: str = ""  # the scheme's (``handles.prefix``), recorded in the file's metadata
 
     def Open(self, path, *, overwrite: bool = False) -> RunLog:
         """Creates the file and writes the metadata; a context manager that closes it whatever happens.
@@ -42,7 +46,13 @@ class TrackingLog:
             LogExistsError: ``path`` exists and ``overwrite`` is False.
         """
         return RunLog(
-            path, self.context, self.sink, self.constraint_names, self.scenario_yaml, overwrite=overwrite
+            path,
+            self.context,
+            self.sink,
+            self.constraint_names,
+            self.scenario_yaml,
+            overwrite=overwrite,
+            prefix=self.prefix,
         )
 
     def Recorded(self):
@@ -70,6 +80,10 @@ def AddTrackingLog(builder, handles, *, channels: dict | None = None, scene: boo
             or a SignalLayout), logged as ``/<name>`` beside the scheme's.
         scene: also the /tf and /scene publisher for Foxglove's 3D panel.
 
+    Its systems are named under the scheme's prefix (``<prefix>mcap_log``,
+    ``<prefix>mcap_log_values``, ``<prefix>scene_log``), so each scheme of a
+    diagram can have its log; the topics are the same whatever the prefix.
+
     Raises:
         ValueError: a channel's name is taken, or its fields do not cover its port.
     """
@@ -79,8 +93,11 @@ def AddTrackingLog(builder, handles, *, channels: dict | None = None, scene: boo
         raise ValueError(f"channel names {taken} are the scheme's own; choose others")
     context = foxglove.Context()
     period = handles.scenario.simulation.algorithm_period
-    sink = AddMcapLogger(builder, context, {**ours, **(channels or {})}, period=period)
-    scene_logger = AddSceneLogger(builder, handles, context) if scene else None
+    prefix = handles.prefix
+    sink = AddMcapLogger(
+        builder, context, {**ours, **(channels or {})}, period=period, name=f"{prefix}mcap_log"
+    )
+    scene_logger = AddSceneLogger(builder, handles, context, name=f"{prefix}scene_log") if scene else None
     return TrackingLog(
-        context, sink, scene_logger, handles.constraint_names(), DumpScenario(handles.scenario)
+        context, sink, scene_logger, handles.constraint_names(), DumpScenario(handles.scenario), prefix
     )

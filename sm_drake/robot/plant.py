@@ -15,27 +15,33 @@ import numpy as np
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 
+from sm_drake.naming import CheckPrefix
 from sm_drake.robot.kinematics import RobotKinematics
 from sm_drake.robot.models import AddModel
 from sm_drake.scenario import CheckRobotConfig, RobotConfig, ScenarioError, ScenarioWarning
 
 
-def AddRobot(builder, config: RobotConfig, *, where: str = "robot"):
+def AddRobot(builder, config: RobotConfig, *, where: str = "robot", prefix: str = ""):
     """Adds the robot of ``config`` (continuous plant, time_step = 0) with its SceneGraph, named ``plant``.
 
     Every joint must have an actuator (the joint controller drives them all).
+    ``prefix`` (:func:`sm_drake.naming.CheckPrefix`) goes before both systems'
+    names: ``left/plant`` and ``left/scene_graph`` for ``"left/"``.
     Returns (plant, robot instance, scene_graph).
 
     Raises:
         ScenarioError: a field of ``config`` is wrong for the model; the message names it.
         ModelError: the model cannot be loaded.
+        ValueError: a bad ``prefix``.
 
     Warns:
         ScenarioWarning: q0 outside the model's joint limits.
     """
     CheckRobotConfig(config, where)  # before the model is parsed: a bad list is said first
+    CheckPrefix(prefix)
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
-    plant.set_name("plant")
+    plant.set_name(f"{prefix}plant")
+    scene_graph.set_name(f"{prefix}scene_graph")
     robot = AddModel(plant, config.model)
     plant.Finalize()
     UseRobot(config, plant, robot, where)
