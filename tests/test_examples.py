@@ -10,6 +10,7 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 
+from sm_drake.log.mcap_log import ReadSignalLog
 from sm_drake.scenario import DumpScenario, LoadScenario
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -69,3 +70,30 @@ def test_log_your_own_diagram_writes_a_log_figures_reads(tmp_path):
     )
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "figures" / "index.html").is_file()
+
+
+def test_two_schemes_run_side_by_side_each_to_a_log_figures_reads(tmp_path):
+    out = _run("two_schemes.py", str(tmp_path))
+    errors = dict(re.findall(r"(\w+/) \w+: largest tracking error after 1 s ([\d.]+) mm", out))
+    assert set(errors) == {"left/", "right/"} and all(float(e) < 10 for e in errors.values())
+    for side, scenario in (("left", "puma560_spray_painting"), ("right", "arm4r_flower")):
+        log = ReadSignalLog(tmp_path / f"{side}.mcap")
+        assert log.metadata["scheme"] == {"prefix": f"{side}/"}
+        assert f"name: {scenario}" in log.metadata["scenario"]["yaml"]
+        assert len(log.times["/robot"]) == 4001  # every tick of 2 s
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sm_drake",
+            "figures",
+            str(tmp_path / "right.mcap"),
+            "--out",
+            str(tmp_path / "f"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "f" / "index.html").is_file()
