@@ -14,6 +14,8 @@ every controller shares (plant, path source, sensors, joint controller); the
 QP baselines of ``sm_drake.apps.baselines`` use it too. With ``offline=True``
 the plant and the joint controller give way to Section 6's integrator robot
 (``sm_drake.blocks.kinematic_robot``): the offline execution that makes a plan.
+With ``prefix="left/"`` every system a scheme adds is named ``left/<name>``,
+so several schemes share one builder (``sm_drake.naming``).
 
 Data flow of one tick (all blocks at T = 0.5 ms unless noted)::
 
