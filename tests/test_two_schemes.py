@@ -66,6 +66,17 @@ def test_the_default_prefix_keeps_todays_names():
     assert {system.get_name() for system in builder.GetSystems()} == TODAYS_NAMES
 
 
+def test_offline_schemes_take_a_prefix_too():
+    """Section 6's integrator robot, in place of the plant and the joint controller, is prefixed too."""
+    builder = DiagramBuilder()
+    for prefix in ("left/", "right/"):
+        AddTrackingControl(builder, LoadScenario(), offline=True, prefix=prefix)
+    offline = {name for name in TODAYS_NAMES if name not in ("plant", "scene_graph", "joint_controller")}
+    expected = {f"{side}/{name}" for side in ("left", "right") for name in (*offline, "kinematic_robot")}
+    assert {system.get_name() for system in builder.GetSystems()} == expected
+    builder.Build()
+
+
 @pytest.mark.parametrize(
     "right",
     [
