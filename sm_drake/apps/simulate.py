@@ -232,6 +232,9 @@ def RunToLambdaEnd(diagram, loop, scenario: Scenario, on_chunk=None, diagnose=No
     :class:`~sm_drake.diagram.TrackingHandles`, which hold one);
     ``on_chunk(t, lambda, context)`` is called every 0.1 s of simulated time;
     ``run`` goes on to :func:`RunDiagram` (``log``, ``meshcat``, ``live``).
+    It takes the scheme by its handles, never a system by its name: in a
+    diagram of several prefixed schemes it runs them all, and sets the
+    initial state and watches lambda and the state of ``loop``'s alone.
     Returns (the simulator's root context, wall time in s); raises as :func:`RunDiagram`.
     """
     loop = getattr(loop, "loop", loop)
