@@ -176,7 +176,7 @@ class RobotLoop:
 
 @dataclass
 class TrackingHandles:
-    """The systems of one tracking diagram, by role (never look them up by index)."""
+    """The systems of one scheme of a tracking diagram, by role (never look them up by index)."""
 
     scenario: Scenario
     plant: MultibodyPlant
@@ -248,10 +248,10 @@ def AddDrivenRobot(
     The robot is the scenario's, on a plant of its own (:func:`AddRobot`), or
     ``robot`` of your finalized ``plant`` (:func:`UseRobot`); ``scene_graph``
     defaults to the builder's system named ``<prefix>scene_graph``, else
-    ``scene_graph``. The joint
-    controller has its own model of the robot (``joints.plant``), off by
-    ``scenario.perturbation``. Left open: its ``qdot_d`` input. ``prefix``
-    goes before the names of the systems added (:func:`sm_drake.naming.CheckPrefix`).
+    ``scene_graph``. The joint controller has its own model of the robot
+    (``joints.plant``), off by ``scenario.perturbation``. Left open: its
+    ``qdot_d`` input. ``prefix`` goes before the names of the systems added
+    (:func:`sm_drake.naming.CheckPrefix`).
     Returns (plant, robot instance, scene_graph, joint_controller).
     """
     CheckPrefix(prefix)
