@@ -17,7 +17,7 @@ from sm_drake.diagram import BLOCKS, AddTrackingControl
 from sm_drake.log.foxglove_layout import LayoutOf
 from sm_drake.log.mcap_log import ReadSignalLog
 from sm_drake.log.tracking_log import AddTrackingLog
-from sm_drake.robot.models import ConfigureParser, resolve
+from sm_drake.robot.models import AddModel, ConfigureParser, resolve
 from sm_drake.scenario import LoadScenario, ParseScenario
 
 DURATION = 0.25  # s: 501 ticks, past the first 5 ms samples and the first SAA, PCA and RRS switchings
@@ -147,7 +147,7 @@ def test_a_scheme_on_your_plant_finds_the_scene_graph_named_under_its_prefix():
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
         plant.set_name(f"{side}plant")
         scene_graph.set_name(f"{side}scene_graph")
-        (robot,) = ConfigureParser(Parser(plant)).AddModels(str(resolve(scenario.robot.model)))
+        robot = AddModel(plant, scenario.robot.model)
         plant.Finalize()
         found[side] = (
             AddTrackingControl(builder, scenario, plant=plant, robot=robot, prefix=side),
