@@ -177,8 +177,9 @@ def AddPathSource(
     period: float = ALGORITHM_PERIOD_S,
     path: Path | None = None,
     where: str = "path",
+    name: str = "path_source",
 ):
-    """Adds the path source of the path ``config`` describes, checked, named ``path_source``.
+    """Adds the path source of the path ``config`` describes, checked, named ``name``.
 
     ``path``: a path of your own instead (any object with the methods of
     ``sm_drake.paths.Path``, or a Drake ``Trajectory``), with its own lambda
@@ -190,4 +191,4 @@ def AddPathSource(
     """
     path = MakePath(config, where) if path is None else AsPath(path, where)
     source = PathSource(path, period=period, terminate_at_end=True)
-    return builder.AddNamedSystem("path_source", source)
+    return builder.AddNamedSystem(name, source)

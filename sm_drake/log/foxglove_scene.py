@@ -399,13 +399,13 @@ def _SceneLogger(
     )
 
 
-def AddSceneLogger(builder, handles, context: foxglove.Context) -> SceneLogger:
+def AddSceneLogger(builder, handles, context: foxglove.Context, *, name: str = "scene_log") -> SceneLogger:
     """Adds the /tf and /scene publisher of a tracking diagram (``handles`` from
-    :func:`sm_drake.diagram.AddTrackingControl`), for Foxglove's 3D panel (docs/log.md)."""
+    :func:`sm_drake.diagram.AddTrackingControl`), for Foxglove's 3D panel (docs/log.md), named ``name``."""
     source = handles.path_source
     points = path_points(source.path, source.lambda_start, source.lambda_end)
     scene = builder.AddNamedSystem(
-        "scene_log",
+        name,
         _SceneLogger(
             context,
             handles.scenario,
