@@ -258,8 +258,8 @@ def RasterTrajectory(corner, edge_u, edge_v, spacing: float, where: str = "path"
     each stroke's end to the next one's start outside the rectangle, with
     the strokes' velocity and zero acceleration at both ends, so the path is
     C2. lambda is the length along the strokes and, on a turn of parameter
-    length L = 1.6 spacing (about a half circle's pi/2 spacing), |v'| stays
-    within [1, 1.17].
+    length L = 1.6 spacing (about a half circle's pi/2 spacing; the turn
+    reaches 0.5 spacing beyond the rectangle), |v'| stays within [0.92, 1.18].
 
     Raises:
         ScenarioError: a zero or non-finite edge, edges not perpendicular, a bad spacing.
@@ -279,7 +279,7 @@ def RasterTrajectory(corner, edge_u, edge_v, spacing: float, where: str = "path"
         raise ScenarioError(
             f"{where}.spacing = {spacing}: expected a number in (0, |edge_v| = {height:g}] (m)"
         )
-    strokes = math.floor(height / s + 1e-9) + 1
+    strokes = math.floor(height / s + 1e-3) + 1  # as many as fit, to 0.1 % of a spacing
     if 2 * strokes - 1 > MAX_WAYPOINTS:
         raise ScenarioError(
             f"{where}.spacing = {spacing}: {strokes} strokes; expected at most {MAX_WAYPOINTS // 2}"

@@ -24,13 +24,12 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from sm_drake.apps.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
+from sm_drake.blocks.path_conditioning import WorkspaceConstraints
 from sm_drake.log.mcap_log import LogReadError, ReadSignalLog
 from sm_drake.scenario import (
-    Canvas,
     JointRange,
     JointSpeedLimits,
     ParseScenario,
-    Plane,
     PointPlane,
     Scenario,
     ScenarioError,
@@ -221,45 +220,63 @@ def Figure7(log: Log, out: Path) -> Path:
     return _save(fig, out, "fig07_path_conditioning")
 
 
-def _workspace_limits(scenario: Scenario) -> tuple[list[float], list[float]]:
-    """y and z values of the PCA's planes that are normal to y or z (for the front view)."""
-    ys, zs = [], []
-    for c in scenario.path_conditioning.constraints:
-        if isinstance(c, Canvas):
-            ys += [c.y_a, c.y_b]
-            zs += [c.z_c, c.z_d]
-        elif isinstance(c, Plane):
-            n = np.asarray(c.normal, dtype=float)
-            n_unit = n / np.linalg.norm(n)
-            for axis, values in ((1, ys), (2, zs)):
-                if abs(abs(n_unit[axis]) - 1) < 1e-9:
-                    values.append(c.offset / n[axis])
-    return ys, zs
+def _view_axes(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[str, str]]:
+    """(origin, e1, e2, axis names) of a view square to the plane that fits ``points`` best, seen from
+    the side away from the world's origin: e2 is the world's z (else y) as it appears in the plane, up.
+    For a path in a plane normal to a world axis, the other two axes, from the world's origin."""
+    centre = points.mean(axis=0)
+    _, _, Vt = np.linalg.svd(points - centre, full_matrices=False)
+    normal = Vt[2] if Vt[2] @ centre >= 0 else -Vt[2]
+    axis = int(np.argmax(np.abs(normal)))
+    if abs(normal[axis]) > 1 - 1e-9:
+        e1, e2 = np.delete(np.eye(3), axis, axis=0)
+        return np.zeros(3), e1, e2, tuple(np.delete(np.array(["x", "y", "z"]), axis))
+    for up in np.eye(3)[[2, 1]]:
+        e2 = up - (up @ normal) * normal
+        if np.linalg.norm(e2) > 0.1:
+            break
+    e2 = e2 / np.linalg.norm(e2)
+    return centre, np.cross(e2, normal), e2, ("u", "v")
 
 
 def Figure8(log: Log, out: Path) -> Path:
-    """Front view of p_ref, p*_ref and p, with the canvas planes."""
+    """p_ref, p*_ref and p seen square to the path's plane (a front view for the paper's canvas), with
+    the workspace planes' traces dashed."""
     ps, pc, kc = (
         log.channels["/path_source"],
         log.channels["/path_conditioning"],
         log.channels["/kinematic_controller"],
     )
+    origin, e1, e2, names = _view_axes(ps["p_ref"])
+
+    def view(p):
+        return (p - origin) @ e1, (p - origin) @ e2
+
     fig, ax = plt.subplots(figsize=(6.5, 6))
-    ax.plot(ps["p_ref"][:, 1], ps["p_ref"][:, 2], color="0.6", lw=1, label="original p_ref")
-    ax.plot(
-        pc["p_ref_star"][:, 1], pc["p_ref_star"][:, 2], color="tab:green", lw=1.2, label="modified p*_ref"
-    )
-    ax.plot(kc["p"][:, 1], kc["p"][:, 2], color="tab:blue", lw=0.8, ls=":", label="tracked point p")
-    ys, zs = _workspace_limits(log.scenario)
-    for y in ys:
-        ax.axvline(y, color="k", ls="--", lw=0.8)
-    for z in zs:
-        ax.axhline(z, color="k", ls="--", lw=0.8)
+    ax.plot(*view(ps["p_ref"]), color="0.6", lw=1, label="original p_ref")
+    ax.plot(*view(pc["p_ref_star"]), color="tab:green", lw=1.2, label="modified p*_ref")
+    ax.plot(*view(kc["p"]), color="tab:blue", lw=0.8, ls=":", label="tracked point p")
     ax.set_aspect("equal")
-    ax.set_xlabel("y [m]")
-    ax.set_ylabel("z [m]")
+    ax.margins(0.15)
+    limits = ax.get_xlim(), ax.get_ylim()
+    for constraint in WorkspaceConstraints(log.scenario.path_conditioning):
+        for n, d in zip(constraint.normals, constraint.offsets, strict=True):
+            g = np.array(
+                [n @ e1, n @ e2]
+            )  # the plane n . p = d meets the view on g . (a, b) = d - n . origin
+            if np.linalg.norm(g) < 1e-6 * np.linalg.norm(n):
+                continue  # parallel to the view
+            point = (d - n @ origin) * g / (g @ g)
+            ax.axline(point, point + np.array([-g[1], g[0]]), color="k", ls="--", lw=0.8)
+    ax.set_xlim(*limits[0])
+    ax.set_ylim(*limits[1])
+    ax.set_xlabel(f"{names[0]} [m]")
+    ax.set_ylabel(f"{names[1]} [m]")
     _legend(ax, fontsize=8, loc="upper right")
-    ax.set_title("Fig. 8: front view, workspace limits dashed")
+    view_name = (
+        "front view" if names == ("y", "z") else f"view square to the path's plane ({names[0]}, {names[1]})"
+    )
+    ax.set_title(f"Fig. 8: {view_name}, workspace limits dashed")
     return _save(fig, out, "fig08_front_view")
 
 
@@ -481,7 +498,7 @@ FIGURES = (
     (
         Figure8,
         "Fig. 8",
-        "Front view of p_ref, p*_ref and p, with the workspace planes dashed.",
+        "Front view (square to the path's plane) of p_ref, p*_ref and p, with the workspace planes dashed.",
         "the modified path p*_ref stays within the workspace planes",
         _p_star_within_the_planes,
     ),
