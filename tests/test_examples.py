@@ -97,3 +97,10 @@ def test_two_schemes_run_side_by_side_each_to_a_log_figures_reads(tmp_path):
     )
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "f" / "index.html").is_file()
+
+
+def test_your_own_path_is_followed_to_its_end():
+    out = _run("your_own_path.py")
+    end = re.search(r"lambda in \[0, ([\d.]+)\] m", out).group(1)
+    assert f"lambda reached {end} at t = " in out  # the run ended at the trajectory's end
+    assert float(re.search(r"max ([\d.]+) mm", out).group(1)) < 5.0
