@@ -88,3 +88,25 @@ def test_the_readme_commands_that_need_nothing_run_as_written(tmp_path):
         done = subprocess.run([str(command), *argv[1:]], cwd=tmp_path, capture_output=True, text=True)
         assert done.returncode == 0, done.stderr
         assert done.stdout
+
+
+def test_the_readme_path_kinds_load_as_written(tmp_path):
+    """Each ``path:`` of the README's "Your own path" block is a scenario's path section that loads."""
+    from sm_drake.blocks.path_source import MakePath
+    from sm_drake.scenario import LoadScenario
+
+    section = README.read_text().split("### Your own path", 1)[1].split("###", 1)[0]
+    (block,) = re.findall(r"```yaml\n(.*?)```", section, flags=re.DOTALL)
+    paths = re.split(r"\n(?=path:)", block.strip())
+    assert [p.split()[1] if p.split()[1].startswith("!") else "flower" for p in paths] == [
+        "flower",
+        "!Waypoints",
+        "!Waypoints",
+        "!Raster",
+    ]
+    (tmp_path / "stroke.csv").write_text("x,y,z\n0.78,-0.15,0.03\n0.78,-0.05,0.10\n0.78,0.05,0.03\n")
+    for i, text in enumerate(paths):
+        scenario_file = tmp_path / f"s{i}.yaml"
+        scenario_file.write_text(f"name: s{i}\n{text}\n")
+        path = MakePath(LoadScenario(str(scenario_file)).path)
+        assert path.lambda_end > path.lambda_start
