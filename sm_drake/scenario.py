@@ -466,10 +466,17 @@ def ReadWaypointsFile(file: str | Path, where: str = "path.file") -> tuple[list[
 
     path = Path(file)
     try:
-        if path.stat().st_size > MAX_WAYPOINTS_FILE_BYTES:
+        if not path.is_file():  # a folder, a device or a pipe would not end or not be a CSV
+            what = "not a file" if path.exists() else "no such file"
+            raise ScenarioError(f"{where} = {str(file)!r}: {what}; expected a CSV of points")
+        with open(path, "rb") as f:
+            data = f.read(MAX_WAYPOINTS_FILE_BYTES + 1)
+        if len(data) > MAX_WAYPOINTS_FILE_BYTES:
             raise ScenarioError(f"{where} = {str(file)!r}: over {MAX_WAYPOINTS_FILE_BYTES:,} bytes")
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as error:
+        text = data.decode()
+    except (OSError, UnicodeDecodeError, ValueError) as error:
+        if isinstance(error, ScenarioError):
+            raise
         raise ScenarioError(f"{where} = {str(file)!r}: cannot be read ({_one_line(error)})") from None
     rows = [
         (number, row)
@@ -515,14 +522,12 @@ def _ReadPathFile(scenario: Scenario, folder: Path) -> None:
 
 def CheckWaypointsSource(path: Waypoints, where: str = "path") -> None:
     """Points, or a file of them, not both (and not neither)."""
-    c = Checker()
-    c.require(
-        f"{where}.points",
-        f"{len(path.points)} points",
-        not (path.points and path.file),
-        f"points or a file of them, not both ({where}.file = {path.file!r})",
-    )
-    c.require(f"{where}.points", path.points, bool(path.points or path.file), f"points or {where}.file")
+    if path.points and path.file:
+        raise ScenarioError(
+            f"{where}: {len(path.points)} points and {where}.file = {path.file!r}; expected one of them"
+        )
+    if not (path.points or path.file):
+        raise ScenarioError(f"{where}.points = []: expected points or {where}.file")
 
 
 # What a run can do, and what the validation holds every scenario to:

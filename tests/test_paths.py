@@ -209,6 +209,8 @@ BAD_PATHS = [
     ("path=!Waypoints {points: [[0.7, 0, 0], [0.7, 0.1, 0]], lambdas: [0, 0]}", "strictly increasing"),
     ("path=!Waypoints {}", "path.points = []: expected points or path.file"),
     ("path=!Waypoints {points: [[3, 0, 0], [3, 0.1, 0]]}", "expected every point within its reach of"),
+    ("path=!Waypoints {file: /dev/zero}", "path.file = '/dev/zero': not a file; expected a CSV"),
+    ("path=!Waypoints {file: none.csv}", "none.csv': no such file; expected a CSV of points"),
     ("path=!Raster {spacing: 0}", "path.spacing = 0.0: expected a finite number > 0 (m)"),
     ("path=!Raster {edge_u: [0, 0, 0]}", "path.edge_u: expected a non-zero edge"),
 ]
