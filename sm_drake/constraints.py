@@ -244,6 +244,23 @@ class WorkspacePlanes:
         normals = [[0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]]
         return cls(("a", "b", "c", "d"), normals, [y_a, -y_b, z_c, -z_d], K)
 
+    @classmethod
+    def Panel(cls, corner, edge_u, edge_v, margin: float, K: float, name: str = "panel") -> WorkspacePlanes:
+        """A canvas of any orientation: the rectangle ``corner + a edge_u + b edge_v`` (a, b in [0, 1],
+        m) widened by ``margin`` (m) on every side, as four planes square to it (``<name>_u0``,
+        ``<name>_u1`` across edge_u, ``<name>_v0``, ``<name>_v1`` across edge_v)."""
+        c = _numbers(corner, "WorkspacePlanes.Panel: corner", (3,))
+        U = _numbers(edge_u, "WorkspacePlanes.Panel: edge_u", (3,))
+        V = _numbers(edge_v, "WorkspacePlanes.Panel: edge_v", (3,))
+        width, height = np.linalg.norm(U), np.linalg.norm(V)
+        if not (width > 0 and height > 0 and abs(U @ V) <= 1e-6 * width * height):
+            raise ValueError("WorkspacePlanes.Panel: need perpendicular non-zero edges (a rectangle)")
+        u, v = U / width, V / height
+        normals = [-u, u, -v, v]
+        offsets = [-u @ c + margin, u @ c + width + margin, -v @ c + margin, v @ c + height + margin]
+        names = [f"{name}_{side}" for side in ("u0", "u1", "v0", "v1")]
+        return cls(names, normals, offsets, K)
+
     def evaluate(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self.normals @ p - self.offsets, self.normals, self._hessian
 

@@ -182,6 +182,19 @@ class Plane:
 
 
 @dataclass
+class Panel:
+    """A canvas of any orientation: the rectangle corner + a edge_u + b edge_v (a, b in [0, 1]) widened
+    by ``margin`` on every side, four planes square to it on p*_ref (a raster's rectangle, say)."""
+
+    name: str = "panel"  # its planes: <name>_u0, <name>_u1 (across edge_u), <name>_v0, <name>_v1
+    corner: list[float] = field(default_factory=lambda: [0.65, 0.15, 0.3])  # m
+    edge_u: list[float] = field(default_factory=lambda: [0.0, -0.3, 0.0])  # m
+    edge_v: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.3])  # m, perpendicular to edge_u
+    margin: float = 0.0  # m, how far beyond the rectangle the planes are
+    K: float = 0.03  # s
+
+
+@dataclass
 class PathConditioningConfig:
     """PCA, Section 7.3 (vi)."""
 
@@ -189,7 +202,7 @@ class PathConditioningConfig:
     amplitude: float = 0.15  # |u_SMp|, m
     # 0: the fixed amplitude; f >= 1: u+ = f x its lower bound (22), at most `amplitude` (Section 6).
     amplitude_bound_factor: float = 0.0
-    constraints: list[Canvas | Plane] = field(default_factory=lambda: [Canvas()])
+    constraints: list[Canvas | Plane | Panel] = field(default_factory=lambda: [Canvas()])
 
 
 @dataclass

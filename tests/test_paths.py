@@ -268,3 +268,27 @@ def test_the_raster_scenario_runs_within_its_limits_and_draws_its_figures(tmp_pa
     )
     assert figures.returncode == 0, figures.stderr
     assert len(list((tmp_path / "figures").glob("fig*.png"))) == 8
+
+
+def test_a_panel_bounds_its_rectangle_in_any_orientation():
+    """!Panel: four planes square to a tilted rectangle; a raster over it reaches 0.5 spacing past the
+    sides along edge_u (its turns) and stays on it along edge_v."""
+    from sm_drake.constraints import WorkspacePlanes
+
+    corner, U = np.array([0.58, 0.15, 0.33]), np.array([0.0, -0.3, 0.0])
+    V = 0.25 * np.array([math.sin(0.35), 0.0, math.cos(0.35)])
+    panel = WorkspacePlanes.Panel(corner, U, V, margin=0.0, K=0.03)
+    assert panel.names == ("panel_u0", "panel_u1", "panel_v0", "panel_v1")
+    raster = TrajectoryPath(RasterTrajectory(corner, U, V, 0.05))
+    sigma = np.array(
+        [panel.evaluate(raster.evaluate(lam)[0])[0] for lam in np.linspace(0, raster.lambda_end, 4001)]
+    )
+    np.testing.assert_allclose(sigma.max(axis=0), [0.025, 0.025, 0.0, 0.0], atol=1e-4)
+    assert sigma[0] == pytest.approx([0.0, -0.3, 0.0, -0.25], abs=1e-12)  # the corner: on planes u0 and v0
+    scenario = LoadScenario(
+        "panda_panel_raster", overrides=["path_conditioning.constraints.0.edge_v=[0, 0.1, 0.2]"]
+    )
+    with pytest.raises(
+        ScenarioError, match=r"constraints\[0\].edge_v = .*: expected perpendicular to edge_u"
+    ):
+        ValidateScenario(scenario)

@@ -56,7 +56,7 @@ from sm_drake.constraints import (
     WorkspacePlanes,
     min_eigenvalue,
 )
-from sm_drake.scenario import ALGORITHM_PERIOD_S, Canvas, Checker, PathConditioningConfig, Plane
+from sm_drake.scenario import ALGORITHM_PERIOD_S, Canvas, Checker, Panel, PathConditioningConfig, Plane
 
 
 class PathConditioning(TickSystem):
@@ -198,6 +198,15 @@ def CheckPathConditioningConfig(
                 c.number(f"{at}.{name}", getattr(k, name), "m")
             c.require(f"{at}.y_a", k.y_a, k.y_a > k.y_b, f"> y_b = {k.y_b} (the planes ordered)")
             c.require(f"{at}.z_c", k.z_c, k.z_c > k.z_d, f"> z_d = {k.z_d} (the planes ordered)")
+        elif isinstance(k, Panel):
+            c.name(f"{at}.name", k.name)
+            c.vector(f"{at}.corner", k.corner, 3, "m")
+            c.vector(f"{at}.edge_u", k.edge_u, 3, "m", nonzero=True)
+            c.vector(f"{at}.edge_v", k.edge_v, 3, "m", nonzero=True)
+            c.at_least(f"{at}.margin", k.margin, 0, "a number >= 0 (m)")
+            U, V = np.asarray(k.edge_u, dtype=float), np.asarray(k.edge_v, dtype=float)
+            square = abs(U @ V) <= 1e-6 * np.linalg.norm(U) * np.linalg.norm(V)
+            c.require(f"{at}.edge_v", k.edge_v, square, "perpendicular to edge_u (a rectangle)")
         else:
             c.name(f"{at}.name", k.name)
             c.vector(f"{at}.normal", k.normal, 3, "1", nonzero=True)
@@ -212,6 +221,8 @@ def WorkspaceConstraints(config: PathConditioningConfig) -> list[WorkspaceConstr
             out.append(WorkspacePlanes.Canvas(c.y_a, c.y_b, c.z_c, c.z_d, c.K))
         elif isinstance(c, Plane):
             out.append(WorkspacePlanes([c.name], [c.normal], [c.offset], c.K))
+        elif isinstance(c, Panel):
+            out.append(WorkspacePlanes.Panel(c.corner, c.edge_u, c.edge_v, c.margin, c.K, c.name))
         else:  # pragma: no cover - the scenario's types are closed
             raise TypeError(f"unknown path-conditioning constraint {c!r}")
     return out

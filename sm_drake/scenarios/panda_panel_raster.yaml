@@ -1,11 +1,11 @@
 # A painting cell's own task: the Panda of panda_wall_painting sprays a panel
 # tilted 20 degrees back from the vertical by a raster of horizontal strokes
 # (a !Raster path: six strokes of 0.3 m, 50 mm apart, joined by C2 turns),
-# at a desired 0.25 m/s along the path. The PCA keeps the turns within 20 mm
-# of the panel's sides and the strokes within its top and bottom edges (planes
-# of the panel's own orientation); the RRS keeps the joints in range and the
-# gun within 0.2 rad of the panel's normal; the SAA keeps the Panda's speed
-# limits. q0 puts the tcp on the raster's start, the gun square to the panel
+# at a desired 0.25 m/s along the path. The PCA keeps p*_ref within 20 mm of
+# the panel (a !Panel: four planes of the panel's own orientation), so the
+# turns, which reach 25 mm beyond its sides, are bent back; the RRS keeps the
+# joints in range and the gun within 0.2 rad of the panel's normal; the SAA
+# keeps the Panda's speed limits. q0 puts the tcp on the raster's start, the gun square to the panel
 # (Drake's InverseKinematics: docs/your_robot_and_path.md). Units: m, rad, s.
 name: panda_panel_raster
 
@@ -40,11 +40,8 @@ path_conditioning:
   alpha: 20.0
   amplitude: 0.1                        # m
   amplitude_bound_factor: 0.0
-  constraints:                          # the panel's sides, 20 mm out, and its top and bottom edges, 30 mm out
-    - !Plane {name: left, normal: [0.0, 1.0, 0.0], offset: 0.17, K: 0.03}
-    - !Plane {name: right, normal: [0.0, -1.0, 0.0], offset: 0.17, K: 0.03}
-    - !Plane {name: top, normal: [0.34202, 0.0, 0.939693], offset: 0.78844, K: 0.03}
-    - !Plane {name: bottom, normal: [-0.34202, 0.0, -0.939693], offset: -0.47844, K: 0.03}
+  constraints:                          # the panel itself, 20 mm wider on every side: the turns are bent in
+    - !Panel {name: panel, corner: [0.58, 0.15, 0.33], edge_u: [0.0, -0.3, 0.0], edge_v: [0.085505, 0.0, 0.234923], margin: 0.02, K: 0.03}
 
 redundancy_resolution:
   alpha: 20.0
