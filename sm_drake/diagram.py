@@ -31,6 +31,7 @@ Data flow of one tick (all blocks at T = 0.5 ms unless noted)::
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -81,6 +82,7 @@ from sm_drake.scenario import (
     PlantSimulatorConfig,
     Scenario,
     ScenarioError,
+    ScenarioWarning,
 )
 
 BLOCKS = (
@@ -511,11 +513,15 @@ def AddTrackingControl(
 
 
 def CheckPathInReach(path, kinematics: RobotKinematics, where: str = "path") -> None:
-    """Every point of ``path`` (600 samples) within the robot's reach: no farther from its first
-    moving joint than the chain's length to the tracked point (:meth:`RobotKinematics.reach`).
+    """The path's start within the robot's reach, and a warning for the first later point beyond it
+    (600 samples): reach is the chain's length from the robot's first moving joint to the tracked
+    point (:meth:`RobotKinematics.reach`), so a point beyond it cannot be reached at all.
 
     Raises:
-        ScenarioError: the first point out of reach, with its lambda, its distance and the reach.
+        ScenarioError: the start out of reach, with its distance and the reach.
+
+    Warns:
+        ScenarioWarning: a later point out of reach: the run stretches out there and stops (trapped).
     """
     origin, reach = kinematics.reach()
     if not np.isfinite(reach):
@@ -524,13 +530,17 @@ def CheckPathInReach(path, kinematics: RobotKinematics, where: str = "path") -> 
     points = np.array([path.evaluate(lam)[0] for lam in lams])
     distances = np.linalg.norm(points - origin, axis=1)
     far = np.flatnonzero(distances > reach)
-    if far.size:
-        i = int(far[0])
-        raise ScenarioError(
-            f"{where}: the point {np.round(points[i], 4).tolist()} m at lambda = {lams[i]:.4g} is "
-            f"{distances[i]:.3f} m from the robot's first joint at {np.round(origin, 4).tolist()} m; "
-            f"expected every point within its reach of {reach:.3f} m"
-        )
+    if not far.size:
+        return
+    i = int(far[0])
+    where_it_is = (
+        f"the point {np.round(points[i], 4).tolist()} m at lambda = {lams[i]:.4g} is {distances[i]:.3f} m "
+        f"from the robot's first joint at {np.round(origin, 4).tolist()} m"
+    )
+    if i == 0:
+        raise ScenarioError(f"{where}: {where_it_is}; expected the start within its reach of {reach:.3f} m")
+    message = f"{where}: {where_it_is}, beyond its reach of {reach:.3f} m: the run will stop there, trapped"
+    warnings.warn(ScenarioWarning(message), stacklevel=3)
 
 
 def ValidateScenario(scenario: Scenario) -> None:

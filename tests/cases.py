@@ -1,9 +1,10 @@
 """Scenario overrides more than one test module uses."""
 
-# The 4-joint arm asked for a flower 1 cm beyond its reach: it stretches out and stops (trapped).
+# The 4-joint arm (reach 0.85 m) asked for a flower whose petals reach 0.87 m: it stretches out and
+# stops (trapped); the run warns of it before it starts.
 UNREACHABLE = [
-    "path.centre=[0.86, 0.0, 0.30]",
-    "path.radius=0.1",
+    "path.centre=[0.80, 0.0, 0.30]",
+    "path.radius=0.35",
     "path_conditioning.constraints.0.y_a=0.5",
     "path_conditioning.constraints.0.y_b=-0.5",
     "path_conditioning.constraints.0.z_c=0.8",

@@ -15,7 +15,7 @@ from mcap.reader import make_reader
 
 from sm_drake.apps.simulate import FLUSH_INTERVAL_S, simulate
 from sm_drake.log.mcap_log import LogExistsError, RepairError, RepairMcapLog
-from sm_drake.scenario import LoadScenario
+from sm_drake.scenario import LoadScenario, ScenarioWarning
 
 PROGRESS = re.compile(r"t =\s*([\d.]+) s.*\(\s*(\d+)%\)")
 
@@ -197,10 +197,14 @@ def test_trap_detection_can_be_switched_off():
     from sm_drake.apps.simulate import TrappedError
 
     scenario = LoadScenario("arm4r_flower", overrides=[*UNREACHABLE, "simulation.duration_max=4.0"])
-    with pytest.raises(TrappedError, match="has not moved for 2 s"):
+    with (
+        pytest.raises(TrappedError, match="has not moved for 2 s"),
+        pytest.warns(ScenarioWarning, match="reach"),
+    ):
         simulate(scenario)
     scenario.simulation.trap_time = 0.0
-    result = simulate(scenario)  # runs to duration_max instead
+    with pytest.warns(ScenarioWarning, match="beyond its reach"):
+        result = simulate(scenario)  # runs to duration_max instead
     assert not result.completed and result.simulated_time == pytest.approx(4.0)
 
 

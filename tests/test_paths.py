@@ -25,7 +25,7 @@ from sm_drake.paths import (
     TrajectoryPath,
     WaypointsTrajectory,
 )
-from sm_drake.scenario import LoadScenario, Raster, ScenarioError, Waypoints
+from sm_drake.scenario import LoadScenario, Raster, ScenarioError, ScenarioWarning, Waypoints
 
 FLOWER = FlowerPath()
 
@@ -193,12 +193,15 @@ def test_a_python_trajectory_drives_the_scheme():
     np.testing.assert_allclose(p_ref, [0.78, -0.05, 0.03])
 
 
-def test_a_path_out_of_reach_is_refused():
+def test_a_start_out_of_reach_is_refused_and_a_later_point_warned_of():
     scenario = LoadScenario(overrides=["path.centre=[2.5, 0, 0.5]"])
-    with pytest.raises(
-        ScenarioError, match=r"from the robot's first joint .* expected every point within its"
-    ):
+    with pytest.raises(ScenarioError, match=r"from the robot's first joint .* expected the start within its"):
         AddTrackingControl(DiagramBuilder(), scenario)
+    later = LoadScenario(overrides=["path.radius=1.2", "path_conditioning.constraints=[]"])
+    with pytest.warns(
+        ScenarioWarning, match=r"lambda = 1.1\d+ is 1.4\d+ m .* beyond its reach of 1.465 m: the"
+    ):
+        AddTrackingControl(DiagramBuilder(), later)
 
 
 BAD_PATHS = [
@@ -208,7 +211,7 @@ BAD_PATHS = [
     ("path=!Waypoints {points: [[0.7, 0, .nan], [0.7, 0.1, 0]]}", "path.points[0] = [0.7, 0.0, nan]"),
     ("path=!Waypoints {points: [[0.7, 0, 0], [0.7, 0.1, 0]], lambdas: [0, 0]}", "strictly increasing"),
     ("path=!Waypoints {}", "path.points = []: expected points or path.file"),
-    ("path=!Waypoints {points: [[3, 0, 0], [3, 0.1, 0]]}", "expected every point within its reach of"),
+    ("path=!Waypoints {points: [[3, 0, 0], [3, 0.1, 0]]}", "expected the start within its reach of 1.465 m"),
     ("path=!Waypoints {file: /dev/zero}", "path.file = '/dev/zero': not a file; expected a CSV"),
     ("path=!Waypoints {file: none.csv}", "none.csv': no such file; expected a CSV of points"),
     ("path=!Raster {spacing: 0}", "path.spacing = 0.0: expected a finite number > 0 (m)"),
