@@ -66,9 +66,18 @@ from sm_drake.blocks.speed_auto_regulation import (
 )
 from sm_drake.blocks.spray_gun import AddSprayGun, CheckSprayGunConfig, SprayGun
 from sm_drake.robot.kinematics import RobotKinematics
-from sm_drake.robot.models import AddModel, MakePlant
-from sm_drake.robot.plant import AddRobot, CheckStateAgainstModel, MakeKinematics, UseRobot
+from sm_drake.robot.models import AddModel
+from sm_drake.robot.plant import (
+    AddRobot,
+    CheckNamesAgainstModel,
+    CheckStateAgainstModel,
+    MakeKinematics,
+    MakeRobotModel,
+    MakeYourRobotModel,
+    UseRobot,
+)
 from sm_drake.scenario import (
+    BasePoseTransform,
     CheckLimitsConfig,
     CheckName,
     CheckRobotConfig,
@@ -250,11 +259,12 @@ def AddDrivenRobot(builder: DiagramBuilder, scenario: Scenario, *, plant=None, r
         raise ValueError("give both plant and robot (its model instance), or neither")
     if plant is None:
         plant, robot, scene_graph = AddRobot(builder, scenario.robot)
+        control_plant, control_robot = MakeRobotModel(scenario.robot)
     else:
+        control_plant, control_robot = MakeYourRobotModel(scenario.robot, plant, robot)  # first: same robot?
         UseRobot(scenario.robot, plant, robot)
         if scene_graph is None and builder.HasSubsystemNamed("scene_graph"):
             scene_graph = builder.GetSubsystemByName("scene_graph")
-    control_plant, control_robot = MakePlant(scenario.robot.model)
     joints = AddJointController(
         builder,
         scenario.joint_controller,
@@ -282,8 +292,11 @@ def AddRobotLoop(
     With ``plant`` and ``robot`` (your finalized MultibodyPlant, already in
     ``builder``, and the robot's model instance in it, e.g. beside a cell of
     your own) the scheme drives that robot instead of adding a plant; the
-    controller's own model of it is still ``scenario.robot.model``, which must
-    describe the same robot. ``scene_graph``: the plant's SceneGraph, for the
+    controller's own model of it is ``scenario.robot.model`` (with
+    ``robot.packages``) with its base where your plant welds the robot's
+    (:func:`sm_drake.robot.plant.MakeYourRobotModel`): it must be the file your
+    robot was parsed from, and a ``robot.base_pose`` other than the identity
+    must agree with your plant. ``scene_graph``: the plant's SceneGraph, for the
     scene log and Meshcat (default: the builder's system named
     ``scene_graph``, as ``AddMultibodyPlantSceneGraph`` names it).
 
@@ -309,13 +322,17 @@ def AddRobotLoop(
         scene_graph = SceneGraph()  # holds the drawn model's geometry; not in the diagram
         plant = MultibodyPlant(time_step=0.0)
         plant.RegisterAsSourceForSceneGraph(scene_graph)
-        robot = AddModel(plant, scenario.robot.model)
+        config = scenario.robot
+        robot = AddModel(
+            plant, config.model, packages=config.packages, base_pose=BasePoseTransform(config.base_pose)
+        )
         plant.Finalize()
-        CheckStateAgainstModel(scenario.robot, plant, robot)
+        CheckStateAgainstModel(config, plant, robot)
+        CheckNamesAgainstModel(config, plant, robot)
         perturbation = PerturbationConfig()
         joints = None
-        kinematic_robot = AddKinematicRobot(builder, plant, robot, scenario.robot, period=jc.period)
-        control_plant, control_robot = MakePlant(scenario.robot.model)
+        kinematic_robot = AddKinematicRobot(builder, plant, robot, config, period=jc.period)
+        control_plant, control_robot = MakeRobotModel(config)
     else:
         plant, robot, scene_graph, joints = AddDrivenRobot(
             builder, scenario, plant=plant, robot=robot, scene_graph=scene_graph

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
@@ -69,16 +70,37 @@ class ScenarioWarning(UserWarning):
 
 
 @dataclass
+class BasePose:
+    """Where the robot stands: its model as the file writes it, moved by this rigid transform of the world.
+
+    ``rpy`` are Drake's ``RollPitchYaw``: R = R_z(yaw) R_y(pitch) R_x(roll), about
+    the world's fixed axes. The identity leaves the model where its file puts it.
+    """
+
+    translation: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # m, in the world
+    rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # roll, pitch, yaw, rad
+
+    def IsIdentity(self) -> bool:
+        return all(float(x) == 0.0 for x in [*self.translation, *self.rpy])
+
+
+@dataclass
 class RobotConfig:
     """The robot and its initial state, Section 7.3 (ix), (xiii)."""
 
-    model: str = PUMA560_URL  # URDF/SDFormat path or package://sm_drake/... URL
+    # URDF/SDFormat path or package://<name>/... URL (name: sm_drake or one of `packages`); a relative
+    # path in a scenario file is relative to the file's folder.
+    model: str = PUMA560_URL
     tcp_frame: str = PUMA560_TCP_FRAME  # the tracked point p
     characteristic_frames: list[str] = field(default_factory=lambda: list(PUMA560_CHARACTERISTIC_FRAMES))
     task_joints: list[str] = field(default_factory=lambda: list(PUMA560_TASK_JOINTS))
     tool_axis: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.0])  # in tcp_frame, 1
     q0: list[float] = field(default_factory=lambda: [-0.316, 1.368, -3.821, -0.401, 0.923, 0.0])  # rad
     qdot0: list[float] = field(default_factory=lambda: [0.0] * 6)  # rad/s
+    base_pose: BasePose = field(default_factory=BasePose)  # where the robot stands in the world
+    # Packages for package:// URLs of the model and its meshes: name -> folder (relative: to the
+    # scenario file's folder). A package.xml at or above the model's file is found without it.
+    packages: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass
@@ -315,9 +337,22 @@ def LoadScenario(name_or_path: str = DEFAULT_SCENARIO, overrides: list[str] = ()
         known = ", ".join(available_scenarios())
         raise ScenarioError(f"no scenario {name_or_path!r}: not a file, nor one of: {known}")
     scenario = _LoadTyped(str(path), schema=Scenario, filename=str(path), defaults=Scenario())
+    _ResolveRobotFiles(scenario, path.resolve().parent)
     for override in overrides:
         scenario = apply_override(scenario, override)
     return scenario
+
+
+def _ResolveRobotFiles(scenario: Scenario, base_dir: Path) -> None:
+    """Makes ``robot.model`` (a path, not a ``package://`` URL) and the folders of ``robot.packages``
+    absolute, a relative one taken as relative to ``base_dir`` (the scenario file's folder)."""
+    robot = scenario.robot
+    if not str(robot.model).startswith("package://") and not Path(robot.model).is_absolute():
+        robot.model = str(base_dir / robot.model)
+    robot.packages = {
+        name: folder if Path(folder).is_absolute() else str(base_dir / folder)
+        for name, folder in robot.packages.items()
+    }
 
 
 def apply_override(scenario: Scenario, override: str) -> Scenario:
@@ -396,9 +431,20 @@ def _one_line(error: Exception) -> str:
     return " ".join(str(error).split())
 
 
+# robot.base_pose and robot.packages at their defaults, as yaml_dump_typed writes them: left out of
+# a dump, so that a scenario's dump (a log's metadata, a plan's digest) is what it was before they existed.
+_DEFAULT_ROBOT_PLACEMENT = (
+    "  base_pose:\n    translation: [0.0, 0.0, 0.0]\n    rpy: [0.0, 0.0, 0.0]\n  packages: {}\n"
+)
+
+
 def DumpScenario(scenario: Scenario) -> str:
-    """The scenario as YAML (loads back to an equal scenario)."""
-    return yaml_dump_typed(scenario)
+    """The scenario as YAML (loads back to an equal scenario).
+
+    ``robot.base_pose`` and ``robot.packages`` are left out while at their
+    defaults (the identity, none).
+    """
+    return yaml_dump_typed(scenario).replace(_DEFAULT_ROBOT_PLACEMENT, "", 1)
 
 
 def ParseScenario(text: str, where: str = "scenario") -> Scenario:
@@ -581,6 +627,12 @@ def PlantSimulatorConfig(sim: SimulationConfig) -> SimulatorConfig:
 def CheckRobotConfig(robot: RobotConfig, where: str = "robot") -> None:
     """The robot's fields that need no model (its sizes are checked once the model is loaded)."""
     c = Checker()
+    BasePoseTransform(robot.base_pose, f"{where}.base_pose")
+    for name, folder in robot.packages.items():
+        c.require(
+            f"{where}.packages", name, bool(_NAME.fullmatch(str(name))), f"package names of {_NAME_EXPECTED}"
+        )
+        c.require(f"{where}.packages.{name}", folder, bool(str(folder)), "a folder")
     c.vector(f"{where}.q0", robot.q0, None, "rad")
     c.vector(f"{where}.qdot0", robot.qdot0, None, "rad/s")
     c.vector(f"{where}.tool_axis", robot.tool_axis, 3, "1", nonzero=True)
@@ -593,6 +645,20 @@ def CheckRobotConfig(robot: RobotConfig, where: str = "robot") -> None:
         robot.qdot0,
         all(_finite(x) and abs(float(x)) <= MAX_JOINT_SPEED for x in robot.qdot0),
         f"speeds of at most {MAX_JOINT_SPEED:g} rad/s",
+    )
+
+
+def BasePoseTransform(pose: BasePose, where: str = "robot.base_pose") -> RigidTransform:
+    """``pose`` as Drake's ``RigidTransform`` (the rigid motion of the model as its file writes it, m, rad).
+
+    Raises:
+        ScenarioError: ``translation`` or ``rpy`` is not 3 finite numbers.
+    """
+    c = Checker()
+    c.vector(f"{where}.translation", pose.translation, 3, "m")
+    c.vector(f"{where}.rpy", pose.rpy, 3, "rad")
+    return RigidTransform(
+        RollPitchYaw(np.asarray(pose.rpy, dtype=float)), np.asarray(pose.translation, dtype=float)
     )
 
 

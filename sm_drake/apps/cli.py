@@ -344,6 +344,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stdout = stdout
 
 
+def _LogValid(args) -> str:
+    """What a stopped run's message says of its log: that it is valid up to there, unless there is none."""
+    return "" if getattr(args, "no_log", False) else "; the log is valid up to there"
+
+
 def _main(args) -> int:
     try:
         if args.command == "model":
@@ -387,13 +392,13 @@ def _main(args) -> int:
         print(f"sm-drake: error: cannot write an output: {error.strerror or error}{where}", file=sys.stderr)
         return EXIT_USAGE
     except TrappedError as error:
-        print(f"sm-drake: {error}; the log is valid up to there", file=sys.stderr)
+        print(f"sm-drake: {error}{_LogValid(args)}", file=sys.stderr)
         return EXIT_TRAPPED
     except IntegrationError as error:
-        print(f"sm-drake: {error}; the log is valid up to there", file=sys.stderr)
+        print(f"sm-drake: {error}{_LogValid(args)}", file=sys.stderr)
         return EXIT_FAULT
     except NonFiniteError as error:
-        print(f"sm-drake: stopped: {error}; the log is valid up to there", file=sys.stderr)
+        print(f"sm-drake: stopped: {error}{_LogValid(args)}", file=sys.stderr)
         return EXIT_FAULT
     except (KeyboardInterrupt, _StopRequestedError) as stop:
         word = "terminated" if getattr(stop, "signum", signal.SIGINT) == signal.SIGTERM else "interrupted"

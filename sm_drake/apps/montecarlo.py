@@ -36,9 +36,9 @@ NOISE_QDOT_RAD_S = 2e-3  # of the velocity estimate's noise
 
 def SampleScenarios(base: Scenario, runs: int, seed: int) -> list[Scenario]:
     """``runs`` copies of ``base`` with seeded random perturbations."""
-    from sm_drake.robot.models import MakePlant
+    from sm_drake.robot.plant import MakeRobotModel
 
-    plant, robot = MakePlant(base.robot.model)
+    plant, robot = MakeRobotModel(base.robot)
     bodies = len(plant.GetBodyIndices(robot))
     rng = np.random.default_rng(seed)
     scenarios = []

@@ -16,8 +16,7 @@ import orjson
 
 from sm_drake.apps.plan import Plan, PlanCheck, PlanError, TcpPositions
 from sm_drake.log.mcap_log import LogReadError, ReadSignalLog, WriteWhole
-from sm_drake.robot.models import MakePlant
-from sm_drake.robot.plant import MakeKinematics
+from sm_drake.robot.plant import MakeKinematics, MakeRobotModel
 from sm_drake.scenario import DumpScenario, ParseScenario, Scenario
 
 PLAN_FORMAT = "sm-drake plan 1"
@@ -223,5 +222,5 @@ def _LoadCsv(path: Path) -> Plan:
     q, qdot_d = data[:, 2 : 2 + n], data[:, 2 + n :]
     plan = _PlanFromParts(meta, scenario, data[:, 0], data[:, 1], q, qdot_d, str(path))
     # The CSV holds no tcp positions: computed once, from the plan's own robot model.
-    plan.p = TcpPositions(MakeKinematics(scenario.robot, *MakePlant(scenario.robot.model)), plan.q)
+    plan.p = TcpPositions(MakeKinematics(scenario.robot, *MakeRobotModel(scenario.robot)), plan.q)
     return plan

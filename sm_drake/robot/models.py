@@ -17,13 +17,16 @@ naming the file.
 
 from __future__ import annotations
 
+import re
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 import yaml
+from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import ModelInstanceIndex
+from pydrake.multibody.tree import ModelInstanceIndex, WeldJoint
 
 from sm_drake.scenario import (  # the paper's robot: the scenario's defaults, here for the model's users
     PUMA560_CHARACTERISTIC_FRAMES,
@@ -45,6 +48,8 @@ __all__ = [
     "LoadNamedPoses",
     "MakePlant",
     "ModelError",
+    "RobotBaseBody",
+    "RobotBasePose",
     "models_dir",
     "resolve",
 ]
@@ -70,21 +75,59 @@ def models_dir() -> Path:
     raise ModelError(f"the sm_drake models directory (with package.xml) is missing next to {package}")
 
 
-def ConfigureParser(parser: Parser) -> Parser:
-    """Registers the ``sm_drake`` package with ``parser`` and makes it strict.
+def ConfigureParser(
+    parser: Parser, packages: Mapping[str, str | Path] | None = None, model_file: str | Path | None = None
+) -> Parser:
+    """Registers the packages a model needs with ``parser`` and makes it strict.
 
-    Strict parsing turns Drake's model warnings (for example an unknown
-    element, or a massless link replaced by a default one) into errors.
+    The packages: ``sm_drake`` (the shipped models), then ``packages`` (name ->
+    folder, the scenario's ``robot.packages``), then every ``package.xml`` in
+    the folders at and above ``model_file`` (a ROS-style package finds its own
+    meshes), a name already registered keeping its folder. Strict parsing
+    turns Drake's model warnings (for example an unknown element) into errors.
+
+    Raises:
+        ModelError: a package's folder does not exist, or a name is given two folders.
     """
     package_map = parser.package_map()
     if not package_map.Contains(PACKAGE_NAME):
         package_map.Add(PACKAGE_NAME, str(models_dir()))
+    for name, folder in (packages or {}).items():
+        path = Path(folder)
+        if not path.is_dir():
+            raise ModelError(f"robot.packages.{name} = {str(folder)!r}: expected a folder; it is not one")
+        if package_map.Contains(name):
+            if Path(package_map.GetPath(name)).resolve() != path.resolve():
+                raise ModelError(
+                    f"robot.packages.{name} = {str(folder)!r}: package {name!r} is "
+                    f"{package_map.GetPath(name)} already"
+                )
+            continue
+        package_map.Add(name, str(path))
+    if model_file is not None:
+        for folder in Path(model_file).resolve().parents:
+            xml = folder / "package.xml"
+            if xml.is_file():
+                name = _PackageXmlName(xml)
+                if name and not package_map.Contains(name):
+                    try:
+                        package_map.AddPackageXml(str(xml))
+                    except RuntimeError as error:
+                        raise ModelError(f"cannot read {xml}: {str(error).strip().splitlines()[0]}") from None
     parser.SetStrictParsing()
     return parser
 
 
-def resolve(source: str | Path) -> Path:
+def _PackageXmlName(xml: Path) -> str | None:
+    """The ``<name>`` of a ROS ``package.xml``, or None if it has none."""
+    match = re.search(r"<name>\s*([^<\s]+)\s*</name>", xml.read_text(errors="replace"))
+    return match.group(1) if match else None
+
+
+def resolve(source: str | Path, packages: Mapping[str, str | Path] | None = None) -> Path:
     """The file behind ``source``: a ``package://`` URL or a file path.
+
+    A URL's package is ``sm_drake`` or one of ``packages`` (name -> folder).
 
     Raises:
         ModelError: the package is unknown or the file does not exist.
@@ -92,9 +135,11 @@ def resolve(source: str | Path) -> Path:
     text = str(source)
     if text.startswith("package://"):
         package, _, relative = text.removeprefix("package://").partition("/")
-        if package != PACKAGE_NAME:
-            raise ModelError(f"unknown package in {text!r}: expected package://{PACKAGE_NAME}/...")
-        path = models_dir() / relative
+        folders = {PACKAGE_NAME: models_dir(), **{k: Path(v) for k, v in (packages or {}).items()}}
+        if package not in folders:
+            known = ", ".join(f"package://{name}/..." for name in folders)
+            raise ModelError(f"unknown package in {text!r}: expected one of {known} (robot.packages)")
+        path = folders[package] / relative
     else:
         path = Path(text)
     if not path.is_file():
@@ -102,14 +147,36 @@ def resolve(source: str | Path) -> Path:
     return path
 
 
-def AddModel(plant: MultibodyPlant, source: str | Path = PUMA560_URL) -> ModelInstanceIndex:
-    """Adds the one model in ``source`` (URL or path) to an unfinalized plant.
+def AddModel(
+    plant: MultibodyPlant,
+    source: str | Path = PUMA560_URL,
+    *,
+    packages: Mapping[str, str | Path] | None = None,
+    base_pose: RigidTransform | None = None,
+    X_WB: RigidTransform | None = None,
+) -> ModelInstanceIndex:
+    """Adds the one model in ``source`` (URL or path) to an unfinalized plant, its base welded to the world.
+
+    Args:
+        packages: package name -> folder, for ``package://`` URLs of the model
+            and its meshes (:func:`ConfigureParser`).
+        base_pose: the model as its file writes it, moved by this rigid
+            transform of the world (m, rad); None or the identity: where the
+            file puts it.
+        X_WB: instead, the pose in the world its base body must have (m, rad):
+            how the controller's model copies the robot of a plant of yours.
+
+    A model whose file welds its base to ``world`` (the PUMA's ``base_weld``)
+    keeps that weld, moved; a model with a free base gets a weld named
+    ``world_weld`` from the world to its base body (the scheme drives fixed
+    bases only), at ``base_pose`` or ``X_WB``.
 
     Raises:
-        ModelError: the file is missing, malformed, or holds no single model.
+        ModelError: the file is missing, malformed, or holds no single model,
+            or its base cannot be placed.
     """
-    path = resolve(source)
-    parser = ConfigureParser(Parser(plant))
+    path = resolve(source, packages)
+    parser = ConfigureParser(Parser(plant), packages, path)
     try:
         instances = parser.AddModels(str(path))
     except RuntimeError as error:
@@ -122,19 +189,104 @@ def AddModel(plant: MultibodyPlant, source: str | Path = PUMA560_URL) -> ModelIn
     joints = [plant.get_joint(index) for index in plant.GetJointIndices(instance)]
     if not any(joint.num_velocities() > 0 for joint in joints):
         raise ModelError(f"{source} has no movable joints; expected a robot")
+    _PlaceBase(plant, instance, source, base_pose, X_WB)
     return instance
 
 
+def RobotBaseBody(plant: MultibodyPlant, instance: ModelInstanceIndex):
+    """The base body of the robot ``instance``: its one body no joint of the instance moves it from.
+
+    Raises:
+        ModelError: the instance has no such body, or more than one.
+    """
+    bodies = [plant.get_body(index) for index in plant.GetBodyIndices(instance)]
+    inboard = set()
+    for index in plant.GetJointIndices(instance):
+        joint = plant.get_joint(index)
+        if joint.parent_body().model_instance() == instance:
+            inboard.add(int(joint.child_body().index()))
+    roots = [body for body in bodies if int(body.index()) not in inboard]
+    if len(roots) != 1:
+        names = ", ".join(body.name() for body in roots) or "none"
+        model = plant.GetModelInstanceName(instance)
+        raise ModelError(f"model {model!r} has {len(roots)} base bodies ({names}); expected one robot arm")
+    return roots[0]
+
+
+def _WorldJoint(plant: MultibodyPlant, body):
+    """The joint from the world body to ``body``, or None."""
+    world = plant.world_body().index()
+    for index in plant.GetJointIndices():
+        joint = plant.get_joint(index)
+        if joint.child_body().index() == body.index() and joint.parent_body().index() == world:
+            return joint
+    return None
+
+
+def _WeldPose(joint) -> RigidTransform:
+    """X_PC of a weld joint: its child body's pose in its parent body."""
+    X_PF = joint.frame_on_parent().GetFixedPoseInBodyFrame()
+    X_CM = joint.frame_on_child().GetFixedPoseInBodyFrame()
+    return X_PF @ joint.X_FM() @ X_CM.inverse()
+
+
+def _PlaceBase(
+    plant, instance, source, base_pose: RigidTransform | None, X_WB: RigidTransform | None
+) -> None:
+    """Welds the model's base body to the world where ``base_pose`` or ``X_WB`` says (:func:`AddModel`)."""
+    moved = base_pose is not None and not base_pose.IsExactlyIdentity()
+    base = RobotBaseBody(plant, instance)
+    joint = _WorldJoint(plant, base)
+    if joint is None:  # a free base: Drake would give it a floating joint at Finalize
+        target = X_WB if X_WB is not None else (base_pose if base_pose is not None else RigidTransform())
+        plant.AddJoint(WeldJoint("world_weld", plant.world_frame(), base.body_frame(), target))
+        return
+    if X_WB is None and not moved:
+        return  # where the file puts it, untouched: the paper's PUMA bit for bit
+    if joint.type_name() != WeldJoint.kTypeName:
+        raise ModelError(
+            f"{source}: its first joint {joint.name()!r} moves {base.name()!r} from the world itself; "
+            "to place the robot (robot.base_pose), give it a base link welded to world"
+        )
+    target = X_WB if X_WB is not None else base_pose @ _WeldPose(joint)
+    name = joint.name()
+    plant.RemoveJoint(joint)
+    plant.AddJoint(WeldJoint(name, plant.world_frame(), base.body_frame(), target))
+
+
+def RobotBasePose(plant: MultibodyPlant, instance: ModelInstanceIndex) -> RigidTransform:
+    """X_WB: the pose in the world of the robot's base body in a finalized ``plant`` (m, rad).
+
+    Raises:
+        ModelError: the base body is not welded to the world (a robot on a
+            moving base, or a floating one): the scheme drives fixed bases.
+    """
+    base = RobotBaseBody(plant, instance)
+    welded = {int(body.index()) for body in plant.GetBodiesWeldedTo(plant.world_body())}
+    if int(base.index()) not in welded:
+        model = plant.GetModelInstanceName(instance)
+        raise ModelError(
+            f"the base body {base.name()!r} of {model!r} is not welded to the world; the scheme drives a "
+            "robot on a fixed base"
+        )
+    return plant.EvalBodyPoseInWorld(plant.CreateDefaultContext(), base)
+
+
 def MakePlant(
-    source: str | Path = PUMA560_URL, time_step: float = 0.0
+    source: str | Path = PUMA560_URL,
+    time_step: float = 0.0,
+    *,
+    packages: Mapping[str, str | Path] | None = None,
+    base_pose: RigidTransform | None = None,
+    X_WB: RigidTransform | None = None,
 ) -> tuple[MultibodyPlant, ModelInstanceIndex]:
-    """A finalized MultibodyPlant holding only the robot in ``source``.
+    """A finalized MultibodyPlant holding only the robot in ``source`` (placed as :func:`AddModel` says).
 
     Used for the controller's own model (kinematics, inverse dynamics); the
     simulated robot is added to a diagram's plant with :func:`AddModel`.
     """
     plant = MultibodyPlant(time_step=time_step)
-    instance = AddModel(plant, source)
+    instance = AddModel(plant, source, packages=packages, base_pose=base_pose, X_WB=X_WB)
     plant.Finalize()
     return plant, instance
 

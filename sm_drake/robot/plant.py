@@ -12,12 +12,15 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 
 from sm_drake.robot.kinematics import RobotKinematics
-from sm_drake.robot.models import AddModel
-from sm_drake.scenario import CheckRobotConfig, RobotConfig, ScenarioError, ScenarioWarning
+from sm_drake.robot.models import AddModel, MakePlant, ModelError, RobotBasePose
+from sm_drake.scenario import BasePoseTransform, CheckRobotConfig, RobotConfig, ScenarioError, ScenarioWarning
+
+_NOT_FINALIZED = "the robot's plant must be finalized before the scheme is added to it"
 
 
 def AddRobot(builder, config: RobotConfig, *, where: str = "robot"):
@@ -36,7 +39,9 @@ def AddRobot(builder, config: RobotConfig, *, where: str = "robot"):
     CheckRobotConfig(config, where)  # before the model is parsed: a bad list is said first
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
     plant.set_name("plant")
-    robot = AddModel(plant, config.model)
+    robot = AddModel(
+        plant, config.model, packages=config.packages, base_pose=BasePoseTransform(config.base_pose)
+    )
     plant.Finalize()
     UseRobot(config, plant, robot, where)
     return plant, robot, scene_graph
@@ -54,16 +59,170 @@ def UseRobot(
         ScenarioError: the plant is not finalized, or the robot does not fit ``config``.
     """
     if not plant.is_finalized():
-        raise ScenarioError("the robot's plant must be finalized before the scheme is added to it")
+        raise ScenarioError(_NOT_FINALIZED)
     CheckRobotConfig(config, where)
     actuated, nv = plant.num_actuated_dofs(robot), plant.num_velocities(robot)
     if actuated != nv:
+        driven = {plant.get_joint_actuator(i).joint().index() for i in plant.GetJointActuatorIndices(robot)}
+        bare = [
+            plant.get_joint(i).name()
+            for i in plant.GetJointIndices(robot)
+            if plant.get_joint(i).num_velocities() > 0 and plant.get_joint(i).index() not in driven
+        ]
         raise ScenarioError(
-            f"{where}.model {config.model}: {actuated} actuated joints of {nv}; the joint "
-            "controller drives every joint: give each one an actuator (a <transmission> in URDF)"
+            f"{where}.model {config.model}: {actuated} actuated joints of {nv} (no actuator: "
+            f"{', '.join(bare)}); the joint controller drives every joint: give each one an actuator "
+            "(a <transmission> in URDF)"
         )
     CheckStateAgainstModel(config, plant, robot, where)
+    CheckNamesAgainstModel(config, plant, robot, where)
+    CheckInertias(config, plant, robot, where)
     plant.SetDefaultPositions(robot, np.asarray(config.q0, dtype=float))
+
+
+def MakeRobotModel(
+    config: RobotConfig, X_WB: RigidTransform | None = None
+) -> tuple[MultibodyPlant, ModelInstanceIndex]:
+    """The controller's model of the robot: ``config.model`` with ``config.packages``, at
+    ``config.base_pose`` (or with its base body at ``X_WB`` in the world, m, rad), finalized."""
+    return MakePlant(
+        config.model, packages=config.packages, base_pose=BasePoseTransform(config.base_pose), X_WB=X_WB
+    )
+
+
+def MakeYourRobotModel(
+    config: RobotConfig, plant: MultibodyPlant, robot: ModelInstanceIndex, where: str = "robot"
+) -> tuple[MultibodyPlant, ModelInstanceIndex]:
+    """The controller's model of ``robot`` of your finalized ``plant``: ``config.model`` with its base
+    body where your plant welds the robot's (X_WB from your plant's default context).
+
+    Raises:
+        ScenarioError: the robot's base is not welded to the world; ``config.model`` holds other
+            joints than your robot; or ``config.base_pose`` (other than the identity) puts the base
+            elsewhere than your plant does.
+    """
+    if not plant.is_finalized():
+        raise ScenarioError(_NOT_FINALIZED)
+    try:
+        X_WB = RobotBasePose(plant, robot)
+    except ModelError as error:
+        raise ScenarioError(f"the robot of your plant: {error}") from None
+    if not config.base_pose.IsIdentity():
+        stated_plant, stated_robot = MakeRobotModel(config)
+        X_stated = RobotBasePose(stated_plant, stated_robot)
+        if not X_stated.IsNearlyEqualTo(X_WB, 1e-9):
+            stated = _PoseText(config.base_pose.translation, config.base_pose.rpy)
+            raise ScenarioError(
+                f"{where}.base_pose = {stated} puts the base at {_TransformText(X_stated)}, your plant at "
+                f"{_TransformText(X_WB)}: leave "
+                f"{where}.base_pose out (your plant's pose is used) or make them agree"
+            )
+    control_plant, control_robot = MakeRobotModel(config, X_WB=X_WB)
+    theirs, ours = _JointList(plant, robot), _JointList(control_plant, control_robot)
+    if theirs != ours:
+        raise ScenarioError(
+            f"{where}.model {config.model} holds joints {_JointText(ours)}, the robot of your plant "
+            f"{_JointText(theirs)}: give {where}.model the file your plant's robot was parsed from"
+        )
+    return control_plant, control_robot
+
+
+def _JointList(plant: MultibodyPlant, robot: ModelInstanceIndex) -> list[tuple[str, int, int]]:
+    """(name, positions, velocities) of the joints that move, in the robot's position order."""
+    joints = [plant.get_joint(i) for i in plant.GetJointIndices(robot)]
+    moving = sorted((j for j in joints if j.num_velocities() > 0), key=lambda j: j.position_start())
+    return [(j.name(), j.num_positions(), j.num_velocities()) for j in moving]
+
+
+def _JointText(joints: list[tuple[str, int, int]]) -> str:
+    positions = sum(nq for _, nq, _ in joints)
+    shown = ", ".join(name for name, _, _ in joints[:8]) + (", ..." if len(joints) > 8 else "")
+    return f"[{shown}] ({positions} positions)"
+
+
+def _PoseText(translation, rpy) -> str:
+    def numbers(values) -> str:
+        return ", ".join(f"{float(x):.4g}" for x in values)
+
+    return f"{{translation: [{numbers(translation)}] m, rpy: [{numbers(rpy)}] rad}}"
+
+
+def _TransformText(X: RigidTransform) -> str:
+    return _PoseText(X.translation(), RollPitchYaw(X.rotation()).vector())
+
+
+def CheckNamesAgainstModel(
+    config: RobotConfig, plant: MultibodyPlant, robot: ModelInstanceIndex, where: str = "robot"
+) -> None:
+    """The frames and joints ``config`` names (tcp_frame, characteristic_frames, task_joints) are the model's.
+
+    Raises:
+        ScenarioError: one line naming the field, the name and what the model has.
+    """
+    frames = sorted({plant.get_frame(i).name() for i in plant.GetFrameIndices(robot)} - {""})
+    for field_name, names in (
+        ("tcp_frame", [config.tcp_frame]),
+        ("characteristic_frames", config.characteristic_frames),
+    ):
+        for name in names:
+            if not plant.HasFrameNamed(name, robot):
+                raise ScenarioError(
+                    f"{where}.{field_name}: {config.model} has no frame {name!r}; "
+                    f"its frames: {', '.join(frames)}"
+                )
+    joints = [
+        plant.get_joint(i).name() for i in plant.GetJointIndices(robot) if plant.get_joint(i).num_velocities()
+    ]
+    for name in config.task_joints:
+        if not plant.HasJointNamed(name, robot):
+            raise ScenarioError(
+                f"{where}.task_joints: {config.model} has no joint {name!r}; its joints: {', '.join(joints)}"
+            )
+
+
+def CheckInertias(
+    config: RobotConfig, plant: MultibodyPlant, robot: ModelInstanceIndex, where: str = "robot"
+) -> None:
+    """The robot's mass matrix at q0 is positive definite: every joint moves some mass or inertia.
+
+    A URDF link without ``<inertial>`` is massless in Drake; one at the end of a
+    chain makes the mass matrix singular, and the simulated robot would fail at
+    t = 0. The message names the links that move but have no mass.
+
+    Raises:
+        ScenarioError: the mass matrix is singular at q0.
+    """
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, robot, np.asarray(config.q0, dtype=float))
+    rows = plant.GetVelocitiesFromArray(robot, np.arange(plant.num_velocities())).astype(int)
+    M = plant.CalcMassMatrix(context)[np.ix_(rows, rows)]
+    eigenvalues, eigenvectors = np.linalg.eigh(M)
+    if eigenvalues.size and eigenvalues[0] > 1e-12 * max(eigenvalues[-1], 1e-300):
+        return
+    welded = {int(b.index()) for b in plant.GetBodiesWeldedTo(plant.world_body())}
+    massless = [
+        plant.get_body(i).name()
+        for i in plant.GetBodyIndices(robot)
+        if int(i) not in welded and not plant.get_body(i).default_mass() > 0
+    ]
+    velocity = rows[int(np.argmax(np.abs(eigenvectors[:, 0])))]
+    joint = next(
+        plant.get_joint(i).name()
+        for i in plant.GetJointIndices(robot)
+        if plant.get_joint(i).velocity_start()
+        <= velocity
+        < plant.get_joint(i).velocity_start() + plant.get_joint(i).num_velocities()
+    )
+    links = (
+        f"links without mass: {', '.join(massless)}"
+        if massless
+        else "no link moved by it has inertia about it"
+    )
+    raise ScenarioError(
+        f"{where}.model {config.model}: the mass matrix is singular, joint {joint!r} moves no inertia "
+        f"({links}); "
+        "give each moving link an <inertial> with mass and inertia > 0"
+    )
 
 
 def CheckStateAgainstModel(

@@ -12,6 +12,10 @@ robot:
   tool_axis: [0.0, 0.0, 1.0]           # the gun's axis: z of the tcp frame
   q0: [-0.316, 1.368, -3.821, -0.401, 0.923, 0.0]   # rad (xiii)
   qdot0: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]              # rad/s, at rest
+  base_pose:                           # where it stands: its model moved by this; the paper's at the origin
+    translation: [0.0, 0.0, 0.0]       # m, in the world
+    rpy: [0.0, 0.0, 0.0]               # rad: roll, pitch, yaw about the world's x, y, z
+  packages: {}                         # package name -> folder, for package:// URLs of your own
 
 limits:                                # (v): kept by the SAA, checked by the summary
   p_dot_max: 0.6                       # m/s
