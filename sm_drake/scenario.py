@@ -69,6 +69,10 @@ class ScenarioWarning(UserWarning):
     """A scenario value that runs but is probably not what was meant."""
 
 
+class ScenarioNote(ScenarioWarning):
+    """A value a scenario left out, taken from elsewhere (the robot's model): where it came from."""
+
+
 @dataclass
 class BasePose:
     """Where the robot stands: its model as the file writes it, moved by this rigid transform of the world.
@@ -338,8 +342,14 @@ def LoadScenario(name_or_path: str = DEFAULT_SCENARIO, overrides: list[str] = ()
         raise ScenarioError(f"no scenario {name_or_path!r}: not a file, nor one of: {known}")
     scenario = _LoadTyped(str(path), schema=Scenario, filename=str(path), defaults=Scenario())
     _ResolveRobotFiles(scenario, path.resolve().parent)
+    written = WrittenFields(path.read_text())
     for override in overrides:
         scenario = apply_override(scenario, override)
+        written |= _OverrideFields(override)
+    if scenario.robot.model != PUMA560_URL:
+        from sm_drake.robot.defaults import ApplyRobotDefaults  # reads the model: the one import upward
+
+        scenario = ApplyRobotDefaults(scenario, written, where=str(path))
     return scenario
 
 
@@ -353,6 +363,37 @@ def _ResolveRobotFiles(scenario: Scenario, base_dir: Path) -> None:
         name: folder if Path(folder).is_absolute() else str(base_dir / folder)
         for name, folder in robot.packages.items()
     }
+
+
+def WrittenFields(text: str) -> set[str]:
+    """The dotted fields a scenario's YAML text writes (``robot.q0``, ``redundancy_resolution.constraints``,
+    ``redundancy_resolution.constraints.0.points``, ...): what is not in it takes its default."""
+    written: set[str] = set()
+
+    def walk(node, prefix: str) -> None:
+        if isinstance(node, yaml.MappingNode):
+            for key, value in node.value:
+                name = f"{prefix}{key.value}"
+                written.add(name)
+                walk(value, f"{name}.")
+        elif isinstance(node, yaml.SequenceNode):
+            for i, item in enumerate(node.value):
+                walk(item, f"{prefix}{i}.")
+
+    walk(yaml.compose(text, Loader=yaml.SafeLoader), "")
+    return written
+
+
+def _OverrideFields(override: str) -> set[str]:
+    """The fields a ``key=value`` override writes: the key, every field above it, and those in its value."""
+    key, _, value = override.partition("=")
+    parts = key.strip().split(".")
+    above = {".".join(parts[: i + 1]) for i in range(len(parts))}
+    try:
+        inner = WrittenFields(value)
+    except yaml.YAMLError:
+        inner = set()
+    return above | {f"{key.strip()}.{name}" for name in inner}
 
 
 def apply_override(scenario: Scenario, override: str) -> Scenario:

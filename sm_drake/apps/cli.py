@@ -49,6 +49,7 @@ from sm_drake.scenario import (
     DumpScenario,
     LoadScenario,
     ScenarioError,
+    ScenarioNote,
     apply_override,
     available_scenarios,
     scenario_path,
@@ -319,7 +320,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None):
-    print(f"sm-drake: warning: {message}", file=sys.stderr)
+    kind = "note" if issubclass(category, ScenarioNote) else "warning"
+    print(f"sm-drake: {kind}: {message}", file=sys.stderr)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
