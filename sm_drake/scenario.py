@@ -11,6 +11,7 @@ Units are in the comments: m, rad, s, m/s, rad/s, 1/s.
 
 import copy
 import math
+import os
 import re
 import reprlib
 from dataclasses import dataclass, field, fields, is_dataclass
@@ -358,9 +359,9 @@ def _ResolveRobotFiles(scenario: Scenario, base_dir: Path) -> None:
     absolute, a relative one taken as relative to ``base_dir`` (the scenario file's folder)."""
     robot = scenario.robot
     if not str(robot.model).startswith("package://") and not Path(robot.model).is_absolute():
-        robot.model = str(base_dir / robot.model)
+        robot.model = os.path.normpath(base_dir / robot.model)
     robot.packages = {
-        name: folder if Path(folder).is_absolute() else str(base_dir / folder)
+        name: folder if Path(folder).is_absolute() else os.path.normpath(base_dir / folder)
         for name, folder in robot.packages.items()
     }
 

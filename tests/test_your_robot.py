@@ -213,7 +213,7 @@ def test_a_package_of_your_own_a_relative_model_and_no_puma_value(tmp_path, monk
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         scenario = LoadScenario(str(scenario_file))
-    assert scenario.robot.model == str(tmp_path / "cells" / "../my_arm/urdf/my_arm.urdf")
+    assert scenario.robot.model == str(urdf)
     notes = [str(w.message) for w in caught if issubclass(w.category, ScenarioNote)]
     assert (
         f"limits.qdot_max not written: [2, 2, 2, 2] rad/s, the velocity limits of {scenario.robot.model}"
@@ -234,7 +234,7 @@ def test_a_package_of_your_own_a_relative_model_and_no_puma_value(tmp_path, monk
     )
     with pytest.warns(ScenarioNote):
         scenario = LoadScenario(str(by_url))
-    assert scenario.robot.packages == {"my_arm": str(tmp_path / "by_url" / "../my_arm")}
+    assert scenario.robot.packages == {"my_arm": str(tmp_path / "my_arm")}
     plant, robot = MakeRobotModel(scenario.robot)
     assert plant.num_positions(robot) == 4 and urdf.is_file()
 
