@@ -525,6 +525,12 @@ def _LoadTyped(where: str, **kwargs):
             raise
         hint = _MovedHint(str(error)) if "unknown" in str(error) else ""
         raise ScenarioError(f"{where}: {_one_line(error)}{hint}") from None
+    except AttributeError as error:  # Drake's loader, given a scalar or a list where a map goes
+        given = _one_line(error).split()[0].strip("'")
+        kind = {"int": "number", "float": "number", "str": "text", "bool": "boolean"}.get(given, given)
+        raise ScenarioError(
+            f"{where}: expected a map of name to value (robot.packages: name -> folder), not a {kind}"
+        ) from None
 
 
 def _RejectDuplicateKeys(node, where: str) -> None:
@@ -671,6 +677,12 @@ def CheckRobotConfig(robot: RobotConfig, where: str = "robot") -> None:
     c = Checker()
     BasePoseTransform(robot.base_pose, f"{where}.base_pose")
     for name, folder in robot.packages.items():
+        c.require(
+            f"{where}.packages.{name}",
+            folder,
+            name != "sm_drake",
+            "a name of your own (sm_drake is sm-drake's)",
+        )
         c.require(
             f"{where}.packages", name, bool(_NAME.fullmatch(str(name))), f"package names of {_NAME_EXPECTED}"
         )

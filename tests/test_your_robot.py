@@ -307,3 +307,39 @@ def test_a_fault_without_a_log_does_not_speak_of_one(monkeypatch, capsys):
     assert main(["run", "--no-log", "--set", "simulation.duration_max=1.0"]) == 3
     last = capsys.readouterr().err.strip().splitlines()[-1]
     assert last.startswith("sm-drake: stopped: non-finite value found at t = ") and "log" not in last
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        (
+            "robot.packages=5",
+            "override robot.packages=5: expected a map of name to value (robot.packages: name",
+        ),
+        ("robot.packages=[a]", "override robot.packages=[a]: expected a map of name to value"),
+        ("robot.packages={sm_drake: /tmp}", "robot.packages.sm_drake = '/tmp': expected a name of your own"),
+        ("robot.packages={a/b: /tmp}", "robot.packages = 'a/b': expected package names of letters"),
+        (
+            "robot.base_pose.rpy=[0, 1]",
+            "robot.base_pose.rpy = [0.0, 1.0]: expected a list of 3 finite numbers (rad)",
+        ),
+        (
+            "robot.base_pose.translation=[nan, 0, 0]",
+            "robot.base_pose.translation = [nan, 0.0, 0.0]: expected",
+        ),
+    ],
+)
+def test_a_bad_base_pose_or_package_is_one_line_naming_it(override, message):
+    from sm_drake.diagram import ValidateScenario
+
+    with pytest.raises(ScenarioError) as error:
+        ValidateScenario(LoadScenario(overrides=[override]))
+    assert str(error.value).startswith(message) and "\n" not in str(error.value)
+
+
+def test_a_package_folder_that_is_not_one_is_named():
+    from sm_drake.robot.models import ModelError
+
+    config = LoadScenario(overrides=["robot.packages={mine: /nonexistent/mine}"]).robot
+    with pytest.raises(ModelError, match=r"^robot\.packages\.mine = '/nonexistent/mine': expected a folder"):
+        MakeRobotModel(config)
