@@ -76,11 +76,13 @@ def test_the_default_base_pose_leaves_the_model_and_the_dump_as_they_were():
     assert ParseScenario(DumpScenario(moved)) == moved
 
 
-def test_a_robot_moved_with_its_task_runs_the_same_run():
-    """The PUMA on a pedestal, the path and the constraints moved with it: the origin's run, to rounding."""
+@pytest.mark.parametrize("offline", [False, True], ids=["online", "offline"])
+def test_a_robot_moved_with_its_task_runs_the_same_run(offline):
+    """The PUMA on a pedestal, the path and the constraints moved with it: the origin's run, to rounding
+    (online: the plant and the controller's model; offline: Section 6's integrator robot)."""
     duration = ["simulation.duration_max=0.5"]
-    here = simulate(LoadScenario(overrides=duration))
-    there = simulate(LoadScenario(overrides=[*duration, *_Shifted(SHIFT)]))
+    here = simulate(LoadScenario(overrides=duration), offline=offline)
+    there = simulate(LoadScenario(overrides=[*duration, *_Shifted(SHIFT)]), offline=offline)
     assert there.signals["redundancy_resolution"]["qdot_d"].shape[0] == 1001
     for block, signal in (("kinematic_controller", "e_p"), ("redundancy_resolution", "qdot_d")):
         np.testing.assert_allclose(there.signals[block][signal], here.signals[block][signal], atol=1e-9)
