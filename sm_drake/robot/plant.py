@@ -107,6 +107,13 @@ def MakeYourRobotModel(
         X_WB = RobotBasePose(plant, robot)
     except ModelError as error:
         raise ScenarioError(f"the robot of your plant: {error}") from None
+    control_plant, control_robot = MakeRobotModel(config, X_WB=X_WB)
+    theirs, ours = _JointList(plant, robot), _JointList(control_plant, control_robot)
+    if theirs != ours:
+        raise ScenarioError(
+            f"{where}.model {config.model} holds joints {_JointText(ours)}, the robot of your plant "
+            f"{_JointText(theirs)}: give {where}.model the file your plant's robot was parsed from"
+        )
     if not config.base_pose.IsIdentity():
         stated_plant, stated_robot = MakeRobotModel(config)
         X_stated = RobotBasePose(stated_plant, stated_robot)
@@ -117,13 +124,6 @@ def MakeYourRobotModel(
                 f"{_TransformText(X_WB)}: leave "
                 f"{where}.base_pose out (your plant's pose is used) or make them agree"
             )
-    control_plant, control_robot = MakeRobotModel(config, X_WB=X_WB)
-    theirs, ours = _JointList(plant, robot), _JointList(control_plant, control_robot)
-    if theirs != ours:
-        raise ScenarioError(
-            f"{where}.model {config.model} holds joints {_JointText(ours)}, the robot of your plant "
-            f"{_JointText(theirs)}: give {where}.model the file your plant's robot was parsed from"
-        )
     return control_plant, control_robot
 
 
@@ -187,7 +187,8 @@ def CheckInertias(
 
     A URDF link without ``<inertial>`` is massless in Drake; one at the end of a
     chain makes the mass matrix singular, and the simulated robot would fail at
-    t = 0. The message names the links that move but have no mass.
+    t = 0. The message names the joint most in the singular direction and the
+    links it moves that have no mass.
 
     Raises:
         ScenarioError: the mass matrix is singular at q0.
@@ -199,27 +200,23 @@ def CheckInertias(
     eigenvalues, eigenvectors = np.linalg.eigh(M)
     if eigenvalues.size and eigenvalues[0] > 1e-12 * max(eigenvalues[-1], 1e-300):
         return
-    welded = {int(b.index()) for b in plant.GetBodiesWeldedTo(plant.world_body())}
-    massless = [
-        plant.get_body(i).name()
-        for i in plant.GetBodyIndices(robot)
-        if int(i) not in welded and not plant.get_body(i).default_mass() > 0
-    ]
-    velocity = rows[int(np.argmax(np.abs(eigenvectors[:, 0])))]
+    velocity = rows[int(np.argmax(np.abs(eigenvectors[:, 0])))]  # the one most in the singular direction
     joint = next(
-        plant.get_joint(i).name()
+        plant.get_joint(i)
         for i in plant.GetJointIndices(robot)
         if plant.get_joint(i).velocity_start()
         <= velocity
         < plant.get_joint(i).velocity_start() + plant.get_joint(i).num_velocities()
     )
+    moved = plant.GetBodiesKinematicallyAffectedBy([joint.index()])
+    massless = [plant.get_body(i).name() for i in moved if not plant.get_body(i).default_mass() > 0]
     links = (
         f"links without mass: {', '.join(massless)}"
         if massless
         else "no link moved by it has inertia about it"
     )
     raise ScenarioError(
-        f"{where}.model {config.model}: the mass matrix is singular, joint {joint!r} moves no inertia "
+        f"{where}.model {config.model}: the mass matrix is singular, joint {joint.name()!r} moves no inertia "
         f"({links}); "
         "give each moving link an <inertial> with mass and inertia > 0"
     )
