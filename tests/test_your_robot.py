@@ -345,3 +345,52 @@ def test_a_package_folder_that_is_not_one_is_named():
     config = LoadScenario(overrides=["robot.packages={mine: /nonexistent/mine}"]).robot
     with pytest.raises(ModelError, match=r"^robot\.packages\.mine = '/nonexistent/mine': expected a folder"):
         MakeRobotModel(config)
+
+
+TWO_LINKS = """<?xml version="1.0"?>
+<sdf version="1.9"><model name="two"><pose>0.5 0 0.2 0 0 0</pose>
+  <link name="base"><inertial><mass>1</mass></inertial></link>
+  <link name="arm"><pose>0 0 0.1 0 0 0</pose>
+    <inertial><mass>1</mass><inertia><ixx>0.01</ixx><iyy>0.01</iyy><izz>0.01</izz></inertia></inertial></link>
+  <joint name="j1" type="revolute"><parent>base</parent><child>arm</child>
+    <axis><xyz>0 0 1</xyz></axis></joint>
+</model></sdf>"""
+
+
+def test_a_free_sdformat_model_stands_at_its_own_pose_moved_by_base_pose(tmp_path):
+    path = tmp_path / "two.sdf"
+    path.write_text(TWO_LINKS)
+    assert RobotBasePose(*MakePlant(path)).IsNearlyEqualTo(RigidTransform([0.5, 0, 0.2]), 1e-15)
+    moved = MakePlant(path, base_pose=RigidTransform(RollPitchYaw(0, 0, np.pi / 2), [0, 1, 0]))
+    assert RobotBasePose(*moved).IsNearlyEqualTo(
+        RigidTransform(RollPitchYaw(0, 0, np.pi / 2), [0, 1.5, 0.2]), 1e-15
+    )
+
+
+def test_a_robot_whose_first_joint_moves_from_the_world_drives_from_your_plant(tmp_path):
+    """No base link (joint 1's parent is world): nothing to place, so your plant's robot is the file's."""
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+
+    from sm_drake.robot.models import ModelError
+
+    urdf = (models_dir() / "arm4r" / "arm4r.urdf").read_text()
+    urdf = re.sub(r'  <link name="base">.*?</link>\n', "", urdf, flags=re.DOTALL)
+    urdf = re.sub(r'  <joint name="base_weld".*?</joint>\n', "", urdf)
+    urdf = urdf.replace(
+        '<parent link="base"/><child link="link1"/>', '<parent link="world"/><child link="link1"/>'
+    )
+    path = tmp_path / "no_base.urdf"
+    path.write_text(urdf)
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    (robot,) = ConfigureParser(Parser(plant)).AddModels(str(path))
+    plant.Finalize()
+    handles = AddTrackingControl(
+        builder, LoadScenario("arm4r_flower", overrides=[f"robot.model={path}"]), plant=plant, robot=robot
+    )
+    assert handles.control_plant.num_positions() == 4
+    with pytest.raises(
+        ModelError, match=r"its first joint 'yaw' moves 'link1' from the world itself; to place"
+    ):
+        MakePlant(path, base_pose=RigidTransform([1.0, 0, 0]))

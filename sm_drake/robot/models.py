@@ -26,7 +26,7 @@ import yaml
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import ModelInstanceIndex, WeldJoint
+from pydrake.multibody.tree import ModelInstanceIndex, QuaternionFloatingJoint, RpyFloatingJoint, WeldJoint
 
 from sm_drake.scenario import (  # the paper's robot: the scenario's defaults, here for the model's users
     PUMA560_CHARACTERISTIC_FRAMES,
@@ -213,6 +213,10 @@ def RobotBaseBody(plant: MultibodyPlant, instance: ModelInstanceIndex):
     return roots[0]
 
 
+# Joints from the world that are not the first joint of a fixed-base robot.
+_NOT_ROBOT_JOINTS = (WeldJoint.kTypeName, QuaternionFloatingJoint.kTypeName, RpyFloatingJoint.kTypeName)
+
+
 def _WorldJoint(plant: MultibodyPlant, body):
     """The joint from the world body to ``body``, or None."""
     world = plant.world_body().index()
@@ -238,7 +242,10 @@ def _PlaceBase(
     base = RobotBaseBody(plant, instance)
     joint = _WorldJoint(plant, base)
     if joint is None:  # a free base: Drake would give it a floating joint at Finalize
-        target = X_WB if X_WB is not None else (base_pose if base_pose is not None else RigidTransform())
+        X_file = plant.GetDefaultFloatingBaseBodyPose(base)  # an SDFormat <pose>; a URDF: the identity
+        target = (
+            X_WB if X_WB is not None else (base_pose if base_pose is not None else RigidTransform()) @ X_file
+        )
         plant.AddJoint(WeldJoint("world_weld", plant.world_frame(), base.body_frame(), target))
         return
     if X_WB is None and not moved:
@@ -254,8 +261,10 @@ def _PlaceBase(
     plant.AddJoint(WeldJoint(name, plant.world_frame(), base.body_frame(), target))
 
 
-def RobotBasePose(plant: MultibodyPlant, instance: ModelInstanceIndex) -> RigidTransform:
+def RobotBasePose(plant: MultibodyPlant, instance: ModelInstanceIndex) -> RigidTransform | None:
     """X_WB: the pose in the world of the robot's base body in a finalized ``plant`` (m, rad).
+
+    None for a robot without a base body, its first joint moving from the world itself.
 
     Raises:
         ModelError: the base body is not welded to the world (a robot on a
@@ -263,6 +272,9 @@ def RobotBasePose(plant: MultibodyPlant, instance: ModelInstanceIndex) -> RigidT
     """
     base = RobotBaseBody(plant, instance)
     welded = {int(body.index()) for body in plant.GetBodiesWeldedTo(plant.world_body())}
+    first = _WorldJoint(plant, base)
+    if first is not None and first.type_name() not in _NOT_ROBOT_JOINTS:
+        return None  # the robot's own first joint moves from the world
     if int(base.index()) not in welded:
         model = plant.GetModelInstanceName(instance)
         raise ModelError(

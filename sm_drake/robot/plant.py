@@ -114,6 +114,18 @@ def MakeYourRobotModel(
             f"{where}.model {config.model} holds joints {_JointText(ours)}, the robot of your plant "
             f"{_JointText(theirs)}: give {where}.model the file your plant's robot was parsed from"
         )
+    if X_WB is None:  # no base body: the first joint from the world must be where the file puts it
+        name = theirs[0][0]
+        poses = [
+            p.GetJointByName(name, r).frame_on_parent().CalcPoseInWorld(p.CreateDefaultContext())
+            for p, r in ((plant, robot), (control_plant, control_robot))
+        ]
+        if not poses[0].IsNearlyEqualTo(poses[1], 1e-9):
+            raise ScenarioError(
+                f"the robot of your plant: its first joint {name!r} moves from the world at "
+                f"{_TransformText(poses[0])}, {where}.model at {_TransformText(poses[1])}: give the robot a "
+                "base link to place it"
+            )
     if not config.base_pose.IsIdentity():
         stated_plant, stated_robot = MakeRobotModel(config)
         X_stated = RobotBasePose(stated_plant, stated_robot)
