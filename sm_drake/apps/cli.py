@@ -49,6 +49,7 @@ from sm_drake.scenario import (
     DumpScenario,
     LoadScenario,
     ScenarioError,
+    ScenarioNote,
     apply_override,
     available_scenarios,
     scenario_path,
@@ -319,7 +320,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None):
-    print(f"sm-drake: warning: {message}", file=sys.stderr)
+    kind = "note" if issubclass(category, ScenarioNote) else "warning"
+    print(f"sm-drake: {kind}: {message}", file=sys.stderr)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -342,6 +344,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_IO
     finally:
         sys.stdout = stdout
+
+
+def _LogValid(args) -> str:
+    """What a stopped run's message says of its log: that it is valid up to there, unless there is none."""
+    return "" if getattr(args, "no_log", False) else "; the log is valid up to there"
 
 
 def _main(args) -> int:
@@ -387,13 +394,13 @@ def _main(args) -> int:
         print(f"sm-drake: error: cannot write an output: {error.strerror or error}{where}", file=sys.stderr)
         return EXIT_USAGE
     except TrappedError as error:
-        print(f"sm-drake: {error}; the log is valid up to there", file=sys.stderr)
+        print(f"sm-drake: {error}{_LogValid(args)}", file=sys.stderr)
         return EXIT_TRAPPED
     except IntegrationError as error:
-        print(f"sm-drake: {error}; the log is valid up to there", file=sys.stderr)
+        print(f"sm-drake: {error}{_LogValid(args)}", file=sys.stderr)
         return EXIT_FAULT
     except NonFiniteError as error:
-        print(f"sm-drake: stopped: {error}; the log is valid up to there", file=sys.stderr)
+        print(f"sm-drake: stopped: {error}{_LogValid(args)}", file=sys.stderr)
         return EXIT_FAULT
     except (KeyboardInterrupt, _StopRequestedError) as stop:
         word = "terminated" if getattr(stop, "signum", signal.SIGINT) == signal.SIGTERM else "interrupted"
