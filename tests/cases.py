@@ -14,3 +14,18 @@ UNREACHABLE = [
 # The appendix's Main Loop as printed: phi_RR from the sampled qdot, no chattering margin in the SAA
 # (the defaults before issue 11; docs/choices.md). Joint 4 rings at 10-12 Hz above its limit.
 LITERAL = ["redundancy_resolution.phi_velocity=measured", "speed_auto_regulation.qdot_margin=0"]
+
+
+def BreakPathSource(monkeypatch, after: float = 0.05) -> None:
+    """The path source's p_ref turns NaN once lambda passes ``after`` while the run runs (the checks
+    before it, which would refuse a path that is not finite, see the path as it is)."""
+    from sm_drake.blocks.path_source import PathSource
+
+    calculate = PathSource._CalcSignals
+
+    def broken(self, context, s):
+        calculate(self, context, s)
+        if s[0] > after:
+            s[3:6] = float("nan")
+
+    monkeypatch.setattr(PathSource, "_CalcSignals", broken)

@@ -9,7 +9,7 @@ import sys
 import time
 
 import pytest
-from cases import UNREACHABLE
+from cases import UNREACHABLE, BreakPathSource
 from mcap.exceptions import RecordLengthLimitExceeded
 from mcap.reader import make_reader
 
@@ -157,15 +157,8 @@ def test_repair_refuses_what_it_cannot_do(tmp_path):
 def test_a_non_finite_value_stops_the_run_and_names_its_origin(tmp_path, monkeypatch):
     """A path that returns NaN from lambda = 0.05 on: the run stops, the log is valid up to it."""
     from sm_drake.apps.simulate import NonFiniteError
-    from sm_drake.blocks.path_source import FlowerPath
 
-    evaluate = FlowerPath.evaluate
-
-    def broken(self, lam):
-        v, dv, ddv = evaluate(self, lam)
-        return (v * float("nan"), dv, ddv) if lam > 0.05 else (v, dv, ddv)
-
-    monkeypatch.setattr(FlowerPath, "evaluate", broken)
+    BreakPathSource(monkeypatch, after=0.05)
     log = tmp_path / "nan.mcap"
     expected = r"non-finite value found at t = [\d.]+ s, first in path_source\.p_ref"
     with pytest.raises(NonFiniteError, match=expected):

@@ -296,16 +296,11 @@ def test_a_model_that_cannot_run_is_exit_2_in_one_line_at_load(tmp_path, drop, t
 
 
 def test_a_fault_without_a_log_does_not_speak_of_one(monkeypatch, capsys):
-    from sm_drake.blocks.path_source import FlowerPath
+    from cases import BreakPathSource
+
     from sm_drake.cli import main
 
-    evaluate = FlowerPath.evaluate
-
-    def broken(self, lam):
-        v, dv, ddv = evaluate(self, lam)
-        return (v * float("nan"), dv, ddv) if lam > 0.05 else (v, dv, ddv)
-
-    monkeypatch.setattr(FlowerPath, "evaluate", broken)
+    BreakPathSource(monkeypatch, after=0.05)
     assert main(["run", "--no-log", "--set", "simulation.duration_max=1.0"]) == 3
     last = capsys.readouterr().err.strip().splitlines()[-1]
     assert last.startswith("sm-drake: stopped: non-finite value found at t = ") and "log" not in last

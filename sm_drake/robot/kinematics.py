@@ -252,9 +252,10 @@ class RobotKinematics:
         """
         plant, world = self._plant, self._plant.world_body().index()
         joint_of_child = {}
-        for index in range(plant.num_joints()):
-            joint = plant.get_joint(JointIndex(index))
-            joint_of_child[joint.child_body().index()] = joint
+        for index in map(JointIndex, range(plant.num_joints())):
+            if plant.has_joint(index):  # a removed joint (a base weld moved) keeps its index
+                joint = plant.get_joint(index)
+                joint_of_child[joint.child_body().index()] = joint
         chain, body = [], self._tcp.body().index()
         while body != world and body in joint_of_child:
             joint = joint_of_child[body]
