@@ -538,7 +538,7 @@ def CheckPathInReach(path, kinematics: RobotKinematics, where: str = "path") -> 
         ScenarioError: the start out of reach, with its distance and the reach.
 
     Warns:
-        ScenarioWarning: a later point out of reach: the run stretches out there and stops (trapped).
+        ScenarioWarning: a later point out of reach: the tcp cannot follow it (far beyond, the run traps).
     """
     origin, reach = kinematics.reach()
     if not np.isfinite(reach):
@@ -556,7 +556,11 @@ def CheckPathInReach(path, kinematics: RobotKinematics, where: str = "path") -> 
     )
     if i == 0:
         raise ScenarioError(f"{where}: {where_it_is}; expected the start within its reach of {reach:.3f} m")
-    message = f"{where}: {where_it_is}, beyond its reach of {reach:.3f} m: the run will stop there, trapped"
+    worst = float(distances.max() - reach)
+    message = (
+        f"{where}: {where_it_is}, beyond its reach of {reach:.3f} m (by up to {1e3 * worst:.1f} mm): the tcp "
+        "cannot follow the path there, and a run that cannot close the error stops, trapped"
+    )
     warnings.warn(ScenarioWarning(message), stacklevel=3)
 
 

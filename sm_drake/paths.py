@@ -156,16 +156,19 @@ def AsPath(path, where: str = "path") -> Path:
             f"{where}: {type(path).__name__} is not a path: expected a Drake Trajectory or an object with "
             "lambda_start, lambda_end and evaluate(lambda) -> (v, v', v'')"
         )
-    CheckPath(path, where)
+    CheckPath(path, where, derivatives=not isinstance(path, FlowerPath | TrajectoryPath))
     return path
 
 
-def CheckPath(path: Path, where: str = "path", samples: int = 257) -> None:
+def CheckPath(path: Path, where: str = "path", samples: int = 257, *, derivatives: bool = True) -> None:
     """The rules every path is held to, on ``samples`` values of lambda over its range.
 
-    Its range finite and increasing; v, v' and v'' finite 3-vectors; v' the
-    derivative of v and v'' that of v' (central differences, to 0.1 % of
-    their largest value): what a path of one's own gets wrong first.
+    Its range finite and increasing; v, v' and v'' finite 3-vectors; with
+    ``derivatives``, v' the derivative of v and v'' that of v' (differences
+    of second order, to 0.1 % of their largest value): what a path of one's
+    own gets wrong first. (:func:`AsPath` leaves that out for the flower and
+    Drake's trajectories, whose derivatives are exact: at lambda ~ 1e7 the
+    differences themselves would be off by more.)
 
     Raises:
         ScenarioError: one line naming ``where``, the lambda and what was expected.
@@ -185,17 +188,32 @@ def CheckPath(path: Path, where: str = "path", samples: int = 257) -> None:
                 f"{where}: a non-finite value at lambda = {lam:g}; expected finite v, v', v''"
             )
         values.append(arrays)
-    h = 1e-6 * (end - start)
+    if not derivatives:
+        return
+    h = 1e-6 * min(end - start, 1.0)  # small against the range and against any path's own scale
     for order, name, of in ((1, "v'", "v"), (2, "v''", "v'")):
         scale = max(float(np.linalg.norm(v[order])) for v in values) + 1e-9
         for lam, v in zip(lams, values, strict=True):
-            a, b = max(lam - h, start), min(lam + h, end)
-            difference = (path.evaluate(float(b))[order - 1] - path.evaluate(float(a))[order - 1]) / (b - a)
-            if np.linalg.norm(np.asarray(difference) - v[order]) > 1e-3 * scale:
+            difference = _Derivative(path, order - 1, float(lam), h)
+            if np.linalg.norm(difference - v[order]) > 1e-3 * scale:
                 raise ScenarioError(
                     f"{where}: {name} at lambda = {lam:g} is not the derivative of {of}; "
                     "expected evaluate() to give (v, dv/dlambda, d2v/dlambda2)"
                 )
+
+
+def _Derivative(path: Path, k: int, x: float, h: float) -> np.ndarray:
+    """d/dlambda of the k-th of (v, v', v'') at x, to second order in h, from values inside the path's
+    range only (one-sided at its ends)."""
+
+    def f(lam: float) -> np.ndarray:
+        return path.evaluate(lam)[k]
+
+    if x - h < path.lambda_start:
+        return (-3 * np.asarray(f(x)) + 4 * np.asarray(f(x + h)) - np.asarray(f(x + 2 * h))) / (2 * h)
+    if x + h > path.lambda_end:
+        return (3 * np.asarray(f(x)) - 4 * np.asarray(f(x - h)) + np.asarray(f(x - 2 * h))) / (2 * h)
+    return (np.asarray(f(x + h)) - np.asarray(f(x - h))) / (2 * h)
 
 
 def PathPoints(path: Path, count: int = 600) -> np.ndarray:

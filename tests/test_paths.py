@@ -199,7 +199,8 @@ def test_a_start_out_of_reach_is_refused_and_a_later_point_warned_of():
         AddTrackingControl(DiagramBuilder(), scenario)
     later = LoadScenario(overrides=["path.radius=1.2", "path_conditioning.constraints=[]"])
     with pytest.warns(
-        ScenarioWarning, match=r"lambda = 1.1\d+ is 1.4\d+ m .* beyond its reach of 1.465 m: the"
+        ScenarioWarning,
+        match=r"lambda = 1.1\d+ is 1.4\d+ m .* beyond its reach of 1.465 m \(by up to 95.3 mm\): the tcp",
     ):
         AddTrackingControl(DiagramBuilder(), later)
 

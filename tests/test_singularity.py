@@ -11,10 +11,11 @@ from sm_drake.robot.kinematics import (
     null_space_projector,
     right_pseudo_inverse,
 )
-from sm_drake.scenario import LoadScenario
+from sm_drake.scenario import LoadScenario, ScenarioWarning
 
 # The 4-joint arm reaches 0.85 m from its shoulder; a flower in the plane x = 0.846 m brushes the
-# edge of its workspace at every petal tip, where the arm is stretched straight: J loses rank.
+# edge of its workspace at every petal tip (1.9 mm past it, which the run warns of), where the arm is
+# stretched straight: J loses rank.
 NEAR_SINGULAR = [
     "path.centre=[0.846, 0.0, 0.30]",
     "path.radius=0.1",
@@ -47,7 +48,8 @@ def test_at_a_singular_jacobian_the_inverse_stays_bounded():
 
 
 def test_a_path_that_passes_near_a_singularity():
-    damped = simulate(LoadScenario("arm4r_flower", overrides=NEAR_SINGULAR))
+    with pytest.warns(ScenarioWarning, match=r"beyond its reach of 0.850 m \(by up to 1.9 mm\)"):
+        damped = simulate(LoadScenario("arm4r_flower", overrides=NEAR_SINGULAR))
     rrs = damped.signals["redundancy_resolution"]
     after = damped.t > 1.0
     assert rrs["sigma_min"][after].min() < 0.02  # it did pass near the singularity, damped
@@ -58,7 +60,8 @@ def test_a_path_that_passes_near_a_singularity():
     # The same path with the exact pseudo-inverse: joint speeds explode and the task fails (lambda
     # stands still; trap detection off so that the run goes on to duration_max).
     exact_overrides = [*NEAR_SINGULAR, "redundancy_resolution.singular_threshold=0", "simulation.trap_time=0"]
-    exact = simulate(LoadScenario("arm4r_flower", overrides=exact_overrides))
+    with pytest.warns(ScenarioWarning, match="beyond its reach"):
+        exact = simulate(LoadScenario("arm4r_flower", overrides=exact_overrides))
     assert np.abs(exact.signals["redundancy_resolution"]["qdot_d"][exact.t > 1.0]).max() > 50.0
     assert not exact.completed
 

@@ -121,12 +121,15 @@ def CheckPathConfig(config: Flower | Waypoints | Raster, where: str = "path") ->
     """The fields of the path's kind (the curve itself is checked when it is made: :func:`MakePath`)."""
     c = Checker()
     if isinstance(config, Flower):
-        c.vector(f"{where}.centre", config.centre, 3, "m")
+        _Coordinates(c, f"{where}.centre", config.centre)
         c.positive(f"{where}.radius", config.radius, "m")
+        _Bounded(c, f"{where}.radius", config.radius, MAX_COORDINATE, "m")
         c.number(f"{where}.frequency", config.frequency, "1")
+        _Bounded(c, f"{where}.frequency", config.frequency, MAX_FREQUENCY, "1")
+        for name in ("lambda_start", "lambda_end"):
+            c.number(f"{where}.{name}", getattr(config, name), "1")
+            _Bounded(c, f"{where}.{name}", getattr(config, name), MAX_LAMBDA, "1")
         c.number(f"{where}.phase", config.phase, "rad")
-        c.number(f"{where}.lambda_start", config.lambda_start, "1")
-        c.number(f"{where}.lambda_end", config.lambda_end, "1")
         c.require(
             f"{where}.lambda_end",
             config.lambda_end,
@@ -135,12 +138,37 @@ def CheckPathConfig(config: Flower | Waypoints | Raster, where: str = "path") ->
         )
     elif isinstance(config, Waypoints):
         CheckWaypointsSource(config, where)
+        for i, point in enumerate(config.points):
+            _Coordinates(c, f"{where}.points[{i}]", point)
+        for i, lam in enumerate(config.lambdas):
+            c.number(f"{where}.lambdas[{i}]", lam, "1")
+            _Bounded(c, f"{where}.lambdas[{i}]", lam, MAX_LAMBDA, "1")
     elif isinstance(config, Raster):
         for name in ("corner", "edge_u", "edge_v"):
-            c.vector(f"{where}.{name}", getattr(config, name), 3, "m")
+            _Coordinates(c, f"{where}.{name}", getattr(config, name))
         c.positive(f"{where}.spacing", config.spacing, "m")
     else:  # pragma: no cover - the scenario's types are closed
         raise TypeError(f"unknown path kind {config!r}")
+
+
+# What a path may be: far more than a robot cell, and far from where double precision gives out.
+MAX_COORDINATE = 1e3  # m, |x|, |y|, |z| of a point, a radius, an edge
+MAX_LAMBDA = 1e9  # |lambda| of a range or a waypoint
+MAX_FREQUENCY = 1e3  # the flower's k
+
+
+def _Coordinates(c: Checker, path: str, value) -> None:
+    c.vector(path, value, 3, "m")
+    c.require(
+        path,
+        value,
+        max(abs(float(x)) for x in value) <= MAX_COORDINATE,
+        f"coordinates within +-{MAX_COORDINATE:g} m",
+    )
+
+
+def _Bounded(c: Checker, path: str, value, limit: float, unit: str) -> None:
+    c.require(path, value, abs(float(value)) <= limit, f"a number within +-{limit:g} ({unit})")
 
 
 def MakePath(config: Flower | Waypoints | Raster, where: str = "path") -> Path:
