@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
@@ -107,24 +108,37 @@ def test_two_schemes_with_plants_of_their_own_run_each_as_it_runs_alone(right):
     assert abs(left_qdot_d[-1, :4] - right_qdot_d[-1, :4]).max() > 0.01
 
 
-def _add_panda(plant, name: str):
-    """The packaged Panda as the model instance ``<name>::panda``; its URDF welds panda_link0 to the
-    world at the origin (``base_weld``)."""
+def _add_panda(plant, name: str, X_WB: RigidTransform):
+    """The packaged Panda as the model instance ``<name>::panda``, its file's weld to the world
+    (``base_weld``) replaced by one at ``X_WB``."""
     parser = ConfigureParser(Parser(plant, model_name_prefix=name))
     (instance,) = parser.AddModels(str(resolve("package://sm_drake/panda/panda.urdf")))
+    plant.RemoveJoint(plant.GetJointByName("base_weld", instance))
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("panda_link0", instance), X_WB)
     return instance
 
 
+# The right Panda stands 1 m along y, and its wall, canvas and side walls with it.
+RIGHT = [
+    "robot.base_pose.translation=[0.0, 1.0, 0.0]",
+    "path.radius=0.1",
+    "path.centre=[0.65, 1.05, 0.5]",
+    "path_conditioning.constraints.0.y_a=1.12",
+    "path_conditioning.constraints.0.y_b=0.88",
+    "redundancy_resolution.constraints.0.y_e=1.07",
+    "redundancy_resolution.constraints.0.y_f=0.93",
+]
+
+
 def test_two_robots_of_one_plant_driven_by_two_schemes_run_each_as_it_runs_alone():
-    """Two Pandas in one MultibodyPlant (both at the origin, where their URDF welds them and where the
-    controllers' models put them; contact is not simulated), each painting its own flower."""
+    """Two Pandas in one MultibodyPlant, 1 m apart (contact is not simulated), each painting its own
+    flower; the controllers' models stand each where your plant welds it."""
     left_scenario = LoadScenario("panda_wall_painting", overrides=SHORT)
-    right_scenario = LoadScenario(
-        "panda_wall_painting", overrides=[*SHORT, "path.radius=0.1", "path.centre=[0.65, 0.05, 0.5]"]
-    )
+    right_scenario = LoadScenario("panda_wall_painting", overrides=[*SHORT, *RIGHT])
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
-    left_robot, right_robot = _add_panda(plant, "left"), _add_panda(plant, "right")
+    left_robot = _add_panda(plant, "left", RigidTransform())
+    right_robot = _add_panda(plant, "right", RigidTransform([0.0, 1.0, 0.0]))
     plant.Finalize()
     assert plant.GetModelInstanceName(right_robot) == "right::panda"
     left = AddTrackingControl(builder, left_scenario, plant=plant, robot=left_robot, prefix="left/")
@@ -135,7 +149,7 @@ def test_two_robots_of_one_plant_driven_by_two_schemes_run_each_as_it_runs_alone
     left_qdot_d, right_qdot_d = _run(builder, left, [_qdot_d(builder, left), _qdot_d(builder, right)])
 
     np.testing.assert_array_equal(left_qdot_d, _alone(left_scenario))
-    np.testing.assert_array_equal(right_qdot_d, _alone(right_scenario))
+    np.testing.assert_array_equal(right_qdot_d, _alone(right_scenario))  # alone: its own plant, moved
     assert abs(left_qdot_d[-1] - right_qdot_d[-1]).max() > 0.01
 
 
