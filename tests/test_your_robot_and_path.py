@@ -52,3 +52,32 @@ def test_the_page_runs_as_written(tmp_path):
     assert error < 5.0
     assert len(list((tmp_path / "iiwa_cell" / "cell_figures").glob("fig*.png"))) == 8
     assert (tmp_path / "iiwa_cell" / "cell.layout.json").is_file()
+
+
+def test_a_missing_package_is_one_line_that_names_the_remedy(tmp_path):
+    """The page's cell without its robot.packages line: exit 2, the package and robot.packages named."""
+    make = next(text for kind, text in _blocks() if text.startswith("# make_iiwa.py"))
+    cell = next(text for kind, text in _blocks() if text.startswith("# iiwa_cell/cell.yaml"))
+    (tmp_path / "make_iiwa.py").write_text(make)
+    subprocess.run([sys.executable, "make_iiwa.py"], cwd=tmp_path, check=True, capture_output=True)
+    (tmp_path / "iiwa_cell" / "cell.yaml").write_text(re.sub(r"\n  packages:[^\n]*", "", cell))
+    out = tmp_path / "iiwa_cell" / "cell.mcap"
+    done = subprocess.run(
+        [
+            str(Path(sys.executable).parent / "sm-drake"),
+            "run",
+            "--scenario",
+            "iiwa_cell/cell.yaml",
+            "--out",
+            str(out),
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 2
+    errors = [line for line in done.stderr.splitlines() if not line.startswith("sm-drake: note:")]
+    assert len(errors) == 1, done.stderr
+    assert "unknown package 'kuka_lbr_iiwa_support'; name its folder in robot.packages" in errors[0]
+    assert not out.exists()

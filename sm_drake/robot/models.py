@@ -182,6 +182,8 @@ def AddModel(
     except RuntimeError as error:
         # Drake's parse errors are one line, "<file>:<line>: error: <what>".
         message = str(error).strip().splitlines()[0]
+        if "unknown package" in message:
+            message += "; name its folder in robot.packages (name: folder), or put a package.xml in it"
         raise ModelError(f"cannot load robot model {source}: {message}") from None
     if len(instances) != 1:
         raise ModelError(f"{source} holds {len(instances)} models; expected exactly one robot")
