@@ -104,6 +104,8 @@ class TrajectoryPath:
         lambda_start, lambda_end: the part to follow (default: all of it),
             inside the trajectory's range.
         where: how errors name the path.
+        require_c2: check that it is C2 (off for the curves this module makes,
+            C2 by construction: ``tests/test_paths.py`` holds them to it).
 
     Raises:
         ScenarioError: not a 3-vector, no derivatives, not C2, or the range outside the trajectory.
@@ -116,6 +118,7 @@ class TrajectoryPath:
         lambda_start: float | None = None,
         lambda_end: float | None = None,
         where: str = "path",
+        require_c2: bool = True,
     ):
         if trajectory.rows() * trajectory.cols() != 3:
             raise ScenarioError(
@@ -132,7 +135,8 @@ class TrajectoryPath:
                 f"{where}: lambda in [{self.lambda_start:g}, {self.lambda_end:g}]; expected a range "
                 f"inside the trajectory's [{t0:g}, {t1:g}]"
             )
-        _RequireC2(trajectory, where)
+        if require_c2:
+            _RequireC2(trajectory, where)
         self.trajectory = trajectory
         self._v = trajectory
         self._dv = trajectory.MakeDerivative(1)

@@ -191,10 +191,10 @@ def MakePath(config: Flower | Waypoints | Raster, where: str = "path") -> Path:
         points, lambdas = (config.points, config.lambdas)
         if config.file:
             points, lambdas = ReadWaypointsFile(config.file, f"{where}.file")
-        path = TrajectoryPath(WaypointsTrajectory(points, lambdas, where), where=where)
+        path = TrajectoryPath(WaypointsTrajectory(points, lambdas, where), where=where, require_c2=False)
     else:
         trajectory = RasterTrajectory(config.corner, config.edge_u, config.edge_v, config.spacing, where)
-        path = TrajectoryPath(trajectory, where=where)
+        path = TrajectoryPath(trajectory, where=where, require_c2=False)
     return AsPath(path, where)
 
 
