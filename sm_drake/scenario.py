@@ -418,8 +418,12 @@ def WrittenFields(text: str) -> set[str]:
     """The dotted fields a scenario's YAML text writes (``robot.q0``, ``redundancy_resolution.constraints``,
     ``redundancy_resolution.constraints.0.points``, ...): what is not in it takes its default."""
     written: set[str] = set()
+    visited: set[tuple[int, str]] = set()
 
     def walk(node, prefix: str) -> None:
+        if (id(node), prefix) in visited:  # an alias seen at this place already
+            return
+        visited.add((id(node), prefix))
         if isinstance(node, yaml.MappingNode):
             for key, value in node.value:
                 name = f"{prefix}{key.value}"
@@ -667,8 +671,16 @@ def _LoadTyped(where: str, **kwargs):
         ) from None
 
 
-def _RejectDuplicateKeys(node, where: str) -> None:
-    """A YAML mapping that gives a key twice is an error (YAML loaders keep the last silently)."""
+def _RejectDuplicateKeys(node, where: str, visited: set[int] | None = None) -> None:
+    """A YAML mapping that gives a key twice is an error (YAML loaders keep the last silently).
+
+    Each node is looked at once: an alias (``*name``) names a node already seen, so a text of
+    aliases of aliases (a "billion laughs") is checked in time linear in its length.
+    """
+    visited = set() if visited is None else visited
+    if id(node) in visited:
+        return
+    visited.add(id(node))
     if isinstance(node, yaml.MappingNode):
         seen = set()
         for key, value in node.value:
@@ -678,10 +690,10 @@ def _RejectDuplicateKeys(node, where: str) -> None:
                         f"{where}: line {key.start_mark.line + 1}: key {key.value!r} given twice"
                     )
                 seen.add(key.value)
-            _RejectDuplicateKeys(value, where)
+            _RejectDuplicateKeys(value, where, visited)
     elif isinstance(node, yaml.SequenceNode):
         for item in node.value:
-            _RejectDuplicateKeys(item, where)
+            _RejectDuplicateKeys(item, where, visited)
 
 
 def _finite(value) -> bool:

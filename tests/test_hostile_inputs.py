@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 from hypothesis import HealthCheck, given, settings
@@ -262,3 +264,20 @@ def test_a_damaged_plan_csv_loads_or_is_refused_in_one_line(tmp_path, line, repl
     else:  # what loads is a whole plan
         assert plan.q.shape == plan.qdot_d.shape == (len(plan.t), len(plan.joints))
         assert np.isfinite(plan.q).all()
+
+
+def test_aliases_of_aliases_are_looked_at_once(tmp_path):
+    """A 477-byte "billion laughs" (nine levels of nine aliases: 4e8 nodes expanded) is refused at once
+    for its unknown fields; walked as a tree, the duplicate-key check took hours (ninefold per level)."""
+    lines = ["name: laughs", "a0: &a0 [1, 1, 1, 1, 1, 1, 1, 1, 1]"]
+    lines += [f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 9) + "]" for i in range(1, 9)]
+    scenario = tmp_path / "laughs.yaml"
+    scenario.write_text("\n".join(lines) + "\n")
+    done = subprocess.run(
+        [sys.executable, "-m", "sm_drake", "run", "--scenario", str(scenario), "--no-log"],
+        capture_output=True,
+        text=True,
+        timeout=120,  # a hang fails here
+    )
+    assert done.returncode == 2
+    assert "were unknown to the schema" in done.stderr and len(done.stderr.strip().splitlines()) == 1
