@@ -457,6 +457,8 @@ def apply_override(scenario: Scenario, override: str) -> Scenario:
         raise ScenarioError(
             f"override {override!r}: expected key=value, e.g. path_conditioning.amplitude=0.2"
         )
+    if "\n" in value or "\r" in value:  # the value is one YAML value: a second line would set a second field
+        raise ScenarioError(f"override {key.strip()!r}: a value of several lines; expected one line")
     parts = key.strip().split(".")
     # Walk to the dataclass that holds the last field.
     chain = [scenario]
@@ -653,7 +655,7 @@ def _LoadTyped(where: str, **kwargs):
     """Drake's ``yaml_load_typed``; any error (YAML syntax, unknown field, wrong type, a key given
     twice, a text over :data:`MAX_SCENARIO_BYTES`) as one line."""
     try:
-        text = kwargs["data"] if "data" in kwargs else Path(kwargs["filename"]).read_text()
+        text = kwargs["data"] if "data" in kwargs else _ReadBounded(Path(kwargs["filename"]), where)
         if len(text) > MAX_SCENARIO_BYTES:
             raise ScenarioError(f"{where}: {len(text)} bytes; a scenario has at most {MAX_SCENARIO_BYTES}")
         _RejectDuplicateKeys(yaml.compose(text, Loader=yaml.SafeLoader), where)
@@ -669,6 +671,18 @@ def _LoadTyped(where: str, **kwargs):
         raise ScenarioError(
             f"{where}: expected a map of name to value (robot.packages: name -> folder), not a {kind}"
         ) from None
+
+
+def _ReadBounded(path: Path, where: str) -> str:
+    """A scenario file's text, read no further than :data:`MAX_SCENARIO_BYTES` + 1 bytes (a 1 GB file is
+    refused without reading it into memory)."""
+    with open(path, "rb") as f:
+        data = f.read(MAX_SCENARIO_BYTES + 1)
+    if len(data) > MAX_SCENARIO_BYTES:
+        raise ScenarioError(
+            f"{where}: over {MAX_SCENARIO_BYTES} bytes; a scenario has at most {MAX_SCENARIO_BYTES}"
+        )
+    return data.decode()
 
 
 def _RejectDuplicateKeys(node, where: str, visited: set[int] | None = None) -> None:

@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -281,3 +282,15 @@ def test_aliases_of_aliases_are_looked_at_once(tmp_path):
     )
     assert done.returncode == 2
     assert "were unknown to the schema" in done.stderr and len(done.stderr.strip().splitlines()) == 1
+
+
+def test_an_override_is_one_line_and_a_scenario_is_read_to_its_bound(tmp_path):
+    with pytest.raises(
+        ScenarioError, match=r"override 'path\.radius': a value of several lines; expected one"
+    ):
+        LoadScenario(overrides=["path.radius=0.2\nname: other"])  # would set a second field
+    big = tmp_path / "big.yaml"
+    with open(big, "wb") as f:
+        f.truncate(50_000_000)  # sparse: 50 MB that take no disk
+    with pytest.raises(ScenarioError, match="over 1000000 bytes; a scenario has at most 1000000"):
+        LoadScenario(str(big))
