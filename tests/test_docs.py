@@ -110,3 +110,17 @@ def test_the_readme_path_kinds_load_as_written(tmp_path):
         scenario_file.write_text(f"name: s{i}\n{text}\n")
         path = MakePath(LoadScenario(str(scenario_file)).path)
         assert path.lambda_end > path.lambda_start
+
+
+def test_the_readme_robot_section_is_a_robot_section():
+    """The "Your own robot" block names fields a scenario has, with values of their types (its model is
+    a file of the reader's own, so it is not loaded here)."""
+    from pydrake.common.yaml import yaml_load_typed
+
+    from sm_drake.scenario import Scenario
+
+    section = README.read_text().split("### Your own robot", 1)[1].split("###", 1)[0]
+    (block,) = re.findall(r"```yaml\n(.*?)```", section, flags=re.DOTALL)
+    scenario = yaml_load_typed(schema=Scenario, data=block, defaults=Scenario())  # unknown keys raise
+    assert scenario.robot.packages == {"my_arm": "../my_arm"}
+    assert scenario.robot.base_pose.translation == [0.4, -0.3, 0.25]
