@@ -69,6 +69,7 @@ from sm_drake.blocks.speed_auto_regulation import (
 )
 from sm_drake.blocks.spray_gun import AddSprayGun, CheckSprayGunConfig, SprayGun
 from sm_drake.naming import CheckPrefix
+from sm_drake.paths import PathSamples
 from sm_drake.robot.kinematics import RobotKinematics
 from sm_drake.robot.models import AddModel
 from sm_drake.robot.plant import (
@@ -543,8 +544,7 @@ def CheckPathInReach(path, kinematics: RobotKinematics, where: str = "path") -> 
     origin, reach = kinematics.reach()
     if not np.isfinite(reach):
         return
-    lams = np.linspace(path.lambda_start, path.lambda_end, 600)
-    points = np.array([path.evaluate(lam)[0] for lam in lams])
+    lams, points = PathSamples(path)
     distances = np.linalg.norm(points - origin, axis=1)
     far = np.flatnonzero(distances > reach)
     if not far.size:

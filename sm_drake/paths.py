@@ -220,10 +220,15 @@ def _Derivative(path: Path, k: int, x: float, h: float) -> np.ndarray:
     return (np.asarray(f(x + h)) - np.asarray(f(x - h))) / (2 * h)
 
 
-def PathPoints(path: Path, count: int = 600) -> np.ndarray:
-    """(count, 3) points of v(lambda) over the path's range, m."""
-    lams = np.linspace(path.lambda_start, path.lambda_end, count)
-    return np.array([path.evaluate(lam)[0] for lam in lams])
+def PathSamples(
+    path: Path, lambda_start: float | None = None, lambda_end: float | None = None, count: int = 600
+) -> tuple[np.ndarray, np.ndarray]:
+    """(lambdas (count,), points (count, 3), m): v(lambda) at ``count`` even steps over
+    [lambda_start, lambda_end] (default: the path's range), for drawing and checking it."""
+    start = path.lambda_start if lambda_start is None else lambda_start
+    end = path.lambda_end if lambda_end is None else lambda_end
+    lams = np.linspace(start, end, count)
+    return lams, np.array([path.evaluate(lam)[0] for lam in lams])
 
 
 def PathCentre(path: Path, points: np.ndarray) -> np.ndarray:

@@ -10,6 +10,7 @@ Units are in the comments: m, rad, s, m/s, rad/s, 1/s.
 """
 
 import copy
+import csv
 import math
 import os
 import re
@@ -569,8 +570,6 @@ def ReadWaypointsFile(file: str | Path, where: str = "path.file") -> tuple[list[
     Raises:
         ScenarioError: the file is missing, too big, or a row is not 3 or 4 finite numbers.
     """
-    import csv
-
     path = Path(file)
     try:
         if not path.is_file():  # a folder, a device or a pipe would not end or not be a CSV

@@ -49,7 +49,7 @@ from pydrake.systems.framework import LeafSystem
 from sm_drake.blocks.path_conditioning import WorkspaceConstraints
 from sm_drake.blocks.path_source import MakePath
 from sm_drake.blocks.redundancy_resolution import ConfigurationConstraints
-from sm_drake.paths import PathCentre
+from sm_drake.paths import PathCentre, PathSamples
 
 TF_PERIOD_S = 0.01  # 100 Hz
 PATH_PERIOD_S = 0.1  # a piece of the modified path every 100 ms
@@ -362,11 +362,6 @@ class SceneLogger(LeafSystem):
         self._scene.log(SceneUpdate(entities=[entity]), log_time=round(t * 1e9))
 
 
-def path_points(path, lambda_start: float, lambda_end: float, count: int = 600) -> np.ndarray:
-    """(count, 3) points of v(lambda) over [lambda_start, lambda_end]."""
-    return np.array([path.evaluate(lam)[0] for lam in np.linspace(lambda_start, lambda_end, count)])
-
-
 def ConstraintPlaneEntities(pca_constraints, rrs_constraints, path_centre, robot_origin) -> list[SceneEntity]:
     """Squares for every plane constraint: the PCA's near the path, the RRS's near the robot."""
     entities = []
@@ -403,7 +398,7 @@ def AddSceneLogger(builder, handles, context: foxglove.Context, *, name: str = "
     """Adds the /tf and /scene publisher of a tracking diagram (``handles`` from
     :func:`sm_drake.diagram.AddTrackingControl`), for Foxglove's 3D panel (docs/log.md), named ``name``."""
     source = handles.path_source
-    points = path_points(source.path, source.lambda_start, source.lambda_end)
+    _, points = PathSamples(source.path, source.lambda_start, source.lambda_end)
     scene = builder.AddNamedSystem(
         name,
         _SceneLogger(

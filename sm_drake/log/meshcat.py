@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.geometry import Box, Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Rgba
 
-from sm_drake.log.foxglove_scene import PLANE_SIDE_M, PlaneTransform, path_points
-from sm_drake.paths import PathCentre
+from sm_drake.log.foxglove_scene import PLANE_SIDE_M, PlaneTransform
+from sm_drake.paths import PathCentre, PathSamples
 
 
 def AddMeshcat(builder, handles, meshcat: Meshcat) -> MeshcatVisualizer:
@@ -16,7 +16,7 @@ def AddMeshcat(builder, handles, meshcat: Meshcat) -> MeshcatVisualizer:
         builder, handles.scene_graph, meshcat, MeshcatVisualizerParams(publish_period=1 / 32)
     )
     source = handles.path_source
-    points = path_points(source.path, source.lambda_start, source.lambda_end)
+    _, points = PathSamples(source.path, source.lambda_start, source.lambda_end)
     meshcat.SetLine("paths/original", points.T, 2.0, Rgba(0.55, 0.55, 0.6, 1.0))
     centre = PathCentre(source.path, points)
     for group, constraints, near, rgba in (
