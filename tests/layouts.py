@@ -33,7 +33,9 @@ PLOT_KEYS = _Keys(layouts.PlotConfig) | {PANEL_TITLE}
 SERIES_KEYS = _Keys(layouts.PlotSeries)
 THREE_DEE_KEYS = _Keys(layouts.ThreeDeeConfig) | {PANEL_TITLE}
 SCENE_KEYS = _Keys(layouts.BaseRendererSceneSettings)
-TRANSFORMS_KEYS = _Keys(layouts.BaseRendererTransforms)
+# and axisScale: the frames' axes as Studio 1.48 and Lichtblick size them (their FrameAxes settings), beside
+# today's axisSize
+TRANSFORMS_KEYS = _Keys(layouts.BaseRendererTransforms) | {"axisScale"}
 CAMERA_KEYS = _Keys(layouts.ThreeDeeCameraState)
 
 

@@ -10,11 +10,13 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 import websockets
 from mcap.reader import make_reader
 
-MESSAGE_DATA = 1  # the Foxglove WebSocket protocol's binary opcode of a channel's message
+MESSAGE_DATA, TIME = 1, 2  # the Foxglove WebSocket protocol's binary opcodes: a channel's message, the time
+STATIC = {"/scene/static", "/robot_description"}  # once in the file, again every second to the live view
 
 
 def _FreePort() -> int:
@@ -23,9 +25,10 @@ def _FreePort() -> int:
         return s.getsockname()[1]
 
 
-async def _Receive(url: str, deadline: float) -> tuple[dict[int, str], dict[str, list[tuple[int, bytes]]]]:
+async def _Receive(url: str, deadline: float) -> tuple[dict[int, str], dict, dict]:
     """Connects as soon as the server listens, subscribes to every channel it advertises and keeps
-    every message until the server closes the connection: (channel id -> topic, topic -> messages)."""
+    every message until the server closes the connection: (channel id -> topic, topic -> messages,
+    topic -> the server's time when each message came)."""
     while True:
         try:
             connection = await websockets.connect(url, subprotocols=["foxglove.sdk.v1"], max_size=None)
@@ -36,7 +39,8 @@ async def _Receive(url: str, deadline: float) -> tuple[dict[int, str], dict[str,
             await asyncio.sleep(0.02)
     topics: dict[int, str] = {}
     received: dict[str, list[tuple[int, bytes]]] = {}
-    subscription = 0
+    clocks: dict[str, list[int | None]] = {}
+    subscription, now = 0, None
     async with connection:
         try:
             async for message in connection:
@@ -51,22 +55,27 @@ async def _Receive(url: str, deadline: float) -> tuple[dict[int, str], dict[str,
                         await connection.send(json.dumps({"op": "subscribe", "subscriptions": subscriptions}))
                 elif message[0] == MESSAGE_DATA:
                     subscription_id, log_time = struct.unpack_from("<IQ", message, 1)
-                    received.setdefault(topics[subscription_id], []).append((log_time, bytes(message[13:])))
+                    topic = topics[subscription_id]
+                    received.setdefault(topic, []).append((log_time, bytes(message[13:])))
+                    clocks.setdefault(topic, []).append(now)
+                elif message[0] == TIME:
+                    (now,) = struct.unpack_from("<Q", message, 1)
         except websockets.ConnectionClosed:
             pass
-    return topics, received
+    return topics, received, clocks
 
 
-def Serve(command: list[str], port: int) -> tuple[dict, dict, int, str]:
+def Serve(command: list[str], port: int) -> tuple[dict, dict, dict, int, str]:
     """Runs the command (with ``--foxglove --port port``) while a client receives:
-    (channel id -> topic, topic -> messages received, exit code, stderr)."""
+    (channel id -> topic, topic -> messages received, topic -> the server's time at each, exit code,
+    stderr)."""
     with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as process:
         try:
-            topics, received = asyncio.run(_Receive(f"ws://127.0.0.1:{port}", time.monotonic() + 60))
+            topics, received, clocks = asyncio.run(_Receive(f"ws://127.0.0.1:{port}", time.monotonic() + 60))
             _, stderr = process.communicate(timeout=120)
         finally:
             process.kill()
-    return topics, received, process.returncode, stderr
+    return topics, received, clocks, process.returncode, stderr
 
 
 def Logged(log) -> dict[str, list[tuple[int, bytes]]]:
@@ -93,17 +102,25 @@ def AssertStreamed(logged: list, got: list, topic: str, within: float) -> None:
 def test_a_connected_client_receives_every_message_of_the_run_as_the_log_has_it(tmp_path, command, code):
     port, log = _FreePort(), tmp_path / "live.mcap"
     command = [sys.executable, "-m", "sm_drake", *command, "--foxglove", "--port", str(port), "--realtime"]
-    command += ["--out", str(log), "--set", "simulation.duration_max=1.0"]
-    topics, received, returncode, stderr = Serve(command, port)
+    command += ["--out", str(log), "--set", "simulation.duration_max=1.2"]  # the static topics again at 1 s
+    topics, received, clocks, returncode, stderr = Serve(command, port)
     assert returncode == code, stderr
     assert f"foxglove: ws://127.0.0.1:{port}" in stderr
     logged = Logged(log)
     # A plan's /plan is written after its run, when the file is made: not a live channel.
     live = set(logged) - {"/plan"}
     assert live <= set(topics.values()) and live == set(received) - {"/plan"}
-    for topic in live:
+    for topic in live - STATIC:
         AssertStreamed(logged[topic], received[topic], topic, within=0.1)
-    assert len(received["/redundancy_resolution"]) >= 1800  # of 2001 ticks
+        # Each message comes about when the server's time says its tick: the app stamps it so. The
+        # SDK sends the time ahead of the data; 10 ms batches keep them close (200 ticks: 22 ms).
+        late = np.array(clocks[topic], dtype=float) - [log_time for log_time, _ in received[topic]]
+        assert np.median(np.abs(late)) <= 10e6, f"{topic}: stamped {np.median(late) / 1e6} ms late"
+    for topic in STATIC:  # the file's one message, every second: a client joining late draws the robot
+        ((_, data),) = logged[topic]
+        assert {d for _, d in received[topic]} == {data}, topic
+        assert {t for t, _ in received[topic]} <= {0, 1_000_000_000}, topic
+    assert len(received["/redundancy_resolution"]) >= 2200  # of 2401 ticks
 
 
 def test_a_port_in_use_is_refused_in_one_line_before_any_log_is_written(tmp_path):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import re
 
@@ -16,12 +17,18 @@ from sm_drake.diagram import BLOCKS
 from sm_drake.log.mcap_log import ReadSignalLog
 from sm_drake.scenario import LoadScenario, Scenario
 
+SCENE_TOPICS = ("/tf", "/scene", "/scene/static", "/robot_description")  # for Foxglove's 3D panel
+SCENES = ("/scene/static", "/scene")
+
 
 @pytest.fixture(scope="module")
 def logged_run(tmp_path_factory):
     path = tmp_path_factory.mktemp("log") / "short.mcap"
     result = simulate(LoadScenario(overrides=["simulation.duration_max=0.5"]), log_path=path)
     return result, path
+
+
+SIGNALS = [f"/{name}" for name in BLOCKS if name != "kinematic_robot"] + ["/robot"]
 
 
 def _messages(path, topics=None):
@@ -41,7 +48,7 @@ def _decoded(path, topic):
 
 def test_every_channel_has_its_schema_and_one_message_per_tick(logged_run):
     result, path = logged_run
-    messages = {topic: rows for topic, rows in _messages(path).items() if topic not in ("/tf", "/scene")}
+    messages = {topic: rows for topic, rows in _messages(path, SIGNALS).items()}
     online = [name for name in BLOCKS if name != "kinematic_robot"]  # offline's stand-in for the plant
     assert set(messages) == {f"/{name}" for name in (*online, "robot")}
     ticks = len(result.t)
@@ -67,7 +74,7 @@ def test_values_read_back_equal_the_simulation_signals(logged_run):
     """Decoded one message at a time by the protobuf runtime, and by ReadSignalLog's batch decoder:
     the doubles of the run, bit for bit."""
     result, path = logged_run
-    messages = _messages(path)
+    messages = _messages(path, SIGNALS)
     log = ReadSignalLog(path)
     for block, signals in result.signals.items():
         rows = [m for _, m, _, _ in messages[f"/{block}"]]
@@ -126,25 +133,48 @@ def test_metadata_explains_the_log(logged_run):
     assert metadata["scenario"]["version.drake"].startswith("1.")
 
 
-def test_tf_at_100_hz_for_every_body_and_the_tool_frames(logged_run):
+def test_tf_at_100_hz_follows_the_kinematic_chain_to_the_tool_frames(logged_run):
     result, path = logged_run
     tf = _decoded(path, "/tf")
     assert len(tf) == 51  # 0.5 s at 100 Hz, t = 0 included
-    children = {t.child_frame_id for t in tf[0][1].transforms}
-    assert children == {"base", "link1", "link2", "link3", "link4", "link5", "link6", "nozzle", "tcp"}
-    # link6 at the last message is where the plant put it.
+    edges = {(t.parent_frame_id, t.child_frame_id) for t in tf[0][1].transforms}
+    chain = ["world", "base", "link1", "link2", "link3", "link4", "link5", "link6"]
+    assert edges == {*itertools.pairwise(chain), ("link6", "nozzle"), ("link6", "tcp")}
+    # Chained to the world, link6 and the tcp at the last message are where the plant puts them.
     plant = result.handles.plant
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, result.q[-1])
-    p = plant.GetBodyByName("link6").EvalPoseInWorld(context).translation()
-    (last,) = [t for t in tf[-1][1].transforms if t.child_frame_id == "link6"]
-    np.testing.assert_allclose([last.translation.x, last.translation.y, last.translation.z], p, atol=1e-12)
+    positions = _WorldPositions(tf[-1][1])
+    for frame in ("link6", "tcp"):
+        p = plant.GetFrameByName(frame).CalcPoseInWorld(context).translation()
+        np.testing.assert_allclose(positions[frame], p, atol=1e-12)
 
 
-def test_scene_draws_the_robot_paths_planes_and_the_spray_only_when_on(logged_run):
-    result, path = logged_run
-    scene = _decoded(path, "/scene")
-    first = {e.id: e for e in scene[0][1].entities}
+def _WorldPositions(message) -> dict[str, np.ndarray]:
+    """Each child frame of one FrameTransforms message in the world, by composing up the tree."""
+    from pydrake.common.eigen_geometry import Quaternion
+    from pydrake.math import RigidTransform
+
+    parent = {}
+    for t in message.transforms:
+        q = Quaternion(w=t.rotation.w, x=t.rotation.x, y=t.rotation.y, z=t.rotation.z)
+        X = RigidTransform(q, [t.translation.x, t.translation.y, t.translation.z])
+        parent[t.child_frame_id] = (t.parent_frame_id, X)
+
+    def world(frame):
+        if frame == "world":
+            return RigidTransform()
+        up, X = parent[frame]
+        return world(up) @ X
+
+    return {frame: world(frame).translation() for frame in parent}
+
+
+def test_the_static_scene_draws_the_robot_the_planes_and_the_path_once(logged_run):
+    _, path = logged_run
+    static = _decoded(path, "/scene/static")
+    assert len(static) == 1 and static[0][0] == 0  # once, at t = 0: a seek restores it (docs/log.md)
+    first = {e.id: e for e in static[0][1].entities}
     for body in ("base", "link1", "link2", "link3", "link4", "link5", "link6"):
         entity = first[f"robot/{body}"]
         assert entity.frame_id == body and entity.frame_locked
@@ -152,17 +182,72 @@ def test_scene_draws_the_robot_paths_planes_and_the_spray_only_when_on(logged_ru
     assert len(first["robot/link6"].cylinders) >= 4  # shaft, flange, gun body, nozzle
     assert len(first["planes/pca/0"].cubes) == 4 and len(first["planes/rrs/0"].cubes) == 2
     assert len(first["path/original"].lines[0].points) == 600
-    pieces = [e for _, u in scene for e in u.entities if e.id.startswith("path/modified/")]
-    assert len(pieces) == 5  # every 0.1 s
-    # The gun is off at the start (122 mm error) and turns on once |e_p| < 10 mm.
-    spray = [
-        (t, bool(u.entities)) for t, u in scene if any(e.id == "spray" for e in u.entities) or u.deletions
-    ]
-    assert spray and spray[0][1] is True
+
+
+def test_each_scene_message_is_the_whole_changing_scene_and_the_spray_only_when_on(logged_run):
+    result, path = logged_run
+    scene = _decoded(path, "/scene")
+    periodic = [(t, u) for t, u in scene if t % 100_000_000 == 0]
+    assert [t for t, _ in periodic] == [k * 100_000_000 for k in range(1, 6)]  # every 0.1 s
+    p_ref_star = result.signals["path_conditioning"]["p_ref_star"]
+    for t, update in periodic:
+        (line,) = next(e for e in update.entities if e.id == "path/modified").lines
+        # The modified path from t = 0 to this message, a point every 10 ms.
+        expected = p_ref_star[np.searchsorted(result.t, np.arange(0, t / 1e9 + 1e-9, 0.01) - 1e-9)]
+        points = np.array([[q.x, q.y, q.z] for q in line.points])
+        np.testing.assert_array_equal(points, expected)
+    # The gun is off at the start (122 mm error) and turns on once |e_p| < 10 mm: every message says
+    # which, the cone while on, its deletion while off.
+    on = [(t, any(e.id == "spray" for e in u.entities)) for t, u in scene]
+    for _, update in scene:
+        assert any(e.id == "spray" for e in update.entities) != any(d.id == "spray" for d in update.deletions)
+    t_on = next(t for t, is_on in on if is_on) / 1e9
+    assert on[0][1] is False
     e = np.linalg.norm(result.signals["kinematic_controller"]["e_p"], axis=1)
-    t_on = spray[0][0] / 1e9
     assert e[result.t < t_on - 0.01].min() >= 0.01 - 1e-9
     assert e[np.searchsorted(result.t, t_on)] < 0.01
+
+
+def test_the_robot_description_is_the_models_urdf_with_the_runs_speeds(logged_run):
+    """Foxglove's URDF reader (as the URDF specification) requires a limit's velocity; the PUMA's file
+    leaves it to the scenario, so the logged URDF carries limits.qdot_max. Else it is the file's."""
+    from xml.etree import ElementTree
+
+    from sm_drake.robot.models import resolve
+
+    result, path = logged_run
+    ((t, message),) = [(m.log_time, m.data) for m in _Raw(path, "/robot_description")]
+    assert t == 0
+    logged = ElementTree.fromstring(json.loads(message)["data"])
+    model = ElementTree.parse(resolve(result.scenario.robot.model))
+    assert [j.get("name") for j in logged.iter("joint")] == [j.get("name") for j in model.iter("joint")]
+    limits = {j.get("name"): j.find("limit") for j in logged.iter("joint") if j.find("limit") is not None}
+    assert len(limits) == 6
+    speeds = result.scenario.limits.qdot_max
+    for k, limit in enumerate(limits.values()):
+        assert float(limit.get("velocity")) == (speeds[k] if len(speeds) > 1 else speeds[0])
+    original = {j.get("name"): j.find("limit") for j in model.iter("joint") if j.find("limit") is not None}
+    for name, limit in limits.items():
+        assert {k: v for k, v in limit.attrib.items() if k != "velocity"} == original[name].attrib
+
+
+def _Raw(path, topic):
+    with open(path, "rb") as f:
+        return [message for _, _, message in make_reader(f).iter_messages(topics=[topic])]
+
+
+def test_the_log_is_in_time_order_chunk_after_chunk(logged_run):
+    """The scene's messages go through the signals' sink, which writes them between its ticks: a
+    streaming reader sees every message in log-time order, and no two chunks overlap in time."""
+    _, path = logged_run
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        times = [message.log_time for _, _, message in reader.iter_messages(log_time_order=False)]
+        chunks = sorted(
+            (c.message_start_time, c.message_end_time) for c in reader.get_summary().chunk_indexes
+        )
+    assert times == sorted(times) and len(times) > 9000
+    assert all(end <= start for (_, end), (start, _) in itertools.pairwise(chunks))
 
 
 def test_a_logged_run_records_the_same_signals_as_an_unlogged_one(logged_run):
@@ -201,7 +286,7 @@ def test_every_scene_entity_has_a_lifetime_and_every_line_a_pose(logged_run):
 
     _, path = logged_run
     lines = 0
-    for _, update in _decoded(path, "/scene"):
+    for _, update in _decoded(path, "/scene") + _decoded(path, "/scene/static"):
         message = MessageToDict(
             update, preserving_proto_field_name=True, always_print_fields_with_no_presence=True
         )
@@ -210,21 +295,22 @@ def test_every_scene_entity_has_a_lifetime_and_every_line_a_pose(logged_run):
             for line in entity["lines"]:
                 assert set(line["pose"]) == {"position", "orientation"}, entity["id"]
                 lines += 1
-    assert lines >= 6  # the original path and five pieces of the modified one
+    assert lines >= 6  # the original path, and the modified one in each of five messages
 
 
 def test_the_scene_entities_are_the_ones_docs_log_md_names(logged_run):
-    """docs/log.md's paragraph on /scene names each entity id (<...> a part that varies): every entity of
-    the log is one of them, and each of them is in the log."""
+    """docs/log.md's paragraphs on /scene/static and /scene name each entity id (<...> a part that
+    varies): every entity of the log is one of them, and each of them is in the log."""
     from pathlib import Path
 
     text = (Path(__file__).resolve().parents[1] / "docs" / "log.md").read_text()
-    paragraph = text[text.index("`/scene` holds") :].split("\n\n")[0]
-    named = sorted(set(re.findall(r"`((?:robot|path|planes)/[\w/<>]+|spray)`", paragraph)))
+    paragraphs = [text[text.index(f"`{topic}` holds") :].split("\n\n")[0] for topic in SCENES]
+    named = sorted(set(re.findall(r"`((?:robot|path|planes)/[\w/<>]+|spray)`", "\n".join(paragraphs))))
     patterns = {name: re.compile(re.sub(r"<\w+>", r"[^/]+", name) + r"\Z") for name in named}
     _, path = logged_run
-    ids = {e.id for _, update in _decoded(path, "/scene") for e in update.entities}
-    ids |= {d.id for _, update in _decoded(path, "/scene") for d in update.deletions if d.id}
+    updates = [update for topic in SCENES for _, update in _decoded(path, topic)]
+    ids = {e.id for update in updates for e in update.entities}
+    ids |= {d.id for update in updates for d in update.deletions if d.id}
     unnamed = sorted(i for i in ids if not any(p.match(i) for p in patterns.values()))
     assert not unnamed, f"entities docs/log.md does not name: {unnamed}"
     absent = sorted(name for name, p in patterns.items() if not any(p.match(i) for i in ids))

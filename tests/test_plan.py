@@ -118,7 +118,7 @@ def test_saturated_plan_passes_every_check_and_replays_open_loop_with_a_small_de
 
     with open(log, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        (_, _, _, scene), *_ = reader.iter_decoded_messages(topics=["/scene"])
+        (_, _, _, scene), *_ = reader.iter_decoded_messages(topics=["/scene/static"])
         tf = sum(1 for _ in reader.iter_messages(topics=["/tf"]))
     ids = {e.id for e in scene.entities}
     assert {"robot/link6", "path/original", "planes/pca/0", "planes/rrs/0"} <= ids
@@ -336,7 +336,7 @@ def test_an_open_loop_replay_streams_live_to_a_connected_client(saturated_plan, 
     port, log = _FreePort(), tmp_path / "open_loop.mcap"
     command = [sys.executable, "-m", "sm_drake", "run", "--plan", saturated_plan.source, "--open-loop"]
     command += ["--foxglove", "--port", str(port), "--realtime", "--out", str(log)]  # the client in time
-    _, received, returncode, stderr = Serve(command, port)
+    _, received, _, returncode, stderr = Serve(command, port)
     assert returncode == 0, stderr
     logged = Logged(log)
     assert set(received) <= set(logged)

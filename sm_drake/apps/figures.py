@@ -48,7 +48,7 @@ class Log:
     constraints: dict[str, list[str]]  # block -> constraint names in array order
     scenario: Scenario
     robot_points_t0: dict[str, np.ndarray]  # frame -> world position at t = 0 (from /tf)
-    robot_bodies: list[str]  # the frames /tf places in the world directly: the robot's bodies, in order
+    robot_bodies: list[str]  # the robot's bodies in /tf (its frames but the nozzle and the tcp), in order
 
 
 def _legend(ax, **options) -> None:
@@ -93,13 +93,14 @@ def ReadLog(path: str | Path) -> Log:
     constraints = {
         block: names.split(",") if names else [] for block, names in metadata["constraints"].items()
     }
+    named = {scenario.spray_gun.nozzle_frame, scenario.robot.tcp_frame}  # the rest of /tf: the bodies
     return Log(
         t={topic: ts / 1e9 for topic, ts in times.items()},
         channels=channels,
         constraints=constraints,
         scenario=scenario,
         robot_points_t0=_tf_positions(first_tf) if first_tf is not None else {},
-        robot_bodies=[t.child_frame_id for t in first_tf.transforms if t.parent_frame_id == "world"]
+        robot_bodies=[t.child_frame_id for t in first_tf.transforms if t.child_frame_id not in named]
         if first_tf is not None
         else [],
     )

@@ -165,8 +165,8 @@ def ExecuteHybrid(
             f"plan {plan.source} ends at {plan.t[-1]:.3f} s, within the {transient:g} s transient"
         )
 
-    def add_plan(result, context, writer):
-        WritePlanChannel(plan, context, writer, role="reference")
+    def add_plan(context, writer, sink):
+        WritePlanChannel(plan, context, writer, role="reference", sink=sink)
 
     result = simulate(
         scenario,
@@ -174,7 +174,7 @@ def ExecuteHybrid(
         log_path=log_path,
         overwrite=overwrite,
         meshcat=meshcat,
-        log_extras=add_plan,
+        log_opened=add_plan,
         live=live,
     )
     comparison = ComparePlan(
@@ -239,7 +239,9 @@ def ReplayOpenLoop(
             "robot": (state, robot_layout(nq, nv)),
         }
         mcap = AddMcapLogger(builder, context_foxglove, channels, period=T_R)
-        AddReplaySceneLogger(builder, scenario, plant, scene_graph, robot, context_foxglove, path=plan.p)
+        AddReplaySceneLogger(
+            builder, scenario, plant, scene_graph, robot, context_foxglove, path=plan.p, sink=mcap
+        )
     diagram = builder.Build()
     kinematics = MakeKinematics(scenario.robot, joints.plant, joints.instance)
     end = float(plan.t[-1]) + 0.5 * T_R  # past the last sample, so it is recorded
@@ -281,10 +283,10 @@ def ReplayOpenLoop(
                 run_log = stack.enter_context(
                     RunLog(log_path, context_foxglove, mcap, {}, DumpScenario(scenario), overwrite=overwrite)
                 )
+            if run_log is not None:
+                WritePlanChannel(plan, context_foxglove, run_log.writer, role="reference", sink=mcap)
             context, wall = run(run_log, server)
             t, rows = mcap.Recorded()
             x = rows["robot"]
-            if run_log is not None:
-                WritePlanChannel(plan, context_foxglove, run_log.writer, role="reference")
     comparison = ComparePlan(plan, t, x[:, :nq], kinematics)
     return ReplayResult(t=t, q=x[:, :nq], qdot=x[:, nq:], comparison=comparison, wall_time=wall)

@@ -5,6 +5,7 @@ CSV copy (docs/log.md gives both layouts), each with a SHA-256 of what it says (
 from __future__ import annotations
 
 import csv
+import functools
 import hashlib
 import io
 import json
@@ -74,17 +75,23 @@ PLAN_SCHEMA = {
 }
 
 
-def WritePlanChannel(plan: Plan, context: foxglove.Context, writer, *, role: str) -> None:
+def WritePlanChannel(plan: Plan, context: foxglove.Context, writer, *, role: str, sink=None) -> None:
+    """The plan's samples as the ``/plan`` channel and its ``plan`` metadata record.
+
+    ``sink``: the run's :class:`~sm_drake.log.mcap_log.McapLogger`, for a plan given before its run
+    (an execution's reference): each sample is written when the run reaches its time, so the file
+    stays in time order. Without it (a plan made by its run) they are written now.
+    """
     channel = foxglove.Channel(PLAN_TOPIC, schema=PLAN_SCHEMA, context=context)
     for t, lam, q, qdot_d, p in zip(plan.t, plan.lam, plan.q, plan.qdot_d, plan.p, strict=True):
-        message = {
-            "t": float(t),
-            "lambda": float(lam),
-            "q": q.tolist(),
-            "qdot_d": qdot_d.tolist(),
-            "p": p.tolist(),
-        }
-        channel.log(orjson.dumps(message), log_time=round(t * 1e9))
+        message = orjson.dumps(
+            {"t": float(t), "lambda": float(lam), "q": q.tolist(), "qdot_d": qdot_d.tolist(), "p": p.tolist()}
+        )
+        log_time = round(t * 1e9)
+        if sink is None:
+            channel.log(message, log_time=log_time)
+        else:
+            sink.Later(log_time, functools.partial(channel.log, message, log_time=log_time))
     writer.write_metadata("plan", _plan_metadata(plan, role))
 
 

@@ -30,7 +30,7 @@ from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 from sm_drake.constraints import SigmaAlong
 from sm_drake.diagram import AddTrackingControl, TrackingHandles, ValidateScenario
 from sm_drake.log.live import LiveServer, LiveView, ServeLive
-from sm_drake.log.mcap_log import CheckLogPath, RunLog
+from sm_drake.log.mcap_log import CheckLogPath, McapLogger, RunLog
 from sm_drake.log.meshcat import AddMeshcat
 from sm_drake.log.tracking_log import AddTrackingLog, TrackingChannels, TrackingLog
 from sm_drake.scenario import PlantSimulatorConfig, Scenario
@@ -173,6 +173,7 @@ def simulate(
     overwrite: bool = False,
     meshcat=None,
     offline: bool = False,
+    log_opened: Callable[[foxglove.Context, object, McapLogger], None] | None = None,
     log_extras: Callable[[SimulationResult, foxglove.Context, object], None] | None = None,
     live: LiveView | None = None,
 ) -> SimulationResult:
@@ -190,9 +191,14 @@ def simulate(
             and recorded for ``meshcat.StaticHtml()`` after the run).
         offline: run against Section 6's integrator robot instead of the
             plant (``sm_drake.apps.plan`` makes plans this way).
+        log_opened: called as ``log_opened(mcap_context, writer, sink)``
+            once the log is open, before the run, to add channels or
+            metadata known before it (a channel's messages handed to
+            ``sink.Later``, the run's :class:`~sm_drake.log.mcap_log.McapLogger`,
+            are written in time order with the run's).
         log_extras: called as ``log_extras(result, mcap_context, writer)``
             after a run that ended normally, before the log is closed, to
-            add channels or metadata to it.
+            add channels or metadata made from it (written after the run's).
         live: stream every channel of the log to the Foxglove app while the
             run goes (:mod:`sm_drake.log.live`), with or without a file.
 
@@ -219,8 +225,11 @@ def simulate(
             server = ServeLive(stack, live, sinks.log.context, sinks.log.sink, file=log_path is not None)
         # The file is created only once the diagram is built.
         log = stack.enter_context(sinks.log.Open(log_path, overwrite=overwrite)) if log_path else None
+        if log is not None and log_opened is not None:
+            log_opened(sinks.log.context, log.writer, sinks.log.sink)
         result = _run(scenario, diagram, handles, sinks, progress, log, server)
         if log is not None and log_extras is not None:
+            sinks.log.sink.WritePending(everything=True)  # the run's messages first: then the extras'
             log_extras(result, sinks.log.context, log.writer)
         return result
 

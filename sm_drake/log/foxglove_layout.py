@@ -29,10 +29,12 @@ SCHEME_TOPICS = {
     for name in (
         "path_source", "speed_auto_regulation", "path_conditioning", "kinematic_controller",
         "redundancy_resolution", "joint_controller", "sensor_hold", "spray_gun", "kinematic_robot",
-        "robot", "plan", "plan_player",
+        "robot", "plan", "plan_player", "robot_description",
     )
 }  # fmt: skip
 MAX_SERIES = 24  # in one plot of a channel of yours
+AXIS_LENGTH_M = 0.1  # the frames' axes in the 3D panel
+STUDIO_AXIS_LENGTH_M = 0.2  # Studio 1.48's axes at axisScale 1 (its Axis.ts: shaft 0.154 + head 0.046)
 
 
 @dataclass
@@ -55,11 +57,24 @@ def _ThreeDee() -> layouts.ThreeDeeConfig:
         scene=layouts.BaseRendererSceneSettings(
             enable_stats=False,
             background_color="#f4f4f4",
-            transforms=layouts.BaseRendererTransforms(show_label=False, axis_size=0.1),
+            transforms=layouts.BaseRendererTransforms(show_label=False, axis_size=AXIS_LENGTH_M),
         ),
         camera_state=_Camera(),
-        topics={"/scene": layouts.BaseRendererSceneUpdateTopicSettings(visible=True)},
+        topics={
+            topic: layouts.BaseRendererSceneUpdateTopicSettings(visible=True)
+            for topic in ("/scene", "/scene/static")
+        },
     )
+
+
+def _ThreeDeePanel() -> dict:
+    """The 3D panel's config in the keys of today's app and of Studio 1.48 and Lichtblick alike: the
+    frames' axes sized by ``axisSize`` (m) and ``axisScale`` (a factor of their 0.2 m default); the
+    robot's URDF (/robot_description) logged but hidden: /scene/static draws the robot already."""
+    config = _Config(_ThreeDee())
+    config["scene"]["transforms"]["axisScale"] = AXIS_LENGTH_M / STUDIO_AXIS_LENGTH_M
+    config["topics"]["/robot_description"] = {"visible": False}
+    return config
 
 
 def _PlotConfig(plot: _Plot) -> layouts.PlotConfig:
@@ -205,7 +220,7 @@ def LayoutOf(log: SignalLog) -> dict:
     tree = _Tree(ids, "column") if ids else None
     if log.has_scene:
         configs["3D!sm_drake"] = {
-            **_Config(_ThreeDee()),
+            **_ThreeDeePanel(),
             "foxglovePanelTitle": "The robot, its paths and the planes",
         }
         tree = (

@@ -1,24 +1,35 @@
-"""The 3D scene of a run, for Foxglove's 3D panel: /tf and /scene.
+"""The 3D scene of a run, for Foxglove's 3D panel: /tf, /scene, /scene/static, /robot_description.
 
 :class:`SceneLogger` is a publishing sink beside :class:`~sm_drake.log.mcap_log.McapLogger`:
 
-- ``/tf`` (``foxglove.FrameTransforms``), every 10 ms: world to every body of
-  the robot, and the body to each named frame (``nozzle``, ``tcp``);
-- ``/scene`` (``foxglove.SceneUpdate``): at t = 0 the robot, drawn from the
-  model's own illustration geometry and locked to the bodies' frames, the
-  original path, the PCA's planes and the RRS's planes (translucent squares);
-  every 100 ms the next piece of the modified path p*_ref; and the spray
-  cone at the nozzle, added when the gun turns on (tracking error below the
-  threshold, Section 7.1.1) and deleted when it turns off.
+- ``/tf`` (``foxglove.FrameTransforms``), every 10 ms: the robot's kinematic
+  chain (world to its base, each body to the next, as its joints chain them),
+  and the body to each named frame (``nozzle``, ``tcp``);
+- ``/scene/static`` (``foxglove.SceneUpdate``), at t = 0: the robot, drawn
+  from the model's own illustration geometry and locked to the bodies'
+  frames, the original path, the PCA's planes and the RRS's planes
+  (translucent squares);
+- ``/scene`` (``foxglove.SceneUpdate``), every 100 ms and when the gun
+  switches: the whole changing scene, the modified path p*_ref so far and
+  the spray cone at the nozzle while the gun is on (tracking error below the
+  threshold, Section 7.1.1);
+- ``/robot_description``: the robot's URDF at t = 0 (when its model is one),
+  for Foxglove's URDF layer, which draws the model's own meshes on /tf.
+
+Every topic's latest message draws all it should, so the 3D panel is whole
+after a seek and for a live client joining late (docs/log.md).
 """
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from pathlib import Path
+from xml.etree import ElementTree
 
 import foxglove
 import numpy as np
+import orjson
 from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
 from foxglove.messages import (
     Color,
@@ -44,15 +55,29 @@ from foxglove.messages import (
 from pydrake.common.value import AbstractValue
 from pydrake.geometry import Box, Convex, Cylinder, Mesh, Role, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.tree import BodyIndex, JointIndex
 from pydrake.systems.framework import LeafSystem
 
 from sm_drake.blocks.path_conditioning import WorkspaceConstraints
 from sm_drake.blocks.path_source import MakePath
 from sm_drake.blocks.redundancy_resolution import ConfigurationConstraints
 from sm_drake.paths import PathCentre, PathSamples
+from sm_drake.robot.models import ModelError, resolve
+from sm_drake.scenario import JointSpeedLimits
 
 TF_PERIOD_S = 0.01  # 100 Hz
-PATH_PERIOD_S = 0.1  # a piece of the modified path every 100 ms
+PATH_PERIOD_S = 0.1  # /scene (the modified path so far) every 100 ms
+STATIC_RESEND_S = 1.0  # /scene/static and /robot_description to the live view every second
+MAX_TRAIL_POINTS = 2000  # the modified path's points in one /scene message, at most
+STATIC_TOPIC = "/scene/static"
+LIVE_TWIN = {"sent_every_s": str(STATIC_RESEND_S)}  # the live view's channel of a static topic
+DESCRIPTION_TOPIC = "/robot_description"
+# ROS's std_msgs/String as JSON: what Foxglove's URDF layer reads on /robot_description (its `data`).
+DESCRIPTION_SCHEMA = {
+    "title": "std_msgs/String",
+    "type": "object",
+    "properties": {"data": {"type": "string", "description": "the robot's URDF"}},
+}
 PLANE_SIDE_M = 0.8  # drawn size of a constraint plane
 
 PATH_COLOR = Color(r=0.55, g=0.55, b=0.6, a=1.0)
@@ -224,7 +249,7 @@ def PlaneEntity(entity_id: str, normals, offsets, near, color: Color) -> SceneEn
 
 
 class SceneLogger(LeafSystem):
-    """Publishes /tf and /scene for Foxglove's 3D panel.
+    """Publishes /tf, /scene, /scene/static and /robot_description for Foxglove's 3D panel.
 
     Args:
         context: the foxglove context the MCAP writer records.
@@ -233,10 +258,21 @@ class SceneLogger(LeafSystem):
         nozzle_frame: where the spray cone is drawn (its z axis points to the target).
         stand_off: length of the drawn spray cone, m.
         path_points: (N, 3) points of the original path.
-        static_entities: more entities drawn at t = 0 (the constraint planes).
+        static_entities: more entities that never change (the constraint planes).
+        robot_description: the robot's URDF text, for Foxglove's URDF layer (None: no such channel).
+        sink: the log's :class:`~sm_drake.log.mcap_log.McapLogger`: the messages go through it, so the
+            file is in time order, and the live view gets the static topics again every second.
 
     Its input ``gun_on`` is the spray gun block's ``on``, ``p_ref_star`` the PCA's. With ``scheme``
     False (a robot replaying a plan) they are not declared: the robot, its path and the planes only.
+
+    What Foxglove restores after a seek is the latest message of each topic before the new time, and
+    what a live client joining late gets is the next message of each: so each topic's message is
+    whole. ``/scene/static`` (the robot's bodies, the planes, the original path) and
+    ``/robot_description`` are written once, at t = 0, and sent to the live view every
+    ``STATIC_RESEND_S`` on channels of their own that the file does not record (the ids in the
+    sink's ``live_only``, and the file's in its ``file_only``); ``/scene`` is the whole changing scene
+    (the modified path so far, the spray cone) every ``PATH_PERIOD_S`` and when the gun switches.
     """
 
     def __init__(
@@ -252,12 +288,13 @@ class SceneLogger(LeafSystem):
         path_points: np.ndarray,
         static_entities: Sequence[SceneEntity],
         scheme: bool = True,
+        robot_description: str | None = None,
+        sink=None,
     ):
         super().__init__()
         self._scheme = scheme
-        self._plant = plant
-        self._bodies = [plant.get_body(i) for i in plant.GetBodyIndices(instance)]
-        self._body_indices = [int(body.index()) for body in self._bodies]
+        self._sink = sink
+        self._edges = _ChainEdges(plant, instance)
         self._named = []
         for name in named_frames:
             frame = plant.GetFrameByName(name, instance)
@@ -266,8 +303,8 @@ class SceneLogger(LeafSystem):
         self._stand_off = float(stand_off)
         self._tf = FrameTransformsChannel("/tf", context=context)
         self._scene = SceneUpdateChannel("/scene", context=context)
-        self._static = [*RobotEntities(plant, scene_graph, instance), *static_entities]
-        self._static.append(
+        static = [*RobotEntities(plant, scene_graph, instance), *static_entities]
+        static.append(
             SceneEntity(
                 lifetime=FOREVER,
                 timestamp=_timestamp(0.0),
@@ -276,54 +313,106 @@ class SceneLogger(LeafSystem):
                 lines=[_line(path_points, PATH_COLOR)],
             )
         )
+        self._static = SceneUpdate(entities=static)
+        # (the channel the file records, its live view's twin or None, the message): the topics written
+        # once, each with a channel per sink (the twin's metadata makes it a channel of its own)
+        static_topics = [(lambda **kw: SceneUpdateChannel(STATIC_TOPIC, context=context, **kw), self._static)]
+        if robot_description is not None:
+            description = orjson.dumps({"data": robot_description})
+            static_topics.append((lambda **kw: _DescriptionChannel(context, **kw), description))
+        self._statics = [
+            (make(), make(metadata=LIVE_TWIN) if sink is not None else None, message)
+            for make, message in static_topics
+        ]
+        if sink is not None:  # each of these topics once in the file, again and again live
+            sink.file_only |= {file.id() for file, _, _ in self._statics}
+            sink.live_only |= {live.id() for _, live, _ in self._statics}
         self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
         if scheme:
             self._p_ref_star = self.DeclareVectorInputPort("p_ref_star", 3)
             self._gun_on_port = self.DeclareVectorInputPort("gun_on", 1)
         self._trail: list[np.ndarray] = []
-        self._piece = 0
         self._gun_on = False
         self.DeclareInitializationPublishEvent(self._PublishStatic)
         # One event: a second one at 0.1 s would fire at k * 0.1 s, times that are not all the
         # ticks' own (3 * 0.1 > 600 * 0.0005), and each would add a step to the plant's integration.
-        self._tf_per_path = round(PATH_PERIOD_S / TF_PERIOD_S)
+        self._tf_per_scene = round(PATH_PERIOD_S / TF_PERIOD_S)
+        self._tf_per_resend = round(STATIC_RESEND_S / TF_PERIOD_S)
         self._tf_count = 0
         self.DeclarePeriodicPublishEvent(TF_PERIOD_S, 0.0, self._Publish)
 
+    def _Log(self, channel, message, log_time: int) -> None:
+        if self._sink is None:
+            channel.log(message, log_time=log_time)
+        else:
+            self._sink.Later(log_time, lambda: channel.log(message, log_time=log_time))
+
     def _Publish(self, context):
-        self._PublishTf(context)
         self._tf_count += 1
-        if self._scheme and self._tf_count % self._tf_per_path == 1 and self._tf_count > 1:
-            self._PublishPath(context)
+        t = context.get_time()
+        log_time = round(t * 1e9)
+        changed = self._PublishTf(context)
+        if changed or (self._tf_count % self._tf_per_scene == 1 and self._tf_count > 1):
+            self._PublishScene(log_time)
+        if self._tf_count % self._tf_per_resend == 1 and self._tf_count > 1:
+            for _, live, message in self._statics:
+                if live is not None:
+                    self._Log(live, message, log_time)
 
     def _PublishStatic(self, context):
-        self._scene.log(SceneUpdate(entities=self._static), log_time=round(context.get_time() * 1e9))
+        log_time = round(context.get_time() * 1e9)
+        for file, live, message in self._statics:
+            self._Log(file, message, log_time)
+            if live is not None:
+                self._Log(live, message, log_time)
 
-    def _PublishTf(self, context):
+    def _PublishTf(self, context) -> bool:
+        """Logs /tf; returns whether the gun switched (the scene to write again now)."""
         t = context.get_time()
         stamp, log_time = _timestamp(t), round(t * 1e9)
         poses = self._poses.Eval(context)
-        transforms = [
-            _transform(stamp, "world", body.name(), poses[index])
-            for body, index in zip(self._bodies, self._body_indices, strict=True)
-        ]
+        transforms = []
+        for parent, child, parent_index, index in self._edges:
+            X = poses[index] if parent_index is None else poses[parent_index].InvertAndCompose(poses[index])
+            transforms.append(_transform(stamp, parent, child, X))
         transforms += [_transform(stamp, body, name, X_BF) for name, body, X_BF in self._named]
-        self._tf.log(FrameTransforms(transforms=transforms), log_time=log_time)
+        self._Log(self._tf, FrameTransforms(transforms=transforms), log_time)
         if not self._scheme:  # a robot without the scheme (a replay): no modified path, no spray
-            return
+            return False
         self._trail.append(self._p_ref_star.Eval(context).copy())
+        if len(self._trail) > MAX_TRAIL_POINTS:  # a long run: every other point of the older half
+            half = len(self._trail) // 2
+            self._trail = self._trail[:half:2] + self._trail[half:]
         on = bool(self._gun_on_port.Eval(context)[0] > 0.5)
         if on != self._gun_on:
             self._gun_on = on
-            self._scene.log(self._spray(on, stamp), log_time=log_time)
+            return True
+        return False
 
-    def _spray(self, on: bool, stamp: Timestamp) -> SceneUpdate:
-        if not on:
-            return SceneUpdate(
-                deletions=[
-                    SceneEntityDeletion(timestamp=stamp, type=SceneEntityDeletionType.MatchingId, id="spray")
-                ]
+    def _PublishScene(self, log_time: int) -> None:
+        """The whole changing scene: the modified path so far, the spray cone if the gun is on."""
+        stamp = _timestamp(log_time / 1e9)
+        entities = []
+        if len(self._trail) >= 2:
+            entities.append(
+                SceneEntity(
+                    lifetime=FOREVER,
+                    timestamp=stamp,
+                    frame_id="world",
+                    id="path/modified",
+                    lines=[_line(np.array(self._trail), MODIFIED_PATH_COLOR)],
+                )
             )
+        deletions = []
+        if self._gun_on:
+            entities.append(self._Spray(stamp))
+        else:
+            deletions.append(
+                SceneEntityDeletion(timestamp=stamp, type=SceneEntityDeletionType.MatchingId, id="spray")
+            )
+        self._Log(self._scene, SceneUpdate(deletions=deletions, entities=entities), log_time)
+
+    def _Spray(self, stamp: Timestamp) -> SceneEntity:
         length = self._stand_off
         cone = CylinderPrimitive(
             pose=Pose(position=Vector3(z=length / 2), orientation=Quaternion(w=1.0)),
@@ -332,34 +421,78 @@ class SceneLogger(LeafSystem):
             top_scale=1.0,
             color=SPRAY_COLOR,
         )
-        return SceneUpdate(
-            entities=[
-                SceneEntity(
-                    timestamp=stamp,
-                    frame_id=self._nozzle,
-                    id="spray",
-                    lifetime=FOREVER,
-                    frame_locked=True,
-                    cylinders=[cone],
-                )
-            ]
+        return SceneEntity(
+            timestamp=stamp,
+            frame_id=self._nozzle,
+            id="spray",
+            lifetime=FOREVER,
+            frame_locked=True,
+            cylinders=[cone],
         )
 
-    def _PublishPath(self, context):
-        if len(self._trail) < 2:
-            return
-        t = context.get_time()
-        points = np.array(self._trail)
-        self._trail = self._trail[-1:]  # the next piece starts where this one ends
-        entity = SceneEntity(
-            lifetime=FOREVER,
-            timestamp=_timestamp(t),
-            frame_id="world",
-            id=f"path/modified/{self._piece}",
-            lines=[_line(points, MODIFIED_PATH_COLOR)],
-        )
-        self._piece += 1
-        self._scene.log(SceneUpdate(entities=[entity]), log_time=round(t * 1e9))
+
+def _ChainEdges(plant, instance) -> list[tuple[str, str, int | None, int]]:
+    """The /tf tree of the robot's bodies, as its joints chain them (the URDF's own tree, so
+    Foxglove's URDF layer and the frames agree): (parent frame, body, the parent body's index or
+    None for the world, the body's index). A body whose parent is not the robot's (the world, a
+    pedestal of the user's plant) hangs from ``world`` at its pose in the world."""
+    bodies = {int(i) for i in plant.GetBodyIndices(instance)}
+    parent_of = {}
+    for index in range(plant.num_joints()):
+        joint = plant.get_joint(JointIndex(index))
+        parent_of[int(joint.child_body().index())] = joint.parent_body()
+    edges = []
+    for index in sorted(bodies):
+        body = plant.get_body(BodyIndex(index))
+        parent = parent_of.get(index)
+        if parent is not None and int(parent.index()) in bodies:
+            edges.append((parent.name(), body.name(), int(parent.index()), index))
+        else:
+            edges.append(("world", body.name(), None, index))
+    return edges
+
+
+def _DescriptionChannel(
+    context: foxglove.Context, metadata: dict[str, str] | None = None
+) -> foxglove.Channel:
+    return foxglove.Channel(DESCRIPTION_TOPIC, schema=DESCRIPTION_SCHEMA, context=context, metadata=metadata)
+
+
+def RobotDescription(scenario, plant, instance) -> str | None:
+    """The robot's URDF, if its model is a URDF file (Foxglove's URDF layer reads no other).
+
+    A revolute or prismatic joint's ``<limit>`` without ``velocity`` (the shipped models leave it to
+    the scenario) gets the speed this run holds the joint to, ``limits.qdot_max``: the URDF
+    specification requires it, and so does Foxglove's reader, which refuses the whole file otherwise.
+    """
+    try:
+        path = resolve(scenario.robot.model, scenario.robot.packages)
+    except ModelError:
+        return None
+    if path.suffix.lower() != ".urdf":
+        return None
+    text = path.read_text(errors="replace")
+    try:
+        root = ElementTree.fromstring(text)
+    except ElementTree.ParseError:
+        return text  # Drake read it: as it is
+    for prefix, uri in re.findall(r'xmlns:([A-Za-z_][\w.-]*)="([^"]*)"', text):
+        ElementTree.register_namespace(prefix, uri)  # written back with the file's own prefixes
+    qdot_max = JointSpeedLimits(scenario.limits, plant.num_velocities(instance))
+    joints = [plant.get_joint(index) for index in plant.GetJointIndices(instance)]
+    offset = min((j.velocity_start() for j in joints if j.num_velocities()), default=0)  # the robot's first
+    edited = False
+    for joint in root.iter("joint"):
+        limit = joint.find("limit")
+        name = joint.get("name", "")
+        if limit is None or "velocity" in limit.attrib or not plant.HasJointNamed(name, instance):
+            continue
+        drake_joint = plant.GetJointByName(name, instance)
+        if drake_joint.num_velocities() != 1:
+            continue
+        limit.set("velocity", repr(float(qdot_max[drake_joint.velocity_start() - offset])))
+        edited = True
+    return ElementTree.tostring(root, encoding="unicode") if edited else text
 
 
 def ConstraintPlaneEntities(pca_constraints, rrs_constraints, path_centre, robot_origin) -> list[SceneEntity]:
@@ -375,7 +508,7 @@ def ConstraintPlaneEntities(pca_constraints, rrs_constraints, path_centre, robot
 
 
 def _SceneLogger(
-    context, scenario, plant, scene_graph, robot, path, pca, rrs, *, path_centre, scheme=True
+    context, scenario, plant, scene_graph, robot, path, pca, rrs, *, path_centre, sink, scheme=True
 ) -> SceneLogger:
     nozzle, tcp = scenario.spray_gun.nozzle_frame, scenario.robot.tcp_frame
     stand_off = _Distance(plant, plant.GetFrameByName(nozzle, robot), plant.GetFrameByName(tcp, robot))
@@ -391,12 +524,19 @@ def _SceneLogger(
         path_points=path,
         static_entities=planes,
         scheme=scheme,
+        robot_description=RobotDescription(scenario, plant, robot),
+        sink=sink,
     )
 
 
-def AddSceneLogger(builder, handles, context: foxglove.Context, *, name: str = "scene_log") -> SceneLogger:
-    """Adds the /tf and /scene publisher of a tracking diagram (``handles`` from
-    :func:`sm_drake.diagram.AddTrackingControl`), for Foxglove's 3D panel (docs/log.md), named ``name``."""
+def AddSceneLogger(
+    builder, handles, context: foxglove.Context, *, sink=None, name: str = "scene_log"
+) -> SceneLogger:
+    """Adds the 3D scene's publisher of a tracking diagram (``handles`` from
+    :func:`sm_drake.diagram.AddTrackingControl`), for Foxglove's 3D panel (docs/log.md), named ``name``.
+
+    ``sink``: the log's :class:`~sm_drake.log.mcap_log.McapLogger` (:func:`AddTrackingLog` gives it),
+    which writes the scene's messages in time order with its own."""
     source = handles.path_source
     _, points = PathSamples(source.path, source.lambda_start, source.lambda_end)
     scene = builder.AddNamedSystem(
@@ -411,6 +551,7 @@ def AddSceneLogger(builder, handles, context: foxglove.Context, *, name: str = "
             handles.path_conditioning.constraints,
             handles.redundancy_resolution.constraints,
             path_centre=PathCentre(source.path, points),
+            sink=sink,
         ),
     )
     builder.Connect(handles.loop.body_poses_port(), scene.GetInputPort("body_poses"))
@@ -420,15 +561,26 @@ def AddSceneLogger(builder, handles, context: foxglove.Context, *, name: str = "
 
 
 def AddReplaySceneLogger(
-    builder, scenario, plant, scene_graph, robot, context: foxglove.Context, *, path: np.ndarray
+    builder, scenario, plant, scene_graph, robot, context: foxglove.Context, *, path: np.ndarray, sink=None
 ) -> SceneLogger:
-    """Adds /tf and /scene for a robot replaying a plan with no scheme in the loop (open loop): the
-    robot, ``path`` (the plan's tcp, (N, 3)) and the scenario's constraint planes."""
+    """Adds the 3D scene of a robot replaying a plan with no scheme in the loop (open loop): the
+    robot, ``path`` (the plan's tcp, (N, 3)) and the scenario's constraint planes; ``sink`` as
+    :func:`AddSceneLogger`'s."""
     pca = WorkspaceConstraints(scenario.path_conditioning)
     rrs = ConfigurationConstraints(scenario.redundancy_resolution)
     centre = PathCentre(MakePath(scenario.path), path)
     logger = _SceneLogger(
-        context, scenario, plant, scene_graph, robot, path, pca, rrs, path_centre=centre, scheme=False
+        context,
+        scenario,
+        plant,
+        scene_graph,
+        robot,
+        path,
+        pca,
+        rrs,
+        path_centre=centre,
+        sink=sink,
+        scheme=False,
     )
     scene = builder.AddNamedSystem("scene_log", logger)
     builder.Connect(plant.get_body_poses_output_port(), scene.GetInputPort("body_poses"))

@@ -4,11 +4,15 @@ foxglove-sdk's WebSocket server is one more sink of the log's private
 ``foxglove.Context``, beside the MCAP file: the Foxglove app connected to
 ``ws://HOST:PORT`` (*Open connection* → *Foxglove WebSocket*) receives every
 channel of the log (the blocks' signals, /tf, /scene) as the run writes it,
-and the simulated time. The logger writes 200 ticks at once, so the server's
-backlog per client holds several such batches: a connected client misses no
-message (the SDK's default of 1024 drops most of a batch). ``realtime`` paces
-the run to simulated time, so the view moves as the robot would; otherwise
-the run goes as fast as it computes.
+each tick's messages just after the server's time message of that tick (the
+app stamps a live message with the server's latest time; written 20 ticks at
+a time, so that the stamp is within about 10 ms of the tick), and the static
+topics (/scene/static, /robot_description) every second, so a client joining
+late draws the robot within a second. The server's backlog per client holds
+several of the file's batches of 200 ticks: a connected client misses no
+message (the SDK's default of 1024 drops most of a batch).
+``realtime`` paces the run to simulated time, so the view moves as the robot
+would; otherwise the run goes as fast as it computes.
 """
 
 from __future__ import annotations
@@ -25,6 +29,10 @@ from sm_drake.log.mcap_log import BATCH_TICKS
 # /tf and /scene write at most one message a tick each, beside the signal channels.
 SCENE_CHANNELS = 2
 BACKLOG_BATCHES = 4  # batches a client may fall behind by before the server drops messages
+# Ticks written at once to a live view: the app stamps a live message with the server's latest time,
+# which the SDK sends ahead of the data; a 10 ms batch (the /tf rate) keeps a message within about 10 ms
+# of its tick (measured: median 3 ms, at most 9; 200 ticks: median 22 ms, up to 80).
+LIVE_BATCH_TICKS = 20
 
 
 class LiveViewError(RuntimeError):
@@ -49,12 +57,15 @@ class LiveServer:
         view: where and how.
         context: the log's foxglove context (``TrackingLog.context``).
         channels: how many signal channels the log has (sizes the backlog).
+        leave_out: ids of the context's channels not to serve (those the file alone records).
 
     Raises:
         LiveViewError: the server could not start; one line naming the address.
     """
 
-    def __init__(self, view: LiveView, context: foxglove.Context, channels: int):
+    def __init__(
+        self, view: LiveView, context: foxglove.Context, channels: int, leave_out: set[int] = frozenset()
+    ):
         self.view = view
         backlog = BACKLOG_BATCHES * BATCH_TICKS * (channels + SCENE_CHANNELS)
         try:
@@ -65,6 +76,7 @@ class LiveServer:
                 context=context,
                 capabilities=[Capability.Time],
                 message_backlog_size=backlog,
+                channel_filter=lambda channel: channel.id not in leave_out,
             )
         except Exception as error:  # the SDK raises its own kinds: one line for the user
             raise LiveViewError(
@@ -78,8 +90,8 @@ class LiveServer:
         return f"ws://{self.view.host}:{self.server.port}"
 
     def Tick(self, t: float) -> None:
-        """Tells clients the simulated time ``t`` s; with ``realtime``, waits until it is due."""
-        self.server.broadcast_time(round(t * 1e9))
+        """With ``realtime``, waits until the simulated time ``t`` s is due (the log's sink tells the
+        clients each tick's time, :func:`ServeLive`)."""
         if self.view.realtime:
             ahead = self._start + t - time.perf_counter()
             if ahead > 0:
@@ -100,9 +112,12 @@ def ServeLive(stack, view: LiveView, context: foxglove.Context, sink, *, file: b
     ``file`` to flush it, its last rows go to the server however the run ends.
     Start it before the file is opened: a port in use then touches no log.
     """
-    server = stack.enter_context(LiveServer(view, context, len(sink.layouts)))
+    server = stack.enter_context(LiveServer(view, context, len(sink.layouts), sink.file_only))
+    sink.on_time = server.server.broadcast_time  # each tick's time, just before its messages
+    sink.batch_ticks = LIVE_BATCH_TICKS
+    stack.callback(setattr, sink, "on_time", None)
     if not file:
-        stack.callback(sink.WritePending)
+        stack.callback(sink.WritePending, everything=True)
     if view.announce is not None:
         view.announce(server.url)
     return server

@@ -19,10 +19,12 @@ without its footer is read as far as it is whole by :func:`RepairMcapLog`.
 
 from __future__ import annotations
 
+import bisect
 import fcntl
 import importlib.metadata
 import logging
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -68,6 +70,13 @@ class McapLogger(LeafSystem):
     ``BATCH_TICKS`` ticks, a whole batch per channel at once; :meth:`WritePending`
     writes what is left, and ``simulate`` calls it before every flush and at the
     end, whatever ends the run.
+
+    The log is written in log-time order: the other sinks of the log (the 3D
+    scene, a plan's samples) hand their messages to :meth:`Later`, and each
+    batch writes them between its ticks, where their times fall. ``on_time``,
+    if set (the live view's server), is told every time before the messages
+    of that time go out, so a live client stamps each tick's messages with
+    their own time.
     """
 
     def __init__(
@@ -100,6 +109,14 @@ class McapLogger(LeafSystem):
         self._times = np.empty(BATCH_TICKS, dtype=np.int64)  # log times, ns
         self._seconds = np.empty(BATCH_TICKS)  # the same, as the simulator's times
         self._pending = 0
+        self._later: list[tuple[int, Callable[[], None]]] = []  # (log time, the write), in time order
+        self.on_time: Callable[[int], None] | None = None
+        self.batch_ticks = BATCH_TICKS  # ticks written at once (at most BATCH_TICKS; fewer for the live view)
+        # Channels of this log's context for one kind of sink alone (ids): a topic the file records
+        # once and the live view gets again and again has a channel of each (SceneLogger's).
+        self.file_only: set[int] = set()
+        self.live_only: set[int] = set()
+        self._told = -1  # the last time given to on_time, ns
         # Every row written, kept in memory too: a logged run records once, not twice.
         self._kept: list[np.ndarray] = []
         self._kept_times: list[np.ndarray] = []
@@ -112,7 +129,7 @@ class McapLogger(LeafSystem):
         self._times[row] = round(t * 1e9)
         self._batch[row] = self._values.Eval(context)
         self._pending = row + 1
-        if self._pending == BATCH_TICKS:
+        if self._pending == self.batch_ticks:
             self.WritePending()
 
     def Recorded(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -122,20 +139,48 @@ class McapLogger(LeafSystem):
         rows = np.concatenate(self._kept) if self._kept else np.zeros((0, self._batch.shape[1]))
         return t, {name: rows[:, part] for name, part in self._parts.items()}
 
-    def WritePending(self) -> None:
-        """Encodes and writes the ticks copied since the last call."""
+    def Later(self, log_time: int, write: Callable[[], None]) -> None:
+        """Queues another sink's message of time ``log_time`` (ns): ``write()`` logs it, in time order
+        with the rows, once the rows reach that time (or at the end, :meth:`WritePending`)."""
+        if self._later and log_time < self._later[-1][0]:
+            bisect.insort(self._later, (log_time, write), key=lambda item: item[0])
+        else:
+            self._later.append((log_time, write))
+
+    def WritePending(self, *, everything: bool = False) -> None:
+        """Encodes and writes the ticks copied since the last call, with the queued messages of the
+        times they cover; with ``everything``, every queued message too (the end of a run)."""
         count, self._pending = self._pending, 0
-        if count == 0:
-            return
-        self._kept_times.append(self._seconds[:count].copy())
-        batch = self._batch[:count].copy()
-        self._kept.append(batch)
         times = self._times[:count].tolist()
-        for name, channel in self._channels.items():
-            log = channel.log
-            messages = self._codecs[name].Encode(batch[:, self._parts[name]])
-            for message, log_time in zip(messages, times, strict=True):
-                log(message, log_time=log_time)
+        encoded = []
+        if count:
+            self._kept_times.append(self._seconds[:count].copy())
+            batch = self._batch[:count].copy()
+            self._kept.append(batch)
+            encoded = [
+                (channel.log, self._codecs[name].Encode(batch[:, self._parts[name]]))
+                for name, channel in self._channels.items()
+            ]
+        later, i = self._later, 0
+        for k, log_time in enumerate(times):
+            while i < len(later) and later[i][0] < log_time:
+                self._Tell(later[i][0])
+                later[i][1]()
+                i += 1
+            self._Tell(log_time)
+            for log, messages in encoded:
+                log(messages[k], log_time=log_time)
+        last = times[-1] if times else -1
+        while i < len(later) and (everything or later[i][0] <= last):
+            self._Tell(later[i][0])
+            later[i][1]()
+            i += 1
+        del later[:i]
+
+    def _Tell(self, log_time: int) -> None:
+        if self.on_time is not None and log_time > self._told:
+            self._told = log_time
+            self.on_time(log_time)
 
 
 class OutputError(ValueError):
@@ -248,8 +293,11 @@ def CheckLogPath(path: str | Path, *, overwrite: bool = False) -> None:
         raise LogExistsError(f"{path} exists; pass --overwrite to replace it, or choose another file")
 
 
-def OpenMcapLog(path: str | Path, context: foxglove.Context, *, overwrite: bool = False):
-    """Opens the MCAP file that records ``context``'s channels; returns the writer to close.
+def OpenMcapLog(
+    path: str | Path, context: foxglove.Context, *, overwrite: bool = False, leave_out: set[int] = frozenset()
+):
+    """Opens the MCAP file that records ``context``'s channels (but those of ids in ``leave_out``);
+    returns the writer to close.
 
     Raises:
         LogExistsError: as :func:`CheckLogPath`.
@@ -258,7 +306,13 @@ def OpenMcapLog(path: str | Path, context: foxglove.Context, *, overwrite: bool 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     options = foxglove.mcap.MCAPWriteOptions(**WRITE_OPTIONS)
-    return foxglove.open_mcap(path, allow_overwrite=overwrite, context=context, writer_options=options)
+    return foxglove.open_mcap(
+        path,
+        allow_overwrite=overwrite,
+        context=context,
+        writer_options=options,
+        channel_filter=lambda channel: channel.id not in leave_out,
+    )
 
 
 class LogWriteError(OSError):
@@ -316,7 +370,7 @@ class RunLog:
         self._sdk_log.addFilter(self._failures)
         self._failed = False
         try:
-            self.writer = OpenMcapLog(path, context, overwrite=overwrite)
+            self.writer = OpenMcapLog(path, context, overwrite=overwrite, leave_out=sink.live_only)
         except BaseException:
             self._sdk_log.removeFilter(self._failures)
             raise
@@ -363,7 +417,7 @@ class RunLog:
         try:
             try:
                 if not self._failed:
-                    self.sink.WritePending()
+                    self.sink.WritePending(everything=True)
             finally:  # closed even if the last rows cannot be written
                 self.writer.close()
         except RuntimeError as error:
@@ -487,7 +541,7 @@ def ReadSignalLog(path: str | Path, topics: list[str] | None = None, *, first: b
 
     A channel of flat protobuf messages of doubles (:class:`McapLogger`'s)
     comes out as arrays, one per field; a JSON channel as its decoded
-    messages; /tf and /scene are skipped (read them with a protobuf reader).
+    messages; /tf and /scene (read them with a protobuf reader) and /robot_description are skipped.
     With ``first``, only each channel's first message is read (what a
     channel holds, its sizes and units; the reading stops once every channel
     has given one).
@@ -516,10 +570,12 @@ def ReadSignalLog(path: str | Path, topics: list[str] | None = None, *, first: b
             for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=first):
                 if channel.topic not in units:
                     units[channel.topic] = _Units(channel.metadata.get("units"))
-                    has_scene = has_scene or channel.topic in ("/tf", "/scene")
+                    has_scene = has_scene or channel.topic in ("/tf", "/scene", "/scene/static")
                 elif first:
                     if len(units) == channel_count:
                         break
+                    continue
+                if channel.topic == "/robot_description":  # the robot's URDF, for Foxglove: not signals
                     continue
                 if channel.message_encoding == "json":
                     messages.setdefault(channel.topic, []).append(orjson.loads(message.data))

@@ -97,7 +97,9 @@ def AddTrackingLog(builder, handles, *, channels: dict | None = None, scene: boo
     sink = AddMcapLogger(
         builder, context, {**ours, **(channels or {})}, period=period, name=f"{prefix}mcap_log"
     )
-    scene_logger = AddSceneLogger(builder, handles, context, name=f"{prefix}scene_log") if scene else None
+    scene_logger = (
+        AddSceneLogger(builder, handles, context, sink=sink, name=f"{prefix}scene_log") if scene else None
+    )
     return TrackingLog(
         context, sink, scene_logger, handles.constraint_names(), DumpScenario(handles.scenario), prefix
     )
