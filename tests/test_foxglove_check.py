@@ -118,3 +118,37 @@ def test_the_check_finds_what_foxglove_s_schema_refuses(tmp_path):
     result = _Check(log)
     assert result.returncode == 1
     assert "lifetime" in result.stderr and result.stderr.startswith("foxglove check: /scene at 0 ns")
+
+
+def _StampedLog(path: Path, shift_ns: int = 0) -> None:
+    """A channel of RowCodec's messages, each stamped with its log time (+ ``shift_ns``)."""
+    import foxglove
+    import numpy as np
+
+    from sm_drake.blocks.signals import SignalLayout
+    from sm_drake.log.protobuf_rows import RowCodec
+
+    codec = RowCodec("stamped", SignalLayout([("a", None), ("v", 3), ("none", 0)]))
+    times = np.array([0, 500_000, 1_000_000_000, 1_500_000_000, 128 * 10**9 + 2**28], dtype=np.int64)
+    rows = np.arange(len(times) * 4, dtype=float).reshape(len(times), 4)
+    context = foxglove.Context()
+    writer = foxglove.open_mcap(path, context=context)
+    schema = foxglove.Schema(name=codec.name, encoding="protobuf", data=codec.schema)
+    channel = foxglove.Channel("/stamped", schema=schema, message_encoding="protobuf", context=context)
+    for message, t in zip(codec.Encode(rows, times + shift_ns), times.tolist(), strict=True):
+        channel.log(message, log_time=t)
+    writer.close()
+
+
+def test_a_messages_timestamp_is_its_log_time_for_foxglove(tmp_path):
+    """protobufjs reads the Timestamp from the schema's own google/protobuf/timestamp.proto; a time that
+    is not the log time is refused."""
+    _StampedLog(tmp_path / "stamped.mcap")
+    result = _Check(tmp_path / "stamped.mcap")
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout) == {"/stamped": 5}
+    _StampedLog(tmp_path / "off.mcap", shift_ns=1)
+    result = _Check(tmp_path / "off.mcap")
+    assert result.returncode == 1
+    assert result.stderr.startswith("foxglove check: /stamped at 0 ns: timestamp {")
+    assert "is not the log time" in result.stderr

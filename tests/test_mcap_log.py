@@ -57,10 +57,10 @@ def test_every_channel_has_its_schema_and_one_message_per_tick(logged_run):
         fields = [field.name for field in rows[0][1].DESCRIPTOR.fields]
         if topic[1:] in layouts:
             layout = layouts[topic[1:]]
-            assert fields == list(layout.names)
+            assert fields == [*layout.names, "timestamp"]
             assert json.loads(channel.metadata["units"]) == layout.units
         else:
-            assert fields == ["q", "qdot"]
+            assert fields == ["q", "qdot", "timestamp"]
 
 
 def test_values_read_back_equal_the_simulation_signals(logged_run):
@@ -185,6 +185,7 @@ def test_a_channel_or_field_name_protobuf_cannot_hold_is_refused_when_the_log_is
     for channels, what in [
         ({"my-filter": (None, ["a", "b", "c"])}, "channel name 'my-filter' is not an identifier"),
         ({"mine": (None, ["a", "b", "3c"])}, "field name of channel 'mine': '3c' is not an identifier"),
+        ({"mine": (None, ["a", "b", "timestamp"])}, "'timestamp' is the message's time"),
     ]:
         builder = DiagramBuilder()
         handles = AddTrackingControl(builder, LoadScenario())
@@ -305,3 +306,144 @@ def test_a_channel_of_other_messages_is_left_out_of_the_signals(tmp_path):
         writer.finish()
     log = ReadSignalLog(path)
     assert "/notes" not in log.channels and "/notes" not in log.times
+
+
+# The field `timestamp` (a google.protobuf.Timestamp, after the layout's fields): every message's log time.
+STAMP_LAYOUT = [("a", None, "m"), ("v", 3, "m/s"), ("none", 0), ("flag", None)]
+# 0 (an empty Timestamp), under a second, whole seconds, both parts, the largest nanos, near 2**63 ns.
+STAMP_TIMES = [0, 500_000, 1_000_000_000, 1_500_000_000, 127_999_999_999, 128 * 10**9 + 2**28, 2**63 - 1]
+
+
+def _StampedRows():
+    from sm_drake.blocks.signals import SignalLayout
+
+    layout = SignalLayout(STAMP_LAYOUT)
+    rows = np.random.default_rng(7).normal(size=(len(STAMP_TIMES), layout.size))
+    rows[1, 0] = 0.0  # a 0 scalar, written (the batch encoder writes every value)
+    rows[2, 1:4] = [np.inf, -np.inf, np.nan]
+    return layout, rows, np.array(STAMP_TIMES, dtype=np.int64)
+
+
+def _MessageClass(schema_name: str, schema: bytes):
+    """The message class of a channel's schema, as any protobuf reader makes it: from its own files."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    pool = descriptor_pool.DescriptorPool()
+    for file in descriptor_pb2.FileDescriptorSet.FromString(schema).file:
+        pool.Add(file)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(schema_name))
+
+
+def test_every_message_carries_its_log_time_as_a_protobuf_timestamp():
+    """Decoded by the protobuf runtime from the schema alone (google/protobuf/timestamp.proto is in the
+    set, as Foxglove needs): the values bit for bit, `timestamp` the log time; the bytes are the ones
+    protobuf itself writes for that message; RowCodec.Decode reads the values and the times back."""
+    from google.protobuf import descriptor_pb2
+
+    from sm_drake.log.protobuf_rows import RowCodec
+
+    layout, rows, times = _StampedRows()
+    codec = RowCodec("stamped", layout)
+    files = descriptor_pb2.FileDescriptorSet.FromString(codec.schema).file
+    assert [f.name for f in files] == ["google/protobuf/timestamp.proto", "sm_drake/stamped.proto"]
+    assert list(files[1].dependency) == ["google/protobuf/timestamp.proto"]
+    message = _MessageClass(codec.name, codec.schema)
+    assert [f.name for f in message.DESCRIPTOR.fields] == ["a", "v", "none", "flag", "timestamp"]
+    stamp_type = message.DESCRIPTOR.fields_by_name["timestamp"].message_type
+    assert stamp_type.full_name == "google.protobuf.Timestamp"
+    encoded = codec.Encode(rows, times)
+    for data, row, t in zip(encoded, rows, times.tolist(), strict=True):
+        decoded = message.FromString(data)
+        assert decoded.HasField("timestamp")
+        assert decoded.timestamp.seconds * 10**9 + decoded.timestamp.nanos == t
+        assert decoded.timestamp.ToNanoseconds() == t
+        values = np.array([decoded.a, *decoded.v, decoded.flag])
+        assert values.tobytes() == np.concatenate([row[:4], row[4:]]).tobytes()
+        stamp = decoded.timestamp.SerializeToString()
+        assert data.endswith(bytes([len(layout.names) + 1 << 3 | 2, len(stamp)]) + stamp)  # protobuf's bytes
+        if row[0] != 0:  # proto3 leaves a 0 out; the batch encoder writes it
+            assert decoded.SerializeToString() == data
+    columns, decoded_times = codec.Decode(encoded, with_times=True)
+    np.testing.assert_array_equal(decoded_times, times)
+    assert set(columns) == set(layout.names)  # the time is not a signal
+    assert columns["v"].tobytes() == rows[:, 1:4].tobytes() and columns["none"].shape == (len(times), 0)
+    np.testing.assert_array_equal(codec.Decode(encoded)["flag"], rows[:, 4])
+
+
+def _WriteLog(path, codecs: dict, rows, times, *, stamped: bool):
+    """An MCAP log of ``codecs``' channels written as McapLogger writes one, through foxglove-sdk."""
+    import foxglove
+
+    context = foxglove.Context()
+    writer = foxglove.open_mcap(path, context=context)
+    for name, codec in codecs.items():
+        schema = foxglove.Schema(name=codec.name, encoding="protobuf", data=codec.schema)
+        channel = foxglove.Channel(f"/{name}", schema=schema, message_encoding="protobuf", context=context)
+        for message, t in zip(codec.Encode(rows, times if stamped else None), times.tolist(), strict=True):
+            channel.log(message, log_time=t)
+    writer.close()
+
+
+def test_a_log_of_stamped_messages_reads_back_the_same_signals_and_its_times(tmp_path):
+    """ReadSignalLog's fields are the layout's (no `timestamp`), the values bit for bit; mcap's protobuf
+    decoder, as the figures use it, gives every message its log time."""
+    from sm_drake.log.protobuf_rows import RowCodec
+
+    layout, rows, times = _StampedRows()
+    path = tmp_path / "stamped.mcap"
+    _WriteLog(path, {"stamped": RowCodec("stamped", layout)}, rows, times, stamped=True)
+    log = ReadSignalLog(path)
+    assert set(log.channels["/stamped"]) == set(layout.names)
+    np.testing.assert_array_equal(log.times["/stamped"], times)
+    for name in layout.names:
+        assert log.channels["/stamped"][name].tobytes() == rows[:, layout.slices[name]].tobytes()
+    for log_time, decoded in _decoded(path, "/stamped"):
+        assert decoded.timestamp.ToNanoseconds() == log_time
+
+
+def test_a_log_written_before_the_timestamp_field_still_reads(tmp_path):
+    """Its schema has no `timestamp` (RowCodec(timestamp=False) writes the schema and the messages of
+    before, byte for byte): ReadSignalLog reads its signals as it did, by the batch decoder."""
+    from sm_drake.log.protobuf_rows import RowCodec
+
+    layout, rows, times = _StampedRows()
+    old = RowCodec("old", layout, timestamp=False)
+    path = tmp_path / "old.mcap"
+    _WriteLog(path, {"old": old}, rows, times, stamped=True)  # times given, none written
+    assert _MessageClass(old.name, old.schema).DESCRIPTOR.fields[-1].name == "flag"
+    log = ReadSignalLog(path)
+    np.testing.assert_array_equal(log.times["/old"], times)
+    for name in layout.names:
+        assert log.channels["/old"][name].tobytes() == rows[:, layout.slices[name]].tobytes()
+    reading = RowCodec.Reading(old.name, old.schema, old.Encode(rows[:1])[0])
+    assert not reading.timestamp
+    columns, stamps = reading.Decode(old.Encode(rows), with_times=True)
+    assert stamps is None and columns["a"].tobytes() == rows[:, 0].tobytes()
+
+
+def test_a_timestamp_batch_decoding_cannot_vouch_for_is_left_to_the_protobuf_runtime():
+    """A Timestamp written otherwise (nanos before seconds, a stray field): Decode declines it."""
+    from sm_drake.log.protobuf_rows import RowCodec
+
+    layout, rows, times = _StampedRows()
+    codec = RowCodec("stamped", layout)
+    good = codec.Encode(rows[:2], times[3:5])
+    body, tag = codec.Encode(rows[:1])[0], bytes([(len(layout.names) + 1) << 3 | 2])
+    assert good[0] == body + tag + b"\x08\x08\x01\x10\x80\xca\xb5\xee\x01"  # 1.5 s
+    for stamp in [b"\x04\x10\x05\x08\x01", b"\x04\x08\x01\x18\x05", b"\x03\x08\x01\x10"]:
+        assert codec.Decode([body + tag + stamp, good[1]]) is None, stamp.hex()
+    assert codec.Decode(good) is not None
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="McapLogger.WritePending passes each batch's log times to RowCodec.Encode (the change to "
+    "mcap_log.py that comes with the live view's): remove this mark then",
+)
+def test_every_signal_message_of_a_run_has_its_log_time(logged_run):
+    _, path = logged_run
+    for topic, rows in _messages(path).items():
+        if topic in ("/tf", "/scene"):
+            continue
+        for log_time, decoded, _, _ in rows:
+            assert decoded.HasField("timestamp") and decoded.timestamp.ToNanoseconds() == log_time, topic

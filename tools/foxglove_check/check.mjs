@@ -2,8 +2,9 @@
 // @mcap/core reads it (every chunk's CRC), protobufjs decodes every message by the schema the log
 // carries, and ajv validates every message of a foxglove.* schema against the JSON schema
 // @foxglove/schemas publishes for it. sm_drake.* messages must decode to numbers (and arrays of them)
-// of one length per field; a JSON channel's messages must satisfy the JSON schema the log gives it. Prints one JSON line: per topic, the messages checked; exits 1 on the
-// first invalid message, naming it.
+// of one length per field, and their `timestamp` (a google.protobuf.Timestamp), when they have one, to
+// their log time; a JSON channel's messages must satisfy the JSON schema the log gives it. Prints one
+// JSON line: per topic, the messages checked; exits 1 on the first invalid message, naming it.
 //
 //     node check.mjs LOG
 import { readFile } from "node:fs/promises";
@@ -93,7 +94,17 @@ for await (const message of reader.readMessages()) {
   if (validate !== undefined) {
     if (!validate(jsonForm(object))) fail(`${where}: ${ajv.errorsText(validate.errors)}`);
   } else {
-    for (const [field, value] of Object.entries(object)) {
+    const { timestamp, ...fields } = object;
+    if (timestamp !== undefined && timestamp !== null) {
+      const { seconds, nanos } = timestamp;
+      const keys = Object.keys(timestamp).sort().join(",");
+      if (keys !== "nanos,seconds" || BigInt(seconds) * 1000000000n + BigInt(nanos) !== message.logTime) {
+        fail(`${where}: timestamp ${JSON.stringify(timestamp)} is not the log time`);
+      }
+    } else if (timestamp === undefined && type.fields.timestamp !== undefined) {
+      fail(`${where}: timestamp missing from the decoded message`);
+    }
+    for (const [field, value] of Object.entries(fields)) {
       const values = Array.isArray(value) ? value : [value];
       if (!values.every((x) => typeof x === "number")) fail(`${where}: ${field} is not numbers`);
       const key = `${channel.topic}.${field}`;
