@@ -13,7 +13,9 @@ scenario and writes them to MCAP through foxglove-sdk three ways, batches of
   read fields of one message instead of a channel per block).
 
 Prints the CPU time per tick (median of --rounds, the three alternating) and
-the file's size.
+the file's size; then what ``RowCodec.Encode`` alone costs per batch of every
+channel, with each message's ``timestamp`` (the log) and without it (the log
+before the field).
 
     .venv/bin/python tools/bench_log_encoding.py [--rounds 5]
 """
@@ -79,9 +81,10 @@ def WritePerChannel(context, times, layouts, rows):
     codecs = {name: RowCodec(name, layout) for name, layout in layouts.items()}
     channels = {name: _ProtobufChannel(context, f"/{name}", codec) for name, codec in codecs.items()}
     for start in range(0, len(times), BATCH_TICKS):
-        batch_times = times[start : start + BATCH_TICKS].tolist()
+        stamps = times[start : start + BATCH_TICKS]
+        batch_times = stamps.tolist()
         for name, channel in channels.items():
-            messages = codecs[name].Encode(rows[name][start : start + BATCH_TICKS])
+            messages = codecs[name].Encode(rows[name][start : start + BATCH_TICKS], stamps)
             for message, log_time in zip(messages, batch_times, strict=True):
                 channel.log(message, log_time=log_time)
 
@@ -96,9 +99,9 @@ def WritePerTick(context, times, layouts, rows):
     channel = _ProtobufChannel(context, "/tick", codec)
     table = np.hstack([rows[name] for name in layouts])
     for start in range(0, len(times), BATCH_TICKS):
-        batch_times = times[start : start + BATCH_TICKS].tolist()
+        stamps = times[start : start + BATCH_TICKS]
         for message, log_time in zip(
-            codec.Encode(table[start : start + BATCH_TICKS]), batch_times, strict=True
+            codec.Encode(table[start : start + BATCH_TICKS], stamps), stamps.tolist(), strict=True
         ):
             channel.log(message, log_time=log_time)
 
@@ -121,6 +124,19 @@ def Once(write, folder: Path, times, layouts, rows) -> tuple[float, int]:
     return (time.process_time() - start) / len(times) * 1e6, path.stat().st_size
 
 
+def EncodeOnly(times, layouts, rows, *, stamped: bool) -> float:
+    """RowCodec.Encode of every channel, wall time per batch of BATCH_TICKS ticks, µs (median)."""
+    codecs = {name: RowCodec(name, layout) for name, layout in layouts.items()}
+    batches = []
+    for start in range(0, len(times) - BATCH_TICKS + 1, BATCH_TICKS):
+        stamps = times[start : start + BATCH_TICKS] if stamped else None
+        begin = time.perf_counter()
+        for name, codec in codecs.items():
+            codec.Encode(rows[name][start : start + BATCH_TICKS], stamps)
+        batches.append(time.perf_counter() - begin)
+    return statistics.median(batches) * 1e6
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--rounds", type=int, default=5)
@@ -140,6 +156,10 @@ def main() -> None:
             f"{name:21s} {statistics.median(cost[name]):6.1f} us CPU per tick, "
             f"{size[name] / 1e6 / seconds:.2f} MB per simulated second"
         )
+    for stamped in (True, False):
+        us = statistics.median(EncodeOnly(times, layouts, rows, stamped=stamped) for _ in range(args.rounds))
+        what = "with timestamp" if stamped else "without timestamp"
+        print(f"RowCodec.Encode {what:17s} {us:6.0f} us per batch of {BATCH_TICKS} ticks, every channel")
 
 
 if __name__ == "__main__":
