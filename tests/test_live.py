@@ -57,12 +57,12 @@ async def _Receive(url: str, deadline: float) -> tuple[dict[int, str], dict[str,
     return topics, received
 
 
-def Serve(command: list[str], port: int) -> tuple[dict, dict, int, str]:
-    """Runs the command (with ``--foxglove --port port``) while a client receives:
+def Serve(command: list[str], port: int, host: str = "127.0.0.1") -> tuple[dict, dict, int, str]:
+    """Runs the command (with ``--foxglove --port port``) while a client connected to ``host`` receives:
     (channel id -> topic, topic -> messages received, exit code, stderr)."""
     with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as process:
         try:
-            topics, received = asyncio.run(_Receive(f"ws://127.0.0.1:{port}", time.monotonic() + 60))
+            topics, received = asyncio.run(_Receive(f"ws://{host}:{port}", time.monotonic() + 60))
             _, stderr = process.communicate(timeout=120)
         finally:
             process.kill()
@@ -139,7 +139,16 @@ def test_a_port_in_use_is_refused_in_one_line_before_any_log_is_written(tmp_path
     ("arguments", "message"),
     [
         (["--realtime"], "--port and --realtime set the live view: give them with --foxglove"),
+        (["--host", "0.0.0.0"], "--host, --port and --realtime set the live view: give them with --foxglove"),
         (["--foxglove", "--port", "70000"], "70000 is not a port number"),
+        (
+            ["--foxglove", "--host", "bad host"],
+            "argument --host: 'bad host' is not an address or a host name",
+        ),
+        (["--foxglove", "--host", "1.2.3"], "'1.2.3' is not an address or a host name"),
+        (["--foxglove", "--host", "nosuchhost.invalid"], "--host nosuchhost.invalid: no such host"),
+        # TEST-NET-3 (RFC 5737): an address of no machine's own.
+        (["--foxglove", "--host", "203.0.113.1"], "--host 203.0.113.1: not an address of this machine"),
     ],
 )
 def test_live_view_options_out_of_place(arguments, message):
@@ -150,6 +159,71 @@ def test_live_view_options_out_of_place(arguments, message):
         timeout=120,
     )
     assert result.returncode == 2 and message in result.stderr
+    assert result.stderr.startswith("sm-drake: error: ") and result.stderr.count("\n") == 1, result.stderr
+
+
+def _NonLoopbackAddress() -> str | None:
+    """This machine's IPv4 address on its default route (a UDP socket's, connected: no packet is sent)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.connect(("10.255.255.255", 1))
+        except OSError:
+            return None
+        address = s.getsockname()[0]
+    return None if address.startswith("127.") else address
+
+
+def test_host_0_0_0_0_serves_other_machines_and_the_default_this_one_only(tmp_path):
+    """--host 0.0.0.0: a client reaching this machine by its network address receives the run; by
+    default (127.0.0.1) that address is refused while loopback connects."""
+    address = _NonLoopbackAddress()
+    if address is None:
+        pytest.skip("this machine has no network address besides loopback")
+    short = ["--no-log", "--realtime", "--set", "simulation.duration_max=0.5"]
+    port = _FreePort()
+    command = [
+        sys.executable,
+        "-m",
+        "sm_drake",
+        "run",
+        "--foxglove",
+        "--host",
+        "0.0.0.0",
+        "--port",
+        str(port),
+    ]
+    _, received, returncode, stderr = Serve([*command, *short], port, host=address)
+    assert returncode == 1, stderr  # 0.5 s is not the whole task
+    assert f"foxglove: ws://0.0.0.0:{port}" in stderr
+    assert len(received["/redundancy_resolution"]) >= 800  # of 1001 ticks
+
+    async def Reachable(port: int) -> tuple[bool, bool]:
+        deadline = time.monotonic() + 60
+        while True:  # loopback first: the server listens
+            try:
+                loopback = await websockets.connect(
+                    f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"]
+                )
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise
+                await asyncio.sleep(0.02)
+        async with loopback:
+            try:
+                async with websockets.connect(f"ws://{address}:{port}", subprotocols=["foxglove.sdk.v1"]):
+                    return True, True
+            except OSError:
+                return True, False
+
+    port = _FreePort()
+    command = [sys.executable, "-m", "sm_drake", "run", "--foxglove", "--port", str(port), *short]
+    with subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) as process:
+        try:
+            assert asyncio.run(Reachable(port)) == (True, False)
+            process.communicate(timeout=120)
+        finally:
+            process.kill()
 
 
 def test_ctrl_c_closes_the_server_and_the_log(tmp_path):
