@@ -368,6 +368,7 @@ def test_every_message_carries_its_log_time_as_a_protobuf_timestamp():
     assert set(columns) == set(layout.names)  # the time is not a signal
     assert columns["v"].tobytes() == rows[:, 1:4].tobytes() and columns["none"].shape == (len(times), 0)
     np.testing.assert_array_equal(codec.Decode(encoded)["flag"], rows[:, 4])
+    assert codec.Encode(rows[:0], times[:0]) == []  # an empty batch
 
 
 def _WriteLog(path, codecs: dict, rows, times, *, stamped: bool):

@@ -281,7 +281,7 @@ def StampBytes(times_ns) -> list[bytes]:
     keep[:, 7:13] = np.arange(6) < used[1][:, None]
     data = table[keep].tobytes()
     ends = np.cumsum(table[:, 0] + 1, dtype=np.int64).tolist()
-    stamps = [data[a:b] for a, b in zip([0, *ends[:-1]], ends, strict=True)]
+    stamps = [data[a:b] for a, b in zip([0, *ends][: len(ends)], ends, strict=True)]
     _last_stamps = (key, stamps)
     return stamps
 
