@@ -151,14 +151,15 @@ class McapLogger(LeafSystem):
         """Encodes and writes the ticks copied since the last call, with the queued messages of the
         times they cover; with ``everything``, every queued message too (the end of a run)."""
         count, self._pending = self._pending, 0
-        times = self._times[:count].tolist()
+        stamps = self._times[:count].copy()  # one array for every channel: its bytes made once
+        times = stamps.tolist()
         encoded = []
         if count:
             self._kept_times.append(self._seconds[:count].copy())
             batch = self._batch[:count].copy()
             self._kept.append(batch)
             encoded = [
-                (channel.log, self._codecs[name].Encode(batch[:, self._parts[name]]))
+                (channel.log, self._codecs[name].Encode(batch[:, self._parts[name]], stamps))
                 for name, channel in self._channels.items()
             ]
         later, i = self._later, 0
@@ -635,7 +636,7 @@ def _Columns(schema, data: list[bytes]) -> dict[str, np.ndarray] | None:
         pool.Add(file)
     message_class = message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
     decoded = [message_class.FromString(m) for m in data]
-    names = [field.name for field in message_class.DESCRIPTOR.fields]
+    names = [field.name for field in message_class.DESCRIPTOR.fields if field.message_type is None]
     try:
         return {name: np.array([getattr(m, name) for m in decoded], dtype=float) for name in names}
     except (TypeError, ValueError):
