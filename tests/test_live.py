@@ -9,6 +9,7 @@ import struct
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -266,3 +267,58 @@ def test_ctrl_c_closes_the_server_and_the_log(tmp_path):
         assert make_reader(f, validate_crcs=True).get_summary().statistics.message_count > 0
     with socket.socket() as s:  # the port is free again
         s.bind(("127.0.0.1", port))
+
+
+def test_an_app_of_the_older_subprotocol_watches_through_the_bridge_in_tools(tmp_path):
+    """foxglove-sdk refuses foxglove.websocket.v1 (Studio 1.48's); tools/foxglove_ws_v1.py renames it
+    in the upgrade and copies the rest: a client of that subprotocol gets the run's messages."""
+    port, bridge_port = _FreePort(), _FreePort()
+    tool = Path(__file__).resolve().parents[1] / "tools" / "foxglove_ws_v1.py"
+    bridge = subprocess.Popen(
+        [sys.executable, str(tool), str(bridge_port), str(port)], stdout=subprocess.PIPE, text=True
+    )
+    assert bridge.stdout.readline().strip() == "bridging"
+    command = [sys.executable, "-m", "sm_drake", "run", "--foxglove", "--port", str(port), "--realtime"]
+    command += ["--no-log", "--set", "simulation.duration_max=0.5"]
+
+    async def direct_and_bridged():
+        deadline = time.monotonic() + 60
+        while True:  # the server itself refuses the older name
+            try:
+                async with websockets.connect(
+                    f"ws://127.0.0.1:{port}", subprotocols=["foxglove.websocket.v1"]
+                ):
+                    pytest.fail("foxglove-sdk accepted foxglove.websocket.v1: the bridge is no longer needed")
+            except websockets.InvalidStatus as refused:
+                assert refused.response.status_code == 400
+                break
+            except OSError:
+                assert time.monotonic() < deadline, "the live view never listened"
+                await asyncio.sleep(0.02)
+        async with websockets.connect(
+            f"ws://127.0.0.1:{bridge_port}", subprotocols=["foxglove.websocket.v1"], max_size=None
+        ) as connection:
+            assert connection.subprotocol == "foxglove.websocket.v1"
+            topics, got = {}, {}
+            async for message in connection:
+                if isinstance(message, str):
+                    text = json.loads(message)
+                    if text["op"] == "advertise":
+                        topics = {c["id"]: c["topic"] for c in text["channels"]}
+                        subscribe = [{"id": i, "channelId": i} for i in topics]
+                        await connection.send(json.dumps({"op": "subscribe", "subscriptions": subscribe}))
+                elif message[0] == MESSAGE_DATA:
+                    (subscription,) = struct.unpack_from("<I", message, 1)
+                    got[topics[subscription]] = got.get(topics[subscription], 0) + 1
+            return got
+
+    with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as process:
+        try:
+            got = asyncio.run(direct_and_bridged())
+            _, stderr = process.communicate(timeout=120)
+        finally:
+            process.kill()
+            bridge.terminate()
+            bridge.communicate(timeout=30)
+    assert process.returncode == 1, stderr  # 0.5 s is not the whole task
+    assert got.get("/redundancy_resolution", 0) >= 800 and got.get("/tf", 0) >= 40  # of 1001 ticks, 51
