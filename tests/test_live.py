@@ -115,8 +115,9 @@ def test_a_connected_client_receives_every_message_of_the_run_as_the_log_has_it(
         AssertStreamed(logged[topic], received[topic], topic, within=0.1)
         # Each message comes about when the server's time says its tick: the app stamps it so. The
         # SDK sends the time ahead of the data; 10 ms batches keep them close (200 ticks: 22 ms).
+        # (nan: a message before the server's first time)
         late = np.array(clocks[topic], dtype=float) - [log_time for log_time, _ in received[topic]]
-        assert np.median(np.abs(late)) <= 10e6, f"{topic}: stamped {np.median(late) / 1e6} ms late"
+        assert np.nanmedian(np.abs(late)) <= 10e6, f"{topic}: stamped {np.nanmedian(late) / 1e6} ms late"
     for topic in STATIC:  # the file's one message, every second: a client joining late draws the robot
         ((_, data),) = logged[topic]
         assert {d for _, d in received[topic]} == {data}, topic

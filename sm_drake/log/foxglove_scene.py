@@ -55,7 +55,7 @@ from foxglove.messages import (
 from pydrake.common.value import AbstractValue
 from pydrake.geometry import Box, Convex, Cylinder, Mesh, Role, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.tree import BodyIndex, JointIndex
+from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import LeafSystem
 
 from sm_drake.blocks.path_conditioning import WorkspaceConstraints
@@ -438,8 +438,8 @@ def _ChainEdges(plant, instance) -> list[tuple[str, str, int | None, int]]:
     pedestal of the user's plant) hangs from ``world`` at its pose in the world."""
     bodies = {int(i) for i in plant.GetBodyIndices(instance)}
     parent_of = {}
-    for index in range(plant.num_joints()):
-        joint = plant.get_joint(JointIndex(index))
+    for index in plant.GetJointIndices():  # every model's: a robot may hang on a body of the user's
+        joint = plant.get_joint(index)
         parent_of[int(joint.child_body().index())] = joint.parent_body()
     edges = []
     for index in sorted(bodies):
