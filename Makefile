@@ -11,10 +11,11 @@ STAMP := $(VENV)/.installed
 .PHONY: run test lint format clean
 
 # Foxglove's own TypeScript reader and schemas check the logs in the suite (tests/test_foxglove_check.py),
-# where Node.js is installed.
+# and Foxglove Studio 1.48 itself opens them (tests/test_foxglove_app.py), where Node.js is installed.
 CHECK := tools/foxglove_check
+APP := tools/foxglove_app
 ifneq ($(shell command -v npm),)
-NODE_DEPS := $(CHECK)/node_modules/.installed
+NODE_DEPS := $(CHECK)/node_modules/.installed $(APP)/node_modules/.installed
 endif
 
 $(STAMP): pyproject.toml
@@ -31,6 +32,10 @@ $(CHECK)/node_modules/.installed: $(CHECK)/package-lock.json
 	cd $(CHECK) && npm ci --no-audit --no-fund --loglevel=error
 	touch $@
 
+$(APP)/node_modules/.installed: $(APP)/package-lock.json
+	cd $(APP) && npm ci --no-audit --no-fund --loglevel=error
+	touch $@
+
 test: lint $(NODE_DEPS)
 	$(BIN)/pytest
 
@@ -43,4 +48,4 @@ format: $(STAMP)
 	$(BIN)/ruff format .
 
 clean:
-	rm -rf $(VENV) build dist *.egg-info .pytest_cache .ruff_cache $(CHECK)/node_modules
+	rm -rf $(VENV) build dist *.egg-info .pytest_cache .ruff_cache $(CHECK)/node_modules $(APP)/node_modules
