@@ -47,7 +47,8 @@ MISSING = ", ".join(
     ]
     if not found
 )
-pytestmark = pytest.mark.skipif(bool(MISSING) and not REQUIRED, reason=f"no {MISSING}")
+if MISSING and not REQUIRED:
+    pytest.skip(f"no {MISSING}", allow_module_level=True)
 
 DURATION_S = 1.0  # simulated; the log's end is this
 SEEK = 0.5  # the timeline clicked at half of it
@@ -61,6 +62,10 @@ CHROMA = 64 / 255
 SERIES_PIXELS = 20
 TIMEOUT_S = 90  # each wait of the driver; a whole session is given 4 times this
 WIDTH, HEIGHT = 1440, 900  # the page
+
+
+class RobotNotDrawnError(AssertionError):
+    """The 3D panel does not draw the robot."""
 
 
 class NotJoinedError(AssertionError):
@@ -228,7 +233,8 @@ def SeriesPixels(png, box: dict) -> int:
 
 @pytest.fixture(scope="module")
 def app():
-    """The driver; a failure if something it needs is missing (a skip, above, unless required)."""
+    """The driver; a failure if something it needs is missing (the module is skipped, above, unless
+    required)."""
     if MISSING:
         pytest.fail(f"SM_DRAKE_REQUIRE_CHROMIUM=1 but no {MISSING}")  # skipped above when not required
     return STUDIO
@@ -291,25 +297,28 @@ def test_every_plot_has_data(opened, name):
         )
 
 
+def AssertRobot(view: dict, reference: dict, when: str) -> None:
+    share = RobotShare(view, reference)
+    if share < ROBOT_SHARE:
+        raise RobotNotDrawnError(
+            f"no robot {when} ({view['time']} s): {share:.2%} of the 3D panel changed, "
+            f"{ROBOT_SHARE:.0%} wanted; {view['png']}, {reference['png']}"
+        )
+
+
 def test_the_3d_panel_draws_the_robot_at_open(opened):
     views, bare = opened
-    share = RobotShare(views["open"], bare["open"])
-    assert share >= ROBOT_SHARE, (
-        f"no robot at open: {share:.2%} changed; {views['open']['png']}, {bare['open']['png']}"
-    )
+    AssertRobot(views["open"], bare["open"], "at open")
 
 
 @pytest.mark.xfail(
     strict=True,
+    raises=RobotNotDrawnError,
     reason="/scene has the robot at t = 0 only: after a seek the 3D panel draws frame axes only",
 )
 def test_the_3d_panel_draws_the_robot_after_a_seek(opened):
     views, bare = opened
-    share = RobotShare(views["seek1"], bare["seek1"])
-    assert share >= ROBOT_SHARE, (
-        f"no robot after a seek to {views['seek1']['time']} s: {share:.2%} changed; "
-        f"{views['seek1']['png']}, {bare['seek1']['png']}"
-    )
+    AssertRobot(views["seek1"], bare["seek1"], "after a click on the timeline")
 
 
 LIVE_S = 5.0  # simulated, paced to the wall clock: the app takes 2 s or so to join
