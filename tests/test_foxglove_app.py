@@ -2,7 +2,7 @@
 short run's log opened with its layout as a user does, and a live run joined.
 
 The 3D panel draws the robot when its picture differs, over enough of the panel, from the same view of
-the same log with the robot's entities (/scene, ids ``robot/...``) taken out: the frame axes, paths and
+the same log with the robot's entities (/scene/static, ids ``robot/...``) taken out: the frame axes, paths and
 planes are in both pictures, so only the robot counts. A plot has data when its canvas has pixels of
 colour: Studio draws the axes, grid, labels and time cursor in greys, the series in its palette."""
 
@@ -28,7 +28,8 @@ from mcap.reader import make_reader
 from mcap.writer import Writer
 from mcap_protobuf.decoder import DecoderFactory
 
-STUDIO = Path(__file__).resolve().parents[1] / "tools" / "foxglove_app"
+ROOT = Path(__file__).resolve().parents[1]
+STUDIO = ROOT / "tools" / "foxglove_app"
 CHROMIUM = shutil.which("chromium")
 NODE = shutil.which("node")
 INSTALLED = all(
@@ -170,10 +171,11 @@ def _SmDrake(*args, timeout: float = 300) -> subprocess.CompletedProcess:
 
 def WithoutRobot(log: Path, out: Path) -> list[str]:
     """Writes ``log`` again with the robot's entities (ids ``robot/...``) taken out of every scene
-    update (/scene's messages); returns their ids."""
+    update (/scene/static's and /scene's messages); returns their ids."""
     removed: set[str] = set()
     with open(log, "rb") as source, open(out, "wb") as target:
-        reader = make_reader(source, decoder_factories=[DecoderFactory()])
+        reader = make_reader(source)
+        decoders = DecoderFactory()
         summary = reader.get_summary()
         writer = Writer(target)
         writer.start(profile=reader.get_header().profile, library="sm-drake tests")
@@ -182,9 +184,10 @@ def WithoutRobot(log: Path, out: Path) -> list[str]:
             i: writer.register_channel(c.topic, c.message_encoding, schemas.get(c.schema_id, 0), c.metadata)
             for i, c in summary.channels.items()
         }
-        for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
             data = message.data
             if schema is not None and schema.name == "foxglove.SceneUpdate":
+                decoded = decoders.decoder_for(channel.message_encoding, schema)(data)
                 robot = [e for e in decoded.entities if e.id.startswith(ROBOT_PREFIX)]
                 if robot:
                     removed.update(e.id for e in robot)
@@ -311,11 +314,6 @@ def test_the_3d_panel_draws_the_robot_at_open(opened):
     AssertRobot(views["open"], bare["open"], "at open")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=RobotNotDrawnError,
-    reason="/scene has the robot at t = 0 only: after a seek the 3D panel draws frame axes only",
-)
 def test_the_3d_panel_draws_the_robot_after_a_seek(opened):
     views, bare = opened
     AssertRobot(views["seek1"], bare["seek1"], "after a click on the timeline")
@@ -341,10 +339,18 @@ def _Lines(stream, into: queue.Queue) -> threading.Thread:
 def live(run):
     """A live run (``sm-drake run --foxglove --realtime``) the app joins a second after its server
     listens, and what the app shows once the run is over."""
-    folder, port = run["folder"] / "live", _FreePort()
+    folder, port, bridge_port = run["folder"] / "live", _FreePort(), _FreePort()
     log = folder / "live.mcap"
+    # Studio 1.48 asks for foxglove.websocket.v1, which foxglove-sdk's server refuses: it joins through
+    # the bridge in tools/ (docs/log.md, Live view).
+    bridge = subprocess.Popen(
+        [sys.executable, str(ROOT / "tools" / "foxglove_ws_v1.py"), str(bridge_port), str(port)],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    assert bridge.stdout.readline().strip() == "bridging"
     studio = _Studio(
-        ["--layout", run["layout"], "--live", f"ws://127.0.0.1:{port}", "--timeout", TIMEOUT_S], folder
+        ["--layout", run["layout"], "--live", f"ws://127.0.0.1:{bridge_port}", "--timeout", TIMEOUT_S], folder
     )
     command = [sys.executable, "-m", "sm_drake", "run", "--foxglove", "--port", str(port), "--realtime"]
     command += ["--set", f"simulation.duration_max={LIVE_S}", "--out", str(log)]
@@ -370,6 +376,8 @@ def live(run):
         views = studio.Views(4 * TIMEOUT_S)
     finally:
         studio.Close()
+        bridge.terminate()
+        bridge.communicate(timeout=30)
         if process is not None:
             if process.poll() is None:
                 os.killpg(process.pid, signal.SIGKILL)
@@ -378,6 +386,7 @@ def live(run):
         (folder / "run.stderr").write_text("".join(stderr))
     return {
         "port": port,
+        "bridge_port": bridge_port,
         "log": log,
         "layout": run["layout"],
         "returncode": returncode,
@@ -388,8 +397,8 @@ def live(run):
 
 def test_the_app_tries_to_join_a_live_run(live):
     assert live["returncode"] == 1, live["stderr"]  # 5 s do not finish the task
-    url = f"ws://127.0.0.1:{live['port']}"
-    assert f"foxglove: {url}" in live["stderr"]
+    assert f"foxglove: ws://127.0.0.1:{live['port']}" in live["stderr"]
+    url = f"ws://127.0.0.1:{live['bridge_port']}"  # the bridge's
     tried = [s for s in live["done"]["websockets"] if s["url"].rstrip("/") == url]
     assert tried, f"the app never connected to {url}: {live['done']['websockets']}"
     assert {s["asked"] for s in tried} <= {STUDIO_SUBPROTOCOL, None}, tried  # None: the server had gone
@@ -397,11 +406,6 @@ def test_the_app_tries_to_join_a_live_run(live):
     assert live["log"].stat().st_size > 0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=NotJoinedError,
-    reason=f"foxglove-sdk 0.30's server speaks foxglove.sdk.v1 only, Studio 1.48 {STUDIO_SUBPROTOCOL}",
-)
 def test_the_live_view_draws_the_robot(live, opened, tmp_path):
     """At the run's end the live view stays: on the robot's pixels in the log's own picture at its
     end (where it differs from the log's picture without the robot), the live view matches the
