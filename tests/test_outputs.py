@@ -99,7 +99,7 @@ def test_a_file_another_sm_drake_is_writing_is_refused_even_with_overwrite(tmp_p
     """Issue 14, item 5: two runs told to write one file used to both succeed and leave it corrupt."""
     import fcntl
 
-    from sm_drake.log.mcap_log import LockOutputs
+    from sm_drake.files import LockOutputs
 
     log = tmp_path / "shared.mcap"
     with LockOutputs(log):  # as a first run holds it

@@ -13,10 +13,7 @@ from pathlib import Path
 from sm_drake.apps.plan import Plan, PlanFromRun
 from sm_drake.apps.plan_file import WritePlanChannel, WritePlanCsv
 from sm_drake.apps.simulate import SimulationResult, simulate
-from sm_drake.log.mcap_log import (
-    CheckLogPath,
-    PartialPath,
-)
+from sm_drake.files import CheckLogPath, PartialPath
 from sm_drake.scenario import Scenario
 
 
@@ -32,7 +29,7 @@ def MakePlan(
     """Runs ``scenario`` offline and writes the plan to ``out`` (MCAP) and ``csv_path``.
 
     Neither file is touched if either exists and ``overwrite`` is False
-    (:class:`~sm_drake.log.mcap_log.LogExistsError`), nor if the run does not end
+    (:class:`~sm_drake.files.LogExistsError`), nor if the run does not end
     normally: the offline run records to ``out`` + ``.partial``, renamed to
     ``out`` once its plan is written. The plan is written whether or not it
     passes its check; a trapped or non-finite run raises as

@@ -16,7 +16,8 @@ import numpy as np
 import orjson
 
 from sm_drake.apps.plan import Plan, PlanCheck, PlanError, TcpPositions
-from sm_drake.log.mcap_log import LogReadError, ReadSignalLog, WriteWhole
+from sm_drake.files import WriteWhole
+from sm_drake.log.mcap_log import LogReadError, ReadSignalLog
 from sm_drake.robot.plant import MakeKinematics, MakeRobotModel
 from sm_drake.scenario import DumpScenario, ParseScenario, Scenario
 

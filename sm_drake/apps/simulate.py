@@ -29,8 +29,9 @@ from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from sm_drake.constraints import SigmaAlong
 from sm_drake.diagram import AddTrackingControl, TrackingHandles, ValidateScenario
+from sm_drake.files import CheckLogPath
 from sm_drake.log.live import LiveServer, LiveView, ServeLive
-from sm_drake.log.mcap_log import CheckLogPath, McapLogger, RunLog
+from sm_drake.log.mcap_log import McapLogger, RunLog
 from sm_drake.log.meshcat import AddMeshcat
 from sm_drake.log.tracking_log import AddTrackingLog, TrackingChannels, TrackingLog
 from sm_drake.scenario import PlantSimulatorConfig, Scenario
@@ -185,7 +186,7 @@ def simulate(
         log_path: if given, every signal of every tick is also written to
             this MCAP file (docs/log.md); it is closed whatever happens.
         overwrite: replace an existing ``log_path``; otherwise an existing
-            file is an error (:class:`~sm_drake.log.mcap_log.LogExistsError`)
+            file is an error (:class:`~sm_drake.files.LogExistsError`)
             raised before anything runs.
         meshcat: a ``pydrake.geometry.Meshcat`` to draw the run in (live,
             and recorded for ``meshcat.StaticHtml()`` after the run).
