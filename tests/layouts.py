@@ -9,7 +9,7 @@ from pathlib import Path
 
 from foxglove import layouts
 
-from sm_drake.log.mcap_log import SignalLog
+from sm_drake.log.mcap_reader import SignalLog
 
 TOOLS = Path(__file__).resolve().parents[1] / "tools"
 

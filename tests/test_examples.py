@@ -10,7 +10,7 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 
-from sm_drake.log.mcap_log import ReadSignalLog
+from sm_drake.log.mcap_reader import ReadSignalLog
 from sm_drake.scenario import DumpScenario, LoadScenario
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"

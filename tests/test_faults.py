@@ -15,7 +15,7 @@ from mcap.reader import make_reader
 
 from sm_drake.apps.simulate import FLUSH_INTERVAL_S, simulate
 from sm_drake.files import LogExistsError
-from sm_drake.log.mcap_log import RepairError, RepairMcapLog
+from sm_drake.log.mcap_repair import RepairError, RepairMcapLog
 from sm_drake.scenario import LoadScenario, ScenarioWarning
 
 PROGRESS = re.compile(r"t =\s*([\d.]+) s.*\(\s*(\d+)%\)")

@@ -72,7 +72,7 @@ def test_foxglove_layout_plots_only_what_the_log_has(short_log):
     """Every plot path of tools/foxglove_layout.json names a channel and field of a real log."""
     from layouts import CheckLayout
 
-    from sm_drake.log.mcap_log import ReadSignalLog
+    from sm_drake.log.mcap_reader import ReadSignalLog
 
     assert CheckLayout("foxglove_layout.json", ReadSignalLog(short_log)) >= 20
 

@@ -18,7 +18,7 @@ from spatialmath import SE3
 
 from sm_drake.apps.simulate import simulate
 from sm_drake.apps.summary import summarize
-from sm_drake.log.mcap_log import ReadSignalLog
+from sm_drake.log.mcap_reader import ReadSignalLog
 from sm_drake.robot.models import MakePlant
 from sm_drake.scenario import LoadScenario
 

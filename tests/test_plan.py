@@ -58,7 +58,7 @@ def test_offline_plan_of_the_default_scenario_passes_without_saturating_the_comm
     from layouts import CheckLayout
 
     from sm_drake.log.foxglove_layout import LayoutOf
-    from sm_drake.log.mcap_log import ReadSignalLog
+    from sm_drake.log.mcap_reader import ReadSignalLog
 
     signals = ReadSignalLog(folder / "plan.mcap")  # the plan file's layout: the plan and its offline run
     assert CheckLayout(LayoutOf(signals), signals) >= 50
@@ -114,7 +114,7 @@ def test_saturated_plan_passes_every_check_and_replays_open_loop_with_a_small_de
     from mcap_protobuf.decoder import DecoderFactory
 
     from sm_drake.log.foxglove_layout import LayoutOf
-    from sm_drake.log.mcap_log import ReadSignalLog
+    from sm_drake.log.mcap_reader import ReadSignalLog
 
     with open(log, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
@@ -147,7 +147,7 @@ def test_hybrid_execution_on_a_perturbed_plant_completes_with_constraints_held(s
     from layouts import TOOLS, CheckLayout
 
     from sm_drake.log.foxglove_layout import LayoutOf
-    from sm_drake.log.mcap_log import ReadSignalLog
+    from sm_drake.log.mcap_reader import ReadSignalLog
 
     signals = ReadSignalLog(log)
     assert CheckLayout("foxglove_plan_layout.json", signals) >= 16

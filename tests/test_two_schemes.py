@@ -16,7 +16,7 @@ from sm_drake.apps.figures import ReadLog
 from sm_drake.apps.simulate import RunToLambdaEnd
 from sm_drake.diagram import BLOCKS, AddTrackingControl
 from sm_drake.log.foxglove_layout import LayoutOf
-from sm_drake.log.mcap_log import ReadSignalLog
+from sm_drake.log.mcap_reader import ReadSignalLog
 from sm_drake.log.tracking_log import AddTrackingLog
 from sm_drake.robot.models import AddModel, ConfigureParser, resolve
 from sm_drake.scenario import LoadScenario, ParseScenario

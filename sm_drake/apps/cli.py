@@ -27,7 +27,9 @@ from sm_drake.apps.plan import PlanError
 from sm_drake.apps.simulate import IntegrationError, NonFiniteError, TrappedError
 from sm_drake.files import CheckOutputs, LockOutputs, LogExistsError, OutputError, PartialPath, WriteWhole
 from sm_drake.log.live import LiveView, LiveViewError
-from sm_drake.log.mcap_log import LogReadError, LogWriteError, ReadSignalLog, RepairError, RepairMcapLog
+from sm_drake.log.mcap_log import LogWriteError
+from sm_drake.log.mcap_reader import LogReadError, ReadSignalLog
+from sm_drake.log.mcap_repair import RepairError, RepairMcapLog
 from sm_drake.robot.models import (
     PUMA560_POSES_URL,
     PUMA560_TCP_FRAME,

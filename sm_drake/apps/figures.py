@@ -25,7 +25,7 @@ from mcap_protobuf.decoder import DecoderFactory
 
 from sm_drake.apps.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
 from sm_drake.blocks.path_conditioning import WorkspaceConstraints
-from sm_drake.log.mcap_log import LogReadError, ReadSignalLog
+from sm_drake.log.mcap_reader import LogReadError, ReadSignalLog
 from sm_drake.scenario import (
     JointRange,
     JointSpeedLimits,

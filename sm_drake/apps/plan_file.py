@@ -17,7 +17,7 @@ import orjson
 
 from sm_drake.apps.plan import Plan, PlanCheck, PlanError, TcpPositions
 from sm_drake.files import WriteWhole
-from sm_drake.log.mcap_log import LogReadError, ReadSignalLog
+from sm_drake.log.mcap_reader import LogReadError, ReadSignalLog
 from sm_drake.robot.plant import MakeKinematics, MakeRobotModel
 from sm_drake.scenario import DumpScenario, ParseScenario, Scenario
 

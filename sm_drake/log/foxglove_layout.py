@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 from foxglove import layouts
 
-from sm_drake.log.mcap_log import SignalLog
+from sm_drake.log.mcap_reader import SignalLog
 
 XYZ = ("x", "y", "z")
 # The channels the plots above draw from (or leave out on purpose); any other gets a plot of its own.
