@@ -24,7 +24,7 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
-SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
+SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 DEFAULT_SCENARIO = "puma560_spray_painting"
 
 ALGORITHM_PERIOD_S = 0.0005  # T of all three algorithms (SAA, PCA, RRS), Section 7.3 (viii)
