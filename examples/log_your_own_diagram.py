@@ -16,8 +16,8 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import FirstOrderLowPassFilter
 
 from sm_drake.diagram import AddTrackingControl
+from sm_drake.load import LoadScenario
 from sm_drake.log.tracking_log import AddTrackingLog
-from sm_drake.scenario import LoadScenario
 
 out = sys.argv[1] if len(sys.argv) > 1 else "logs/mine.mcap"
 scenario = LoadScenario()

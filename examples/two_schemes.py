@@ -20,8 +20,8 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from sm_drake.diagram import AddTrackingControl
+from sm_drake.load import LoadScenario
 from sm_drake.log.tracking_log import AddTrackingLog
-from sm_drake.scenario import LoadScenario
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "logs/two_schemes")
 duration = 2.0  # s

@@ -15,7 +15,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from sm_drake.diagram import AddTrackingControl
-from sm_drake.scenario import LoadScenario
+from sm_drake.load import LoadScenario
 
 
 class SphereKeepOut:

@@ -19,7 +19,7 @@ from pydrake.systems.primitives import LogVectorOutput
 from pydrake.trajectories import PiecewisePolynomial
 
 from sm_drake.diagram import AddTrackingControl
-from sm_drake.scenario import LoadScenario
+from sm_drake.load import LoadScenario
 
 # A wave across the canvas from where the flower starts (the tcp is 36 mm from it at q0): 0.3 m along y,
 # one period of 0.1 m up and down in z.

@@ -41,7 +41,7 @@ def random_configurations(puma) -> np.ndarray:
 def default_run():
     """The paper's scenario, run once to the end for all tests that read it."""
     from sm_drake.apps.simulate import simulate
-    from sm_drake.scenario import LoadScenario
+    from sm_drake.load import LoadScenario
 
     return simulate(LoadScenario())
 
@@ -50,7 +50,7 @@ def default_run():
 def short_run():
     """The first 3 s of the paper's scenario: the transient and the first constraints."""
     from sm_drake.apps.simulate import simulate
-    from sm_drake.scenario import LoadScenario
+    from sm_drake.load import LoadScenario
 
     return simulate(LoadScenario(overrides=["simulation.duration_max=3.0"]))
 

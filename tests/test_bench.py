@@ -10,7 +10,7 @@ import sys
 import numpy as np
 
 from sm_drake.apps.baselines import SimulateBaseline
-from sm_drake.scenario import LoadScenario
+from sm_drake.load import LoadScenario
 
 
 def test_bench_quick_writes_its_report(tmp_path):

@@ -10,7 +10,7 @@ from cases import LITERAL
 
 from sm_drake.apps.simulate import simulate
 from sm_drake.apps.summary import summarize
-from sm_drake.scenario import LoadScenario
+from sm_drake.load import LoadScenario
 
 CANVAS = {"y": (-0.37, 0.07), "z": (-0.123, 0.177)}
 

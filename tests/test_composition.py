@@ -15,7 +15,7 @@ from pydrake.systems.primitives import LogVectorOutput
 from sm_drake.apps.simulate import simulate
 from sm_drake.blocks.plan_player import PlanPlayer
 from sm_drake.diagram import AddTrackingControl
-from sm_drake.scenario import LoadScenario
+from sm_drake.load import LoadScenario
 
 
 def _table(module_name: str) -> dict[tuple[str, str], tuple[str, str]]:

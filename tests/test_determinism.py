@@ -5,7 +5,7 @@ from __future__ import annotations
 from mcap.reader import make_reader
 
 from sm_drake.apps.simulate import simulate
-from sm_drake.scenario import LoadScenario
+from sm_drake.load import LoadScenario
 
 
 def _records(path):

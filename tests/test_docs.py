@@ -65,7 +65,8 @@ def test_every_readme_command_parses_and_its_overrides_hold():
     user's file the README names as such), and every --set applies and passes the checks."""
     from sm_drake.apps.cli import _parser
     from sm_drake.diagram import ValidateScenario
-    from sm_drake.scenario import DEFAULT_SCENARIO, LoadScenario, available_scenarios
+    from sm_drake.load import LoadScenario, available_scenarios
+    from sm_drake.scenario import DEFAULT_SCENARIO
 
     commands = _readme_commands()
     assert len(commands) >= 20
@@ -93,7 +94,7 @@ def test_the_readme_commands_that_need_nothing_run_as_written(tmp_path):
 def test_the_readme_path_kinds_load_as_written(tmp_path):
     """Each ``path:`` of the README's "Your own path" block is a scenario's path section that loads."""
     from sm_drake.blocks.path_source import MakePath
-    from sm_drake.scenario import LoadScenario
+    from sm_drake.load import LoadScenario
 
     section = README.read_text().split("### Your own path", 1)[1].split("###", 1)[0]
     (block,) = re.findall(r"```yaml\n(.*?)```", section, flags=re.DOTALL)

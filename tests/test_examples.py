@@ -10,8 +10,9 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 
+from sm_drake.load import LoadScenario
 from sm_drake.log.mcap_reader import ReadSignalLog
-from sm_drake.scenario import DumpScenario, LoadScenario
+from sm_drake.scenario import DumpScenario
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

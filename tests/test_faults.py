@@ -15,8 +15,9 @@ from mcap.reader import make_reader
 
 from sm_drake.apps.simulate import FLUSH_INTERVAL_S, simulate
 from sm_drake.files import LogExistsError
+from sm_drake.load import LoadScenario
 from sm_drake.log.mcap_repair import RepairError, RepairMcapLog
-from sm_drake.scenario import LoadScenario, ScenarioWarning
+from sm_drake.scenario import ScenarioWarning
 
 PROGRESS = re.compile(r"t =\s*([\d.]+) s.*\(\s*(\d+)%\)")
 

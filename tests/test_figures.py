@@ -12,7 +12,7 @@ from cases import LITERAL
 
 from sm_drake.apps.figures import FIGURES, Claims, DrawFigures, ReadLog
 from sm_drake.apps.simulate import simulate
-from sm_drake.scenario import LoadScenario
+from sm_drake.load import LoadScenario
 
 
 @pytest.fixture(scope="module")

@@ -20,8 +20,9 @@ from sm_drake.constraints import (
     WorkspaceSpeed,
 )
 from sm_drake.diagram import ValidateScenario
+from sm_drake.load import LoadScenario
 from sm_drake.robot.kinematics import RobotKinematics
-from sm_drake.scenario import LoadScenario, ScenarioError
+from sm_drake.scenario import ScenarioError
 
 HOSTILE_SCALARS = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),

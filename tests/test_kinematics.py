@@ -284,8 +284,8 @@ def test_a_constraints_sigma_alone_is_its_evaluations_first_part():
     has it, without the Jacobians: the very values ``evaluate`` returns."""
     from sm_drake.blocks.redundancy_resolution import ConfigurationConstraints
     from sm_drake.constraints import SigmaAlong
+    from sm_drake.load import LoadScenario
     from sm_drake.robot.kinematics import RobotKinematics
-    from sm_drake.scenario import LoadScenario
 
     constraints = ConfigurationConstraints(LoadScenario().redundancy_resolution)
     assert {type(c).__name__ for c in constraints} == {"PointPlanes", "JointLimits", "ToolCone"}

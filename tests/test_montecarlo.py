@@ -14,8 +14,8 @@ import pytest
 from sm_drake.apps.montecarlo import MASS_ERROR, RunStudy, SampleScenarios
 from sm_drake.blocks.joint_controller import JointController
 from sm_drake.blocks.sensor_hold import SensorHold
+from sm_drake.load import LoadScenario
 from sm_drake.robot.models import MakePlant
-from sm_drake.scenario import LoadScenario
 
 
 def test_perturbations_are_seeded_and_within_their_ranges():

@@ -17,6 +17,7 @@ from sm_drake.apps.simulate import simulate
 from sm_drake.apps.summary import summarize
 from sm_drake.blocks.path_source import MakePath
 from sm_drake.diagram import AddTrackingControl, ValidateScenario
+from sm_drake.load import LoadScenario
 from sm_drake.paths import (
     AsPath,
     CheckPath,
@@ -25,7 +26,7 @@ from sm_drake.paths import (
     TrajectoryPath,
     WaypointsTrajectory,
 )
-from sm_drake.scenario import LoadScenario, Raster, ScenarioError, ScenarioWarning, Waypoints
+from sm_drake.scenario import Raster, ScenarioError, ScenarioWarning, Waypoints
 
 FLOWER = FlowerPath()
 

@@ -15,7 +15,8 @@ from sm_drake.apps.plan import PlanError, RequireMatchingScenario
 from sm_drake.apps.plan_execution import ExecuteHybrid, ReplayOpenLoop
 from sm_drake.apps.plan_file import LoadPlan
 from sm_drake.apps.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
-from sm_drake.scenario import LoadScenario, ScenarioError
+from sm_drake.load import LoadScenario
+from sm_drake.scenario import ScenarioError
 
 SATURATED = ["limits.saturate_commands=true"]
 # Dynamics off by 10 %: the joint controller's model of every body 10 % heavier than the plant.

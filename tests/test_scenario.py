@@ -10,14 +10,8 @@ import numpy as np
 import pytest
 
 from sm_drake.apps.simulate import simulate
-from sm_drake.scenario import (
-    SCENARIOS_DIR,
-    DumpScenario,
-    LoadScenario,
-    Scenario,
-    ScenarioError,
-    available_scenarios,
-)
+from sm_drake.load import SCENARIOS_DIR, LoadScenario, available_scenarios
+from sm_drake.scenario import DumpScenario, Scenario, ScenarioError
 
 
 def test_packaged_scenario_is_the_papers_and_the_defaults():

@@ -155,7 +155,7 @@ def test_a_change_of_p_ref_reaches_qdot_d_within_the_same_tick(short_run):
     from pydrake.systems.analysis import Simulator
 
     from sm_drake.apps.simulate import MakeTrackingDiagram
-    from sm_drake.scenario import LoadScenario
+    from sm_drake.load import LoadScenario
 
     diagram, handles, _ = MakeTrackingDiagram(LoadScenario())
     simulator = Simulator(diagram)

@@ -10,7 +10,8 @@ import pytest
 
 from sm_drake.apps.simulate import simulate
 from sm_drake.diagram import ValidateScenario
-from sm_drake.scenario import LoadScenario, ScenarioError, ScenarioWarning
+from sm_drake.load import LoadScenario
+from sm_drake.scenario import ScenarioError, ScenarioWarning
 
 BAD = [
     ("simulation.algorithm_period=0", "simulation.algorithm_period = 0.0: expected a finite number > 0 (s)"),

@@ -27,7 +27,7 @@ from sm_drake.blocks.redundancy_resolution import RedundancyResolution
 from sm_drake.blocks.sensor_hold import SensorHold
 from sm_drake.blocks.speed_auto_regulation import SpeedAutoRegulation
 from sm_drake.blocks.spray_gun import SprayGun
-from sm_drake.scenario import LoadScenario
+from sm_drake.load import LoadScenario
 
 BLOCKS = (PathSource, SpeedAutoRegulation, PathConditioning, KinematicController, RedundancyResolution)
 BLOCKS += (SensorHold, SprayGun)

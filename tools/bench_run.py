@@ -18,7 +18,8 @@ import tempfile
 from pathlib import Path
 
 from sm_drake.apps.simulate import simulate
-from sm_drake.scenario import DEFAULT_SCENARIO, LoadScenario
+from sm_drake.load import LoadScenario
+from sm_drake.scenario import DEFAULT_SCENARIO
 
 
 def main() -> None:

@@ -30,8 +30,9 @@ from sm_drake.apps.offline import MakePlan
 from sm_drake.apps.simulate import MakeTrackingDiagram, RunToLambdaEnd, SimulationResult, simulate
 from sm_drake.blocks.redundancy_resolution import RedundancyResolution
 from sm_drake.constraints import JointLimits, PointPlanes, ToolCone, WorkspacePlanes
+from sm_drake.load import LoadScenario
 from sm_drake.robot.kinematics import RobotKinematics
-from sm_drake.scenario import JointSpeedLimits, LimitsConfig, LoadScenario, Scenario
+from sm_drake.scenario import JointSpeedLimits, LimitsConfig, Scenario
 
 PAPER_US = {"speed_auto_regulation": 0.03, "path_conditioning": 0.6, "redundancy_resolution": 0.95}
 

@@ -26,6 +26,7 @@ from sm_drake.apps.montecarlo import ClusterError
 from sm_drake.apps.plan import PlanError
 from sm_drake.apps.simulate import IntegrationError, NonFiniteError, TrappedError
 from sm_drake.files import CheckOutputs, LockOutputs, LogExistsError, OutputError, PartialPath, WriteWhole
+from sm_drake.load import LoadScenario, available_scenarios, scenario_path
 from sm_drake.log.live import LiveView, LiveViewError
 from sm_drake.log.mcap_log import LogWriteError
 from sm_drake.log.mcap_reader import LogReadError, ReadSignalLog
@@ -38,16 +39,7 @@ from sm_drake.robot.models import (
     MakePlant,
     ModelError,
 )
-from sm_drake.scenario import (
-    DEFAULT_SCENARIO,
-    DumpScenario,
-    LoadScenario,
-    ScenarioError,
-    ScenarioNote,
-    apply_override,
-    available_scenarios,
-    scenario_path,
-)
+from sm_drake.scenario import DEFAULT_SCENARIO, DumpScenario, ScenarioError, ScenarioNote, apply_override
 
 EXIT_USAGE = 2  # bad input: nothing was run
 EXIT_INCOMPLETE = 1  # the run ended before lambda reached its end

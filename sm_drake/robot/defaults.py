@@ -9,7 +9,7 @@ naming the field and the source, and for what no model states (the tracked
 point, the task joints, q(0), the characteristic points a constraint acts on)
 raises one :class:`ScenarioError` naming every field that must be written.
 
-It runs in :func:`sm_drake.scenario.LoadScenario`, which knows the fields a
+It runs in :func:`sm_drake.load.LoadScenario`, which knows the fields a
 file and its overrides wrote; a scenario built in Python states its fields
 itself.
 """
@@ -44,7 +44,7 @@ def ApplyRobotDefaults(scenario: Scenario, written: set[str], where: str = "scen
 
     Args:
         written: the dotted fields the scenario's file and overrides wrote
-            (:func:`sm_drake.scenario.WrittenFields`).
+            (:func:`sm_drake.load.WrittenFields`).
         where: the scenario's file, for the messages.
 
     Warns:
