@@ -9,8 +9,8 @@ configuration; the rest of the scenario is the paper's. The packaged
     python examples/another_robot.py
 """
 
-from sm_drake.apps.simulate import simulate
-from sm_drake.apps.summary import summarize
+from sm_drake.run.simulate import simulate
+from sm_drake.run.summary import summarize
 from sm_drake.scenario import (
     Canvas,
     Flower,

@@ -9,7 +9,7 @@ systems before building. The diagram it leaves starts where the scenario
 does: a plain ``Simulator(diagram)``, given the run's integration
 (``ApplySimulatorConfig(handles.simulator_config, simulator)``) and, for a
 scenario with qdot0 != 0, ``handles.SetInitialState``, runs exactly what
-:func:`sm_drake.apps.simulate.simulate` runs. ``AddRobotLoop`` is the part
+:func:`sm_drake.run.simulate.simulate` runs. ``AddRobotLoop`` is the part
 every controller shares (plant, path source, sensors, joint controller); the
 QP baselines of ``sm_drake.apps.baselines`` use it too. With ``offline=True``
 the plant and the joint controller give way to Section 6's integrator robot

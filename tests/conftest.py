@@ -40,8 +40,8 @@ def random_configurations(puma) -> np.ndarray:
 @pytest.fixture(scope="session")
 def default_run():
     """The paper's scenario, run once to the end for all tests that read it."""
-    from sm_drake.apps.simulate import simulate
     from sm_drake.load import LoadScenario
+    from sm_drake.run.simulate import simulate
 
     return simulate(LoadScenario())
 
@@ -49,8 +49,8 @@ def default_run():
 @pytest.fixture(scope="session")
 def short_run():
     """The first 3 s of the paper's scenario: the transient and the first constraints."""
-    from sm_drake.apps.simulate import simulate
     from sm_drake.load import LoadScenario
+    from sm_drake.run.simulate import simulate
 
     return simulate(LoadScenario(overrides=["simulation.duration_max=3.0"]))
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from cases import LITERAL
 
-from sm_drake.apps.simulate import simulate
-from sm_drake.apps.summary import summarize
 from sm_drake.load import LoadScenario
+from sm_drake.run.simulate import simulate
+from sm_drake.run.summary import summarize
 
 CANVAS = {"y": (-0.37, 0.07), "z": (-0.123, 0.177)}
 

@@ -12,10 +12,10 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder, PortDataType
 from pydrake.systems.primitives import LogVectorOutput
 
-from sm_drake.apps.simulate import simulate
 from sm_drake.blocks.plan_player import PlanPlayer
 from sm_drake.diagram import AddTrackingControl
 from sm_drake.load import LoadScenario
+from sm_drake.run.simulate import simulate
 
 
 def _table(module_name: str) -> dict[tuple[str, str], tuple[str, str]]:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from mcap.reader import make_reader
 
-from sm_drake.apps.simulate import simulate
 from sm_drake.load import LoadScenario
+from sm_drake.run.simulate import simulate
 
 
 def _records(path):

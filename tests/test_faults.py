@@ -13,10 +13,10 @@ from cases import UNREACHABLE, BreakPathSource
 from mcap.exceptions import RecordLengthLimitExceeded
 from mcap.reader import make_reader
 
-from sm_drake.apps.simulate import FLUSH_INTERVAL_S, simulate
 from sm_drake.files import LogExistsError
 from sm_drake.load import LoadScenario
 from sm_drake.log.mcap_repair import RepairError, RepairMcapLog
+from sm_drake.run.simulate import FLUSH_INTERVAL_S, simulate
 from sm_drake.scenario import ScenarioWarning
 
 PROGRESS = re.compile(r"t =\s*([\d.]+) s.*\(\s*(\d+)%\)")
@@ -158,7 +158,7 @@ def test_repair_refuses_what_it_cannot_do(tmp_path):
 
 def test_a_non_finite_value_stops_the_run_and_names_its_origin(tmp_path, monkeypatch):
     """A path that returns NaN from lambda = 0.05 on: the run stops, the log is valid up to it."""
-    from sm_drake.apps.simulate import NonFiniteError
+    from sm_drake.run.simulate import NonFiniteError
 
     BreakPathSource(monkeypatch, after=0.05)
     log = tmp_path / "nan.mcap"
@@ -189,7 +189,7 @@ def test_a_trapped_run_stops_with_a_report_exit_4_and_a_valid_log(tmp_path):
 
 
 def test_trap_detection_can_be_switched_off():
-    from sm_drake.apps.simulate import TrappedError
+    from sm_drake.run.simulate import TrappedError
 
     scenario = LoadScenario("arm4r_flower", overrides=[*UNREACHABLE, "simulation.duration_max=4.0"])
     with (
@@ -205,7 +205,7 @@ def test_trap_detection_can_be_switched_off():
 
 def test_a_scenario_with_no_constraints_runs_summarises_and_draws(tmp_path):
     from sm_drake.apps.figures import DrawFigures
-    from sm_drake.apps.summary import summarize
+    from sm_drake.run.summary import summarize
 
     log = tmp_path / "free.mcap"
     overrides = ["path_conditioning.constraints=[]", "redundancy_resolution.constraints=[]"]
@@ -231,7 +231,7 @@ def test_the_simulator_giving_up_is_a_fault_not_a_traceback():
     minimum allowed') came out as a traceback; now IntegrationError, exit 3 from the command."""
     import copy
 
-    from sm_drake.apps.simulate import IntegrationError, MakeTrackingDiagram, RunToLambdaEnd
+    from sm_drake.run.simulate import IntegrationError, MakeTrackingDiagram, RunToLambdaEnd
 
     scenario = LoadScenario(overrides=["simulation.duration_max=0.1"])
     diagram, handles, _ = MakeTrackingDiagram(scenario)

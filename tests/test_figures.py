@@ -11,8 +11,8 @@ import pytest
 from cases import LITERAL
 
 from sm_drake.apps.figures import FIGURES, Claims, DrawFigures, ReadLog
-from sm_drake.apps.simulate import simulate
 from sm_drake.load import LoadScenario
+from sm_drake.run.simulate import simulate
 
 
 @pytest.fixture(scope="module")

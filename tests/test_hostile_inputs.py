@@ -179,7 +179,8 @@ def _kinematics() -> RobotKinematics:
 
 def _synthetic_plan(folder):
     """A small valid plan (made from arrays, not a run: the loaders are what is tested)."""
-    from sm_drake.apps.plan import Plan, PlanCheck
+    from sm_drake.apps.plan import Plan
+    from sm_drake.run.checks import PlanCheck
 
     t = np.arange(5) * 0.005
     q = np.linspace(0.0, 0.1, 30).reshape(5, 6)

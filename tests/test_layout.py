@@ -9,10 +9,10 @@ import sys
 import pytest
 from layouts import TOOLS, CheckLayout
 
-from sm_drake.apps.simulate import simulate
 from sm_drake.load import LoadScenario
 from sm_drake.log.foxglove_layout import LayoutOf
 from sm_drake.log.mcap_reader import ReadSignalLog
+from sm_drake.run.simulate import simulate
 
 SHORT = "simulation.duration_max=0.3"
 NONE = ["redundancy_resolution.constraints=[]", "path_conditioning.constraints=[]"]

@@ -12,10 +12,10 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 from pydrake.common.yaml import yaml_load_typed
 
-from sm_drake.apps.simulate import simulate
 from sm_drake.diagram import BLOCKS
 from sm_drake.load import LoadScenario
 from sm_drake.log.mcap_reader import ReadSignalLog
+from sm_drake.run.simulate import simulate
 from sm_drake.scenario import Scenario
 
 SCENE_TOPICS = ("/tf", "/scene", "/scene/static", "/robot_description")  # for Foxglove's 3D panel

@@ -16,11 +16,11 @@ import pytest
 from pydrake.multibody.tree import MultibodyForces
 from spatialmath import SE3
 
-from sm_drake.apps.simulate import simulate
-from sm_drake.apps.summary import summarize
 from sm_drake.load import LoadScenario
 from sm_drake.log.mcap_reader import ReadSignalLog
 from sm_drake.robot.models import MakePlant
+from sm_drake.run.simulate import simulate
+from sm_drake.run.summary import summarize
 
 PANDA_URL = "package://sm_drake/panda/panda.urdf"
 

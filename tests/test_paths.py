@@ -13,8 +13,6 @@ from pydrake.math import BsplineBasis
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.trajectories import BsplineTrajectory, PiecewisePolynomial
 
-from sm_drake.apps.simulate import simulate
-from sm_drake.apps.summary import summarize
 from sm_drake.blocks.path_source import MakePath
 from sm_drake.diagram import AddTrackingControl, ValidateScenario
 from sm_drake.load import LoadScenario
@@ -26,6 +24,8 @@ from sm_drake.paths import (
     TrajectoryPath,
     WaypointsTrajectory,
 )
+from sm_drake.run.simulate import simulate
+from sm_drake.run.summary import summarize
 from sm_drake.scenario import Raster, ScenarioError, ScenarioWarning, Waypoints
 
 FLOWER = FlowerPath()

@@ -14,8 +14,8 @@ from sm_drake.apps.offline import MakePlan
 from sm_drake.apps.plan import PlanError, RequireMatchingScenario
 from sm_drake.apps.plan_execution import ExecuteHybrid, ReplayOpenLoop
 from sm_drake.apps.plan_file import LoadPlan
-from sm_drake.apps.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
 from sm_drake.load import LoadScenario
+from sm_drake.run.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
 from sm_drake.scenario import ScenarioError
 
 SATURATED = ["limits.saturate_commands=true"]
@@ -201,7 +201,7 @@ def test_damaged_or_foreign_files_are_refused_in_one_line(tmp_path, content, mes
 
 
 def test_an_online_log_is_not_a_plan(tmp_path):
-    from sm_drake.apps.simulate import simulate
+    from sm_drake.run.simulate import simulate
 
     log = tmp_path / "online.mcap"
     simulate(LoadScenario(overrides=["simulation.duration_max=0.05"]), log_path=log)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from sm_drake.apps.simulate import simulate
 from sm_drake.load import LoadScenario
+from sm_drake.run.simulate import simulate
 
 
 def test_with_saturation_no_speed_or_joint_velocity_limit_is_exceeded(default_run):

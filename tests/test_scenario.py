@@ -9,8 +9,8 @@ import sys
 import numpy as np
 import pytest
 
-from sm_drake.apps.simulate import simulate
 from sm_drake.load import SCENARIOS_DIR, LoadScenario, available_scenarios
+from sm_drake.run.simulate import simulate
 from sm_drake.scenario import DumpScenario, Scenario, ScenarioError
 
 

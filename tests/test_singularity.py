@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sm_drake.apps.simulate import simulate
 from sm_drake.load import LoadScenario
 from sm_drake.robot.kinematics import (
     damped_pseudo_inverse_and_projector,
     null_space_projector,
     right_pseudo_inverse,
 )
+from sm_drake.run.simulate import simulate
 from sm_drake.scenario import ScenarioWarning
 
 # The 4-joint arm reaches 0.85 m from its shoulder; a flower in the plane x = 0.846 m brushes the

@@ -154,8 +154,8 @@ def test_a_change_of_p_ref_reaches_qdot_d_within_the_same_tick(short_run):
     """Move lambda in the context at t = 1 s and look downstream without any update."""
     from pydrake.systems.analysis import Simulator
 
-    from sm_drake.apps.simulate import MakeTrackingDiagram
     from sm_drake.load import LoadScenario
+    from sm_drake.run.simulate import MakeTrackingDiagram
 
     diagram, handles, _ = MakeTrackingDiagram(LoadScenario())
     simulator = Simulator(diagram)

@@ -13,13 +13,13 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from sm_drake.apps.figures import ReadLog
-from sm_drake.apps.simulate import RunToLambdaEnd
 from sm_drake.diagram import BLOCKS, AddTrackingControl
 from sm_drake.load import LoadScenario
 from sm_drake.log.foxglove_layout import LayoutOf
 from sm_drake.log.mcap_reader import ReadSignalLog
 from sm_drake.log.tracking_log import AddTrackingLog
 from sm_drake.robot.models import AddModel, ConfigureParser, resolve
+from sm_drake.run.simulate import RunToLambdaEnd
 from sm_drake.scenario import ParseScenario
 
 DURATION = 0.25  # s: 501 ticks, past the first 5 ms samples and the first SAA, PCA and RRS switchings

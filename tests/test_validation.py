@@ -8,9 +8,9 @@ import sys
 
 import pytest
 
-from sm_drake.apps.simulate import simulate
 from sm_drake.diagram import ValidateScenario
 from sm_drake.load import LoadScenario
+from sm_drake.run.simulate import simulate
 from sm_drake.scenario import ScenarioError, ScenarioWarning
 
 BAD = [

@@ -15,11 +15,11 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
-from sm_drake.apps.simulate import simulate
 from sm_drake.diagram import AddTrackingControl
 from sm_drake.load import LoadScenario
 from sm_drake.robot.models import ConfigureParser, MakePlant, RobotBasePose, models_dir
 from sm_drake.robot.plant import MakeKinematics, MakeRobotModel
+from sm_drake.run.simulate import simulate
 from sm_drake.scenario import DumpScenario, ParseScenario, RobotConfig, ScenarioError, ScenarioNote
 
 # A base pose: the PUMA 0.4 m forward, 0.3 m to the right, on a 0.25 m pedestal.

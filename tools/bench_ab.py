@@ -26,11 +26,15 @@ ROOT = Path(__file__).resolve().parents[1]
 ONE_RUN = """
 import sys, time, types, warnings
 warnings.simplefilter("ignore")
-try:
-    import sm_drake.apps.simulate as simulate
-except ImportError:  # a checkout from before the package had sm_drake/apps/
-    import sm_drake.simulate as simulate
-from sm_drake.scenario import LoadScenario
+try:  # the run loop and the loader, wherever the checkout's layout keeps them
+    import sm_drake.run.simulate as simulate
+    from sm_drake.load import LoadScenario
+except ImportError:  # an older checkout: sm_drake/apps/simulate.py or sm_drake/simulate.py
+    try:
+        import sm_drake.apps.simulate as simulate
+    except ImportError:
+        import sm_drake.simulate as simulate
+    from sm_drake.scenario import LoadScenario
 scenario = LoadScenario(overrides=["simulation.duration_max=4.0", "simulation.trap_time=0"])
 offline = sys.argv[1] == "offline"
 log = dict(log_path=sys.argv[2], overwrite=True) if len(sys.argv) > 2 else {}

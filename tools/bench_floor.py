@@ -18,7 +18,6 @@ import tempfile
 import warnings
 from pathlib import Path
 
-from sm_drake.apps.simulate import simulate
 from sm_drake.blocks.joint_controller import JointController
 from sm_drake.blocks.kinematic_controller import KinematicController
 from sm_drake.blocks.path_conditioning import PathConditioning
@@ -28,6 +27,7 @@ from sm_drake.blocks.sensor_hold import SensorHold
 from sm_drake.blocks.speed_auto_regulation import SpeedAutoRegulation
 from sm_drake.blocks.spray_gun import SprayGun
 from sm_drake.load import LoadScenario
+from sm_drake.run.simulate import simulate
 
 BLOCKS = (PathSource, SpeedAutoRegulation, PathConditioning, KinematicController, RedundancyResolution)
 BLOCKS += (SensorHold, SprayGun)

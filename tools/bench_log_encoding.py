@@ -32,11 +32,11 @@ import foxglove
 import numpy as np
 import orjson
 
-from sm_drake.apps.simulate import simulate
 from sm_drake.blocks.signals import SignalLayout
 from sm_drake.load import LoadScenario
 from sm_drake.log.mcap_log import BATCH_TICKS, WRITE_OPTIONS, robot_layout
 from sm_drake.log.protobuf_rows import RowCodec
+from sm_drake.run.simulate import simulate
 
 
 def Rows():

@@ -17,8 +17,8 @@ import statistics
 import tempfile
 from pathlib import Path
 
-from sm_drake.apps.simulate import simulate
 from sm_drake.load import LoadScenario
+from sm_drake.run.simulate import simulate
 from sm_drake.scenario import DEFAULT_SCENARIO
 
 

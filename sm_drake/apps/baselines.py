@@ -34,7 +34,6 @@ from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
-from sm_drake.apps.simulate import RunToLambdaEnd
 from sm_drake.blocks.path_conditioning import WorkspaceConstraints
 from sm_drake.blocks.redundancy_resolution import ConfigurationConstraints
 from sm_drake.blocks.signals import SignalLayout, TickSystem
@@ -42,6 +41,7 @@ from sm_drake.constraints import EvaluateAll, SigmaAlong
 from sm_drake.diagram import AddRobotLoop
 from sm_drake.robot.kinematics import RobotKinematics
 from sm_drake.robot.plant import MakeKinematics
+from sm_drake.run.simulate import RunToLambdaEnd
 from sm_drake.scenario import JointSpeedLimits, Scenario
 
 DAMPING = 1e-4  # eps of the cost: keeps the QP strictly convex near singularities

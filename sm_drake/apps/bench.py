@@ -27,11 +27,11 @@ import numpy as np
 from sm_drake import __version__
 from sm_drake.apps.baselines import MakeBaselineDiagram, QpResolvedRate, SimulateBaseline
 from sm_drake.apps.offline import MakePlan
-from sm_drake.apps.simulate import MakeTrackingDiagram, RunToLambdaEnd, SimulationResult, simulate
 from sm_drake.blocks.redundancy_resolution import RedundancyResolution
 from sm_drake.constraints import JointLimits, PointPlanes, ToolCone, WorkspacePlanes
 from sm_drake.load import LoadScenario
 from sm_drake.robot.kinematics import RobotKinematics
+from sm_drake.run.simulate import MakeTrackingDiagram, RunToLambdaEnd, SimulationResult, simulate
 from sm_drake.scenario import JointSpeedLimits, LimitsConfig, Scenario
 
 PAPER_US = {"speed_auto_regulation": 0.03, "path_conditioning": 0.6, "redundancy_resolution": 0.95}
@@ -270,8 +270,8 @@ def Growth(counts: list[int], repeat: int) -> dict:
 _START_UP = """
 import sys, time
 t0 = time.perf_counter()
-from sm_drake.apps.simulate import MakeTrackingDiagram, RunToLambdaEnd
-from sm_drake.scenario import LoadScenario
+from sm_drake.run.simulate import MakeTrackingDiagram, RunToLambdaEnd
+from sm_drake.load import LoadScenario
 t1 = time.perf_counter()
 scenario = LoadScenario(overrides=["simulation.duration_max=0.0005"])
 diagram, handles, _ = MakeTrackingDiagram(scenario)

@@ -24,7 +24,6 @@ import numpy as np
 from sm_drake import __version__
 from sm_drake.apps.montecarlo import ClusterError
 from sm_drake.apps.plan import PlanError
-from sm_drake.apps.simulate import IntegrationError, NonFiniteError, TrappedError
 from sm_drake.files import CheckOutputs, LockOutputs, LogExistsError, OutputError, PartialPath, WriteWhole
 from sm_drake.load import LoadScenario, available_scenarios, scenario_path
 from sm_drake.log.live import LiveView, LiveViewError
@@ -39,6 +38,7 @@ from sm_drake.robot.models import (
     MakePlant,
     ModelError,
 )
+from sm_drake.run.simulate import IntegrationError, NonFiniteError, TrappedError
 from sm_drake.scenario import DEFAULT_SCENARIO, DumpScenario, ScenarioError, ScenarioNote, apply_override
 
 EXIT_USAGE = 2  # bad input: nothing was run
@@ -546,7 +546,7 @@ def _plan(args) -> int:
 def _make_plan(args, scenario, out: Path, live: LiveView | None, layout: Path | None) -> int:
     from sm_drake.apps.offline import MakePlan
     from sm_drake.apps.plan import RemedyHint
-    from sm_drake.apps.summary import summarize
+    from sm_drake.run.summary import summarize
 
     progress = _Progress(*_LambdaRange(scenario))
     with _StopOnSignal() as stop:
@@ -655,10 +655,10 @@ def _run_scheme(
     args, scenario, plan, log_path: Path | None, html: Path | None, live: LiveView | None, layout: Path | None
 ) -> int:
     """run, online or hybrid: the scheme on the plant, its summary and exit code."""
-    from sm_drake.apps.plan import CheckRun
     from sm_drake.apps.plan_execution import ExecuteHybrid
-    from sm_drake.apps.simulate import simulate
-    from sm_drake.apps.summary import summarize
+    from sm_drake.run.checks import CheckRun
+    from sm_drake.run.simulate import simulate
+    from sm_drake.run.summary import summarize
 
     meshcat = None
     if args.meshcat or html is not None:

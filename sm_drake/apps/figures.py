@@ -5,7 +5,7 @@ channel and its ``scenario`` metadata (for the limits to draw), and writes
 one PNG per figure and an ``index.html`` that shows them with captions.
 Nothing is recomputed from a model: what is drawn is what the run logged.
 Each figure's caption states the result the paper's text claims for it and
-whether this log shows it, within the tolerances of ``sm_drake.apps.summary``.
+whether this log shows it, within the tolerances of ``sm_drake.run.summary``.
 """
 
 from __future__ import annotations
@@ -23,9 +23,9 @@ import numpy as np
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from sm_drake.apps.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
 from sm_drake.blocks.path_conditioning import WorkspaceConstraints
 from sm_drake.log.mcap_reader import LogReadError, ReadSignalLog
+from sm_drake.run.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
 from sm_drake.scenario import (
     JointRange,
     JointSpeedLimits,

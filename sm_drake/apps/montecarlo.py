@@ -58,7 +58,7 @@ def SampleScenarios(base: Scenario, runs: int, seed: int) -> list[Scenario]:
 
 def RunOne(scenario: Scenario) -> dict:
     """One perturbed run, reduced to what the study reports (runs on a Dask worker)."""
-    from sm_drake.apps.simulate import NonFiniteError, TrappedError, simulate
+    from sm_drake.run.simulate import NonFiniteError, TrappedError, simulate
 
     p = scenario.perturbation
     row = {

@@ -12,8 +12,8 @@ from pathlib import Path
 
 from sm_drake.apps.plan import Plan, PlanFromRun
 from sm_drake.apps.plan_file import WritePlanChannel, WritePlanCsv
-from sm_drake.apps.simulate import SimulationResult, simulate
 from sm_drake.files import CheckLogPath, PartialPath
+from sm_drake.run.simulate import SimulationResult, simulate
 from sm_drake.scenario import Scenario
 
 
@@ -33,7 +33,7 @@ def MakePlan(
     normally: the offline run records to ``out`` + ``.partial``, renamed to
     ``out`` once its plan is written. The plan is written whether or not it
     passes its check; a trapped or non-finite run raises as
-    :func:`~sm_drake.apps.simulate.simulate` does and leaves the partial log (valid
+    :func:`~sm_drake.run.simulate.simulate` does and leaves the partial log (valid
     up to the stop, without ``/plan``) for a look, and any earlier plan as it was.
     ``live``: a :class:`~sm_drake.log.live.LiveView` to stream the offline run to Foxglove.
     """

@@ -20,7 +20,6 @@ from pydrake.systems.primitives import LogVectorOutput
 
 from sm_drake.apps.plan import Plan, PlanError, RequireMatchingScenario, RequirePassed, TcpPositions
 from sm_drake.apps.plan_file import WritePlanChannel
-from sm_drake.apps.simulate import RunDiagram, SimulationResult, simulate
 from sm_drake.blocks.plan_player import PlanPlayer
 from sm_drake.diagram import AddDrivenRobot, ValidateScenario
 from sm_drake.files import CheckLogPath
@@ -28,6 +27,7 @@ from sm_drake.log.foxglove_scene import AddReplaySceneLogger
 from sm_drake.log.live import ServeLive
 from sm_drake.log.mcap_log import AddMcapLogger, RunLog, robot_layout
 from sm_drake.robot.plant import MakeKinematics
+from sm_drake.run.simulate import RunDiagram, SimulationResult, simulate
 from sm_drake.scenario import DumpScenario, Scenario
 
 

@@ -15,10 +15,11 @@ import foxglove
 import numpy as np
 import orjson
 
-from sm_drake.apps.plan import Plan, PlanCheck, PlanError, TcpPositions
+from sm_drake.apps.plan import Plan, PlanError, TcpPositions
 from sm_drake.files import WriteWhole
 from sm_drake.log.mcap_reader import LogReadError, ReadSignalLog
 from sm_drake.robot.plant import MakeKinematics, MakeRobotModel
+from sm_drake.run.checks import PlanCheck
 from sm_drake.scenario import DumpScenario, ParseScenario, Scenario
 
 PLAN_FORMAT = "sm-drake plan 1"

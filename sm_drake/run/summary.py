@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sm_drake.apps.simulate import SimulationResult
+from sm_drake.run.simulate import SimulationResult
 from sm_drake.scenario import JointSpeedLimits
 
 # What "within the limits" means for a run's results (the tests, the plan check, the figures):

@@ -1,0 +1,1 @@
+"""One run of a scenario: the run loop (``simulate``), its summary and its checks."""
