@@ -14,9 +14,9 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from sm_drake.apps.offline import MakePlan
-from sm_drake.apps.plan_execution import ReplayOpenLoop
 from sm_drake.load import LoadScenario
+from sm_drake.plan.execution import ReplayOpenLoop
+from sm_drake.plan.offline import MakePlan
 from sm_drake.run.simulate import simulate
 
 CHECK = Path(__file__).resolve().parents[1] / "tools" / "foxglove_check"

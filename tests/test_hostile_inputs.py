@@ -179,7 +179,7 @@ def _kinematics() -> RobotKinematics:
 
 def _synthetic_plan(folder):
     """A small valid plan (made from arrays, not a run: the loaders are what is tested)."""
-    from sm_drake.apps.plan import Plan
+    from sm_drake.plan.plan import Plan
     from sm_drake.run.checks import PlanCheck
 
     t = np.arange(5) * 0.005
@@ -200,7 +200,7 @@ def _synthetic_plan(folder):
 
 
 def _synthetic_plan_csv(folder):
-    from sm_drake.apps.plan_file import WritePlanCsv
+    from sm_drake.plan.file import WritePlanCsv
 
     path = folder / "plan.csv"
     WritePlanCsv(_synthetic_plan(folder), path)
@@ -210,8 +210,8 @@ def _synthetic_plan_csv(folder):
 def _synthetic_plan_mcap(folder):
     import foxglove
 
-    from sm_drake.apps.plan_file import WritePlanChannel
     from sm_drake.log.mcap_log import OpenMcapLog, WriteRunMetadata
+    from sm_drake.plan.file import WritePlanChannel
     from sm_drake.scenario import DumpScenario
 
     plan, path, context = _synthetic_plan(folder), folder / "plan.mcap", foxglove.Context()
@@ -225,8 +225,8 @@ def _synthetic_plan_mcap(folder):
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(cut=st.integers(min_value=0, max_value=100_000), flip=st.one_of(st.none(), st.integers(0, 100_000)))
 def test_a_torn_or_corrupted_plan_mcap_is_refused_in_one_line(tmp_path, cut, flip):
-    from sm_drake.apps.plan import PlanError
-    from sm_drake.apps.plan_file import LoadPlan
+    from sm_drake.plan.file import LoadPlan
+    from sm_drake.plan.plan import PlanError
 
     path = _synthetic_plan_mcap(tmp_path)
     data = bytearray(path.read_bytes())
@@ -252,8 +252,8 @@ def test_a_torn_or_corrupted_plan_mcap_is_refused_in_one_line(tmp_path, cut, fli
     cut=st.one_of(st.none(), st.integers(min_value=0, max_value=20000)),
 )
 def test_a_damaged_plan_csv_loads_or_is_refused_in_one_line(tmp_path, line, replacement, cut):
-    from sm_drake.apps.plan import PlanError
-    from sm_drake.apps.plan_file import LoadPlan
+    from sm_drake.plan.file import LoadPlan
+    from sm_drake.plan.plan import PlanError
 
     path = _synthetic_plan_csv(tmp_path)
     lines = path.read_text().splitlines(keepends=True)

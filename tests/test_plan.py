@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from cases import LITERAL, UNREACHABLE
 
-from sm_drake.apps.offline import MakePlan
-from sm_drake.apps.plan import PlanError, RequireMatchingScenario
-from sm_drake.apps.plan_execution import ExecuteHybrid, ReplayOpenLoop
-from sm_drake.apps.plan_file import LoadPlan
 from sm_drake.load import LoadScenario
+from sm_drake.plan.execution import ExecuteHybrid, ReplayOpenLoop
+from sm_drake.plan.file import LoadPlan
+from sm_drake.plan.offline import MakePlan
+from sm_drake.plan.plan import PlanError, RequireMatchingScenario
 from sm_drake.run.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
 from sm_drake.scenario import ScenarioError
 

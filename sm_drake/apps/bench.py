@@ -26,10 +26,10 @@ import numpy as np
 
 from sm_drake import __version__
 from sm_drake.apps.baselines import MakeBaselineDiagram, QpResolvedRate, SimulateBaseline
-from sm_drake.apps.offline import MakePlan
 from sm_drake.blocks.redundancy_resolution import RedundancyResolution
 from sm_drake.constraints import JointLimits, PointPlanes, ToolCone, WorkspacePlanes
 from sm_drake.load import LoadScenario
+from sm_drake.plan.offline import MakePlan
 from sm_drake.robot.kinematics import RobotKinematics
 from sm_drake.run.simulate import MakeTrackingDiagram, RunToLambdaEnd, SimulationResult, simulate
 from sm_drake.scenario import JointSpeedLimits, LimitsConfig, Scenario

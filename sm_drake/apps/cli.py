@@ -23,13 +23,13 @@ import numpy as np
 
 from sm_drake import __version__
 from sm_drake.apps.montecarlo import ClusterError
-from sm_drake.apps.plan import PlanError
 from sm_drake.files import CheckOutputs, LockOutputs, LogExistsError, OutputError, PartialPath, WriteWhole
 from sm_drake.load import LoadScenario, available_scenarios, scenario_path
 from sm_drake.log.live import LiveView, LiveViewError
 from sm_drake.log.mcap_log import LogWriteError
 from sm_drake.log.mcap_reader import LogReadError, ReadSignalLog
 from sm_drake.log.mcap_repair import RepairError, RepairMcapLog
+from sm_drake.plan.plan import PlanError
 from sm_drake.robot.models import (
     PUMA560_POSES_URL,
     PUMA560_TCP_FRAME,
@@ -544,8 +544,8 @@ def _plan(args) -> int:
 
 
 def _make_plan(args, scenario, out: Path, live: LiveView | None, layout: Path | None) -> int:
-    from sm_drake.apps.offline import MakePlan
-    from sm_drake.apps.plan import RemedyHint
+    from sm_drake.plan.offline import MakePlan
+    from sm_drake.plan.plan import RemedyHint
     from sm_drake.run.summary import summarize
 
     progress = _Progress(*_LambdaRange(scenario))
@@ -585,7 +585,7 @@ def _make_plan(args, scenario, out: Path, live: LiveView | None, layout: Path | 
 
 def _open_loop(args, scenario, plan, log_path, live: LiveView | None, layout: Path | None) -> int:
     """run --plan FILE --open-loop: the plan's qdot_d to the joint controller, no scheme."""
-    from sm_drake.apps.plan_execution import ReplayOpenLoop
+    from sm_drake.plan.execution import ReplayOpenLoop
 
     progress = None
     with _StopOnSignal() as stop:
@@ -620,7 +620,7 @@ def _ReportLayout(log: Path | None, layout: Path | None) -> None:
 
 
 def _run(args) -> int:
-    from sm_drake.apps.plan_file import LoadPlan
+    from sm_drake.plan.file import LoadPlan
 
     plan = LoadPlan(args.plan) if args.plan else None
     if plan is not None and args.scenario is None:  # the plan's own scenario, --set on top
@@ -655,7 +655,7 @@ def _run_scheme(
     args, scenario, plan, log_path: Path | None, html: Path | None, live: LiveView | None, layout: Path | None
 ) -> int:
     """run, online or hybrid: the scheme on the plant, its summary and exit code."""
-    from sm_drake.apps.plan_execution import ExecuteHybrid
+    from sm_drake.plan.execution import ExecuteHybrid
     from sm_drake.run.checks import CheckRun
     from sm_drake.run.simulate import simulate
     from sm_drake.run.summary import summarize

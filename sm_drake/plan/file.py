@@ -15,9 +15,9 @@ import foxglove
 import numpy as np
 import orjson
 
-from sm_drake.apps.plan import Plan, PlanError, TcpPositions
 from sm_drake.files import WriteWhole
 from sm_drake.log.mcap_reader import LogReadError, ReadSignalLog
+from sm_drake.plan.plan import Plan, PlanError, TcpPositions
 from sm_drake.robot.plant import MakeKinematics, MakeRobotModel
 from sm_drake.run.checks import PlanCheck
 from sm_drake.scenario import DumpScenario, ParseScenario, Scenario

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sm_drake.apps.plan import Plan, PlanFromRun
-from sm_drake.apps.plan_file import WritePlanChannel, WritePlanCsv
 from sm_drake.files import CheckLogPath, PartialPath
+from sm_drake.plan.file import WritePlanChannel, WritePlanCsv
+from sm_drake.plan.plan import Plan, PlanFromRun
 from sm_drake.run.simulate import SimulationResult, simulate
 from sm_drake.scenario import Scenario
 
