@@ -544,8 +544,8 @@ def _plan(args) -> int:
 
 
 def _make_plan(args, scenario, out: Path, live: LiveView | None, layout: Path | None) -> int:
+    from sm_drake.plan.check import RemedyHint
     from sm_drake.plan.offline import MakePlan
-    from sm_drake.plan.plan import RemedyHint
     from sm_drake.run.summary import summarize
 
     progress = _Progress(*_LambdaRange(scenario))

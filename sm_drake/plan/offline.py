@@ -2,8 +2,8 @@
 
 :func:`MakePlan` runs the scenario with ``simulate(offline=True)``, samples
 {t_k, q_k, qdot_d_k} at the command period T_R, checks it
-(:func:`sm_drake.apps.plan.CheckRun`) and writes the plan file: the offline
-run's whole MCAP log plus a ``/plan`` channel (``sm_drake.apps.plan_file``).
+(:func:`sm_drake.run.checks.CheckRun`) and writes the plan file: the offline
+run's whole MCAP log plus a ``/plan`` channel (:mod:`sm_drake.plan.file`).
 """
 
 from __future__ import annotations

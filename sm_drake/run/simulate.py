@@ -191,7 +191,7 @@ def simulate(
         meshcat: a ``pydrake.geometry.Meshcat`` to draw the run in (live,
             and recorded for ``meshcat.StaticHtml()`` after the run).
         offline: run against Section 6's integrator robot instead of the
-            plant (``sm_drake.apps.plan`` makes plans this way).
+            plant (:mod:`sm_drake.plan` makes plans this way).
         log_opened: called as ``log_opened(mcap_context, writer, sink)``
             once the log is open, before the run, to add channels or
             metadata known before it (a channel's messages handed to
