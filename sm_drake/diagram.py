@@ -11,7 +11,7 @@ does: a plain ``Simulator(diagram)``, given the run's integration
 scenario with qdot0 != 0, ``handles.SetInitialState``, runs exactly what
 :func:`sm_drake.run.simulate.simulate` runs. ``AddRobotLoop`` is the part
 every controller shares (plant, path source, sensors, joint controller); the
-QP baselines of ``sm_drake.apps.baselines`` use it too. With ``offline=True``
+QP baselines of ``sm_drake.studies.baselines`` use it too. With ``offline=True``
 the plant and the joint controller give way to Section 6's integrator robot
 (``sm_drake.blocks.kinematic_robot``): the offline execution that makes a plan.
 With ``prefix="left/"`` every system a scheme adds is named ``left/<name>``,

@@ -9,8 +9,8 @@ import sys
 
 import numpy as np
 
-from sm_drake.apps.baselines import SimulateBaseline
 from sm_drake.load import LoadScenario
+from sm_drake.studies.baselines import SimulateBaseline
 
 
 def test_bench_quick_writes_its_report(tmp_path):

@@ -204,8 +204,8 @@ def test_trap_detection_can_be_switched_off():
 
 
 def test_a_scenario_with_no_constraints_runs_summarises_and_draws(tmp_path):
-    from sm_drake.apps.figures import DrawFigures
     from sm_drake.run.summary import summarize
+    from sm_drake.studies.figures import DrawFigures
 
     log = tmp_path / "free.mcap"
     overrides = ["path_conditioning.constraints=[]", "redundancy_resolution.constraints=[]"]

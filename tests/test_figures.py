@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 from cases import LITERAL
 
-from sm_drake.apps.figures import FIGURES, Claims, DrawFigures, ReadLog
 from sm_drake.load import LoadScenario
 from sm_drake.run.simulate import simulate
+from sm_drake.studies.figure_log import ReadLog
+from sm_drake.studies.figures import FIGURES, Claims, DrawFigures
 
 
 @pytest.fixture(scope="module")

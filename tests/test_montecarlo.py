@@ -11,11 +11,11 @@ import time
 import numpy as np
 import pytest
 
-from sm_drake.apps.montecarlo import MASS_ERROR, RunStudy, SampleScenarios
 from sm_drake.blocks.joint_controller import JointController
 from sm_drake.blocks.sensor_hold import SensorHold
 from sm_drake.load import LoadScenario
 from sm_drake.robot.models import MakePlant
+from sm_drake.studies.montecarlo import MASS_ERROR, RunStudy, SampleScenarios
 
 
 def test_perturbations_are_seeded_and_within_their_ranges():
@@ -100,7 +100,7 @@ def test_bad_perturbations_are_refused(override):
 
 
 def test_a_run_that_fails_otherwise_is_reported_and_the_study_goes_on():
-    from sm_drake.apps.montecarlo import RunOne, Study
+    from sm_drake.studies.montecarlo import RunOne, Study
 
     broken = LoadScenario(overrides=["robot.model=missing.urdf"])
     row = RunOne(broken)
@@ -113,8 +113,8 @@ def test_every_wait_of_a_study_is_bounded(monkeypatch):
     """Issue 14: a scheduler that cannot be reached, or has no worker, is a one-line error in bounded time."""
     from dask.distributed import LocalCluster
 
-    from sm_drake.apps import montecarlo
-    from sm_drake.apps.montecarlo import ClusterError, RunStudy
+    from sm_drake.studies import montecarlo
+    from sm_drake.studies.montecarlo import ClusterError, RunStudy
 
     monkeypatch.setattr(montecarlo, "CONNECT_TIMEOUT_S", 2.0)
     monkeypatch.setattr(montecarlo, "WORKERS_TIMEOUT_S", 2.0)

@@ -132,7 +132,7 @@ def test_a_standard_output_that_cannot_be_written_is_not_bad_input(tmp_path):
         "to files is complete"
     )
     assert "Traceback" not in result.stderr
-    from sm_drake.apps.figures import ReadLog
+    from sm_drake.studies.figure_log import ReadLog
 
     assert len(ReadLog(log).t["/path_source"]) == 401  # the whole 0.2 s, every tick
     closed = subprocess.Popen(

@@ -252,7 +252,7 @@ def test_cli_refuses_without_losing_anything(default_plan, literal_plan, tmp_pat
 def test_a_plan_opens_like_a_log_with_its_3d_scene_and_figures(default_plan, tmp_path):
     from mcap.reader import make_reader
 
-    from sm_drake.apps.figures import DrawFigures
+    from sm_drake.studies.figures import DrawFigures
 
     _, result, folder = default_plan
     with open(folder / "plan.mcap", "rb") as f:

@@ -12,7 +12,6 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
-from sm_drake.apps.figures import ReadLog
 from sm_drake.diagram import BLOCKS, AddTrackingControl
 from sm_drake.load import LoadScenario
 from sm_drake.log.foxglove_layout import LayoutOf
@@ -21,6 +20,7 @@ from sm_drake.log.tracking_log import AddTrackingLog
 from sm_drake.robot.models import AddModel, ConfigureParser, resolve
 from sm_drake.run.simulate import RunToLambdaEnd
 from sm_drake.scenario import ParseScenario
+from sm_drake.studies.figure_log import ReadLog
 
 DURATION = 0.25  # s: 501 ticks, past the first 5 ms samples and the first SAA, PCA and RRS switchings
 SHORT = [f"simulation.duration_max={DURATION}"]

@@ -22,7 +22,6 @@ from pathlib import Path
 import numpy as np
 
 from sm_drake import __version__
-from sm_drake.apps.montecarlo import ClusterError
 from sm_drake.files import CheckOutputs, LockOutputs, LogExistsError, OutputError, PartialPath, WriteWhole
 from sm_drake.load import LoadScenario, available_scenarios, scenario_path
 from sm_drake.log.live import LiveView, LiveViewError
@@ -40,6 +39,7 @@ from sm_drake.robot.models import (
 )
 from sm_drake.run.simulate import IntegrationError, NonFiniteError, TrappedError
 from sm_drake.scenario import DEFAULT_SCENARIO, DumpScenario, ScenarioError, ScenarioNote, apply_override
+from sm_drake.studies.montecarlo import ClusterError
 
 EXIT_USAGE = 2  # bad input: nothing was run
 EXIT_INCOMPLETE = 1  # the run ended before lambda reached its end
@@ -455,8 +455,8 @@ class _StopOnSignal:
 
 
 def _montecarlo(args) -> int:
-    from sm_drake.apps.montecarlo import CheckStudy, RunStudy
     from sm_drake.diagram import ValidateScenario
+    from sm_drake.studies.montecarlo import CheckStudy, RunStudy
 
     CheckStudy(args.runs, args.seed, args.scheduler, args.workers)
     scenario = LoadScenario(args.scenario, args.overrides)
@@ -481,7 +481,8 @@ def _montecarlo(args) -> int:
 
 
 def _bench(args) -> int:
-    from sm_drake.apps.bench import Markdown, RunBenchmarks, WriteReport
+    from sm_drake.studies.bench import RunBenchmarks
+    from sm_drake.studies.bench_report import Markdown, WriteReport
 
     print("sm-drake bench: measuring (about 2 minutes; --quick about 10 s)...", file=sys.stderr)
     report = RunBenchmarks(quick=args.quick)
@@ -492,7 +493,7 @@ def _bench(args) -> int:
 
 
 def _figures(args) -> int:
-    from sm_drake.apps.figures import DrawFigures
+    from sm_drake.studies.figures import DrawFigures
 
     log = Path(args.log)
     out = Path(args.out) if args.out else log.with_name(log.stem + "_figures")

@@ -1,17 +1,18 @@
 """The paper's Figs. 5-12, drawn from an MCAP log alone.
 
-``sm-drake figures LOG [--out DIR]`` reads the log's JSON channels, its /tf
+``sm-drake figures LOG [--out DIR]`` reads the log's signal channels, its /tf
 channel and its ``scenario`` metadata (for the limits to draw), and writes
 one PNG per figure and an ``index.html`` that shows them with captions.
 Nothing is recomputed from a model: what is drawn is what the run logged.
 Each figure's caption states the result the paper's text claims for it and
-whether this log shows it, within the tolerances of ``sm_drake.run.summary``.
+whether this log shows it, within the tolerances of ``sm_drake.run.summary``
+(:mod:`sm_drake.studies.figure_claims`); what a figure reads of the log is
+:func:`sm_drake.studies.figure_log.ReadLog`'s.
 """
 
 from __future__ import annotations
 
 import html
-from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -20,119 +21,27 @@ matplotlib.use("Agg")  # files only, no display
 
 import matplotlib.pyplot as plt
 import numpy as np
-from mcap.reader import make_reader
-from mcap_protobuf.decoder import DecoderFactory
 
 from sm_drake.blocks.path_conditioning import WorkspaceConstraints
-from sm_drake.log.mcap_reader import LogReadError, ReadSignalLog
 from sm_drake.run.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
-from sm_drake.scenario import (
-    JointRange,
-    JointSpeedLimits,
-    ParseScenario,
-    PointPlane,
-    Scenario,
-    ScenarioError,
-    Walls,
+from sm_drake.scenario import JointRange, JointSpeedLimits, PointPlane, Walls
+from sm_drake.studies.figure_claims import (
+    EveryPcaConstraintActs,
+    FourRrsConstraintsAct,
+    LambdaWaitsThenRuns,
+    PStarWithinThePlanes,
+    RrsConstraintsHold,
+    SpeedsWithinLimitsAfterTheStart,
 )
+from sm_drake.studies.figure_log import Log, ReadLog, TcpSpeed
 
 DPI = 110
-
-
-@dataclass
-class Log:
-    """What a figure needs, from one MCAP log."""
-
-    t: dict[str, np.ndarray]  # topic -> message times, s
-    channels: dict[str, dict[str, np.ndarray]]  # topic -> field -> (messages, ...) array
-    constraints: dict[str, list[str]]  # block -> constraint names in array order
-    scenario: Scenario
-    robot_points_t0: dict[str, np.ndarray]  # frame -> world position at t = 0 (from /tf)
-    robot_bodies: list[str]  # the robot's bodies in /tf (its frames but the nozzle and the tcp), in order
 
 
 def _legend(ax, **options) -> None:
     """A legend, when the axes have labelled lines (a scenario may have no constraints to draw)."""
     if ax.get_legend_handles_labels()[0]:
         ax.legend(**options)
-
-
-def ReadLog(path: str | Path) -> Log:
-    """Reads an sm-drake MCAP log (CRCs checked).
-
-    Raises:
-        LogReadError: not a readable sm-drake log.
-    """
-    path = Path(path)
-    log = ReadSignalLog(path)
-    metadata, times = log.metadata, log.times
-    channels = dict(log.channels)
-    for topic, messages in log.messages.items():  # a log of JSON channels (sm-drake before protobuf)
-        try:
-            channels[topic] = {name: np.array([m[name] for m in messages], float) for name in messages[0]}
-        except (KeyError, TypeError, ValueError):
-            raise LogReadError(f"{path}: {topic} holds messages of different fields or sizes") from None
-    first_tf = None
-    try:
-        with open(path, "rb") as f:
-            reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
-            if "/tf" in {c.topic for c in reader.get_summary().channels.values()}:
-                for _, _, _, decoded in reader.iter_decoded_messages(topics=["/tf"]):
-                    first_tf = decoded
-                    break
-    except Exception as error:  # read once already: only the protobuf decoding can fail here
-        raise LogReadError(f"{path}: /tf does not decode ({type(error).__name__}: {error})") from None
-    if "/plan_player" in channels:
-        raise LogReadError(f"{path}: an open-loop replay's log has none of the scheme's signals to draw")
-    if "constraints" not in metadata or "scenario" not in metadata or "/path_source" not in channels:
-        raise LogReadError(f"{path}: not an sm-drake log (no constraints/scenario metadata or /path_source)")
-    try:
-        scenario = ParseScenario(metadata["scenario"]["yaml"], f"{path}: its scenario")
-    except ScenarioError as error:  # a log of another version, or edited by hand
-        raise LogReadError(str(error)) from None
-    constraints = {
-        block: names.split(",") if names else [] for block, names in metadata["constraints"].items()
-    }
-    named = {scenario.spray_gun.nozzle_frame, scenario.robot.tcp_frame}  # the rest of /tf: the bodies
-    return Log(
-        t={topic: ts / 1e9 for topic, ts in times.items()},
-        channels=channels,
-        constraints=constraints,
-        scenario=scenario,
-        robot_points_t0=_tf_positions(first_tf) if first_tf is not None else {},
-        robot_bodies=[t.child_frame_id for t in first_tf.transforms if t.child_frame_id not in named]
-        if first_tf is not None
-        else [],
-    )
-
-
-def _tf_positions(message) -> dict[str, np.ndarray]:
-    """World positions of every frame in one FrameTransforms message (chained to world)."""
-    parent = {}
-    for transform in message.transforms:
-        q = transform.rotation
-        R = _rotation(q.w, q.x, q.y, q.z)
-        p = np.array([transform.translation.x, transform.translation.y, transform.translation.z])
-        parent[transform.child_frame_id] = (transform.parent_frame_id, R, p)
-
-    def world(frame):
-        if frame == "world":
-            return np.eye(3), np.zeros(3)
-        up, R, p = parent[frame]
-        R_up, p_up = world(up)
-        return R_up @ R, R_up @ p + p_up
-
-    return {frame: world(frame)[1] for frame in parent}
-
-
-def _rotation(w, x, y, z) -> np.ndarray:
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 def _save(fig, out: Path, name: str) -> Path:
@@ -382,7 +291,7 @@ def Figure12(log: Log, out: Path) -> Path:
     axes[0].set_ylabel("e_p [mm]")
     _legend(axes[0], fontsize=8, ncol=3)
     axes[0].set_title("(a) workspace position errors")
-    t_speed, speed = _tcp_speed(log)
+    t_speed, speed = TcpSpeed(log)
     axes[1].plot(t_speed, speed / p_dot_max, lw=1)
     axes[1].axhline(1, color="k", ls="--", lw=0.7)
     axes[1].set_ylabel("|p_dot| / p_dot_max")
@@ -404,81 +313,6 @@ def Figure12(log: Log, out: Path) -> Path:
     return _save(fig, out, "fig12_errors_speeds")
 
 
-def _tcp_speed(log: Log) -> tuple[np.ndarray, np.ndarray]:
-    """The tracked point's speed from its sampled positions (the sensors update every T_R)."""
-    t, p = log.t["/kinematic_controller"], log.channels["/kinematic_controller"]["p"]
-    period = log.scenario.joint_controller.period
-    step = max(1, round(period / log.scenario.simulation.algorithm_period))
-    return t[::step][1:], np.linalg.norm(np.diff(p[::step], axis=0), axis=1) / period
-
-
-def _worst(t: np.ndarray, excess: np.ndarray, names: list[str]) -> str:
-    """'<name> by <x> at t = <s> s' for the largest entry of excess (ticks x names)."""
-    k, i = np.unravel_index(np.argmax(excess), excess.shape)
-    return f"{names[i]} by {excess[k, i]:.3g} at t = {t[k]:.3f} s"
-
-
-# What the paper's text states for each figure (Section 7.4), and a check of this log against it: each
-# check returns None when the log shows the result, else what departs from it.
-
-
-def _every_pca_constraint_acts(log: Log) -> str | None:
-    names = log.constraints["path_conditioning"]
-    acted = log.channels["/path_conditioning"]["active"].any(axis=0)
-    idle = [name for name, a in zip(names, acted, strict=True) if not a]
-    return f"never active here: {', '.join(idle)}" if idle else None
-
-
-def _p_star_within_the_planes(log: Log) -> str | None:
-    sigma = log.channels["/path_conditioning"]["sigma"]
-    if sigma.size == 0 or sigma.max() <= CONSTRAINT_TOLERANCE:
-        return None
-    worst = _worst(log.t["/path_conditioning"], sigma, log.constraints["path_conditioning"])
-    return f"p*_ref leaves the planes: {worst} m"
-
-
-def _four_rrs_constraints_act(log: Log) -> str | None:
-    acted = int(log.channels["/redundancy_resolution"]["active"].any(axis=0).sum())
-    return None if acted >= 4 else f"{acted} C-space constraints act here"
-
-
-def _rrs_constraints_hold(log: Log) -> str | None:
-    t = log.t["/redundancy_resolution"]
-    after = t > log.scenario.simulation.transient
-    sigma = log.channels["/redundancy_resolution"]["sigma"][after]
-    if sigma.size == 0 or sigma.max() <= CONSTRAINT_TOLERANCE:
-        return None
-    names = log.constraints["redundancy_resolution"]
-    return f"violated after the transient: {_worst(t[after], sigma, names)} (m, 1 or rad)"
-
-
-def _lambda_waits_then_runs(log: Log) -> str | None:
-    lambda_dot = log.channels["/speed_auto_regulation"]["lambda_dot"]
-    lambda_dot_d = log.scenario.speed_auto_regulation.lambda_dot_d
-    if lambda_dot[0] != 0:
-        return f"lambda_dot starts at {lambda_dot[0]:.3g}, not 0"
-    if lambda_dot.max() < 0.99 * lambda_dot_d:
-        return f"lambda_dot never reaches lambda_dot_d = {lambda_dot_d:g} (at most {lambda_dot.max():.3g})"
-    return None
-
-
-def _speeds_within_limits_after_the_start(log: Log) -> str | None:
-    p_dot_max, transient = log.scenario.limits.p_dot_max, log.scenario.simulation.transient
-    found = []
-    t, speed = _tcp_speed(log)
-    after = t > transient
-    if after.any() and speed[after].max() > p_dot_max * (1 + SPEED_TOLERANCE):
-        found.append(f"the tcp speed reaches {speed[after].max():.3f} m/s (limit {p_dot_max:g})")
-    t, qdot = log.t["/robot"], np.abs(log.channels["/robot"]["qdot"])
-    after = t > transient
-    limits = JointSpeedLimits(log.scenario.limits, qdot.shape[1])
-    if after.any():
-        peak = qdot[after].max(axis=0)
-        for i in np.flatnonzero(peak > limits * (1 + SPEED_TOLERANCE)):
-            found.append(f"joint {i + 1} reaches {peak[i]:.3f} rad/s (limit {limits[i]:g})")
-    return f"after {transient:g} s, {'; '.join(found)}" if found else None
-
-
 # (draw, label, what it shows, the paper's claim or None, its check)
 FIGURES = (
     (
@@ -494,28 +328,28 @@ FIGURES = (
         "Fig. 7",
         "Path conditioning: active constraints, largest phi_PC, correction f_PC.",
         "every workspace constraint becomes active at some point",
-        _every_pca_constraint_acts,
+        EveryPcaConstraintActs,
     ),
     (
         Figure8,
         "Fig. 8",
         "Front view (square to the path's plane) of p_ref, p*_ref and p, with the workspace planes dashed.",
         "the modified path p*_ref stays within the workspace planes",
-        _p_star_within_the_planes,
+        PStarWithinThePlanes,
     ),
     (
         Figure9,
         "Fig. 9",
         "Redundancy resolution: active constraints, largest phi_RR, null-space correction.",
         "four different C-space constraints become active at least once",
-        _four_rrs_constraints_act,
+        FourRrsConstraintsAct,
     ),
     (
         Figure10,
         "Fig. 10",
         "Top view of the link points with the walls; normalized joints; tool angle.",
         "the C-space constraints of all three kinds are fulfilled",
-        _rrs_constraints_hold,
+        RrsConstraintsHold,
     ),
     (
         Figure11,
@@ -523,14 +357,14 @@ FIGURES = (
         "Speed auto-regulation: lambda_dot / lambda_dot_d, f_SA,W and f_SA,J.",
         "lambda_dot is 0 while the initial error is corrected and lambda_dot_d when no velocity "
         "constraint is active",
-        _lambda_waits_then_runs,
+        LambdaWaitsThenRuns,
     ),
     (
         Figure12,
         "Fig. 12",
         "Position errors, normalized workspace speed and joint velocities, each joint's limit dashed.",
         "the workspace speed and the joint velocities are within their limits except at the beginning",
-        _speeds_within_limits_after_the_start,
+        SpeedsWithinLimitsAfterTheStart,
     ),
 )
 

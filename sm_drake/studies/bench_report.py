@@ -1,0 +1,112 @@
+"""``sm-drake bench``'s report: its measurements as the Markdown table BENCHMARKS.md shows
+(:func:`Markdown`) and as ``bench.json`` and ``bench.md`` (:func:`WriteReport`)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+
+def _ms(x):
+    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.3f}"
+
+
+def Markdown(report: dict) -> str:
+    a, r, c = report["algorithms"], report["run"], report["control_tick"]
+    up = report["start_up"]
+    lines = [
+        f"Command: `{report['command']}`, {report['date']}; {report['machine']}; "
+        f"sm-drake {report['sm_drake']}.",
+        "Medians (p99) in microseconds, measured side by side in one process.",
+        "",
+        "**Per iteration, at t = 1.5 s of the paper's run (constraints acting)**",
+        "",
+        "| algorithm | the tick's computation | LeafSystem update in the diagram | paper (compiled C-MEX) |",
+        "|---|---|---|---|",
+    ]
+    for name, row in a.items():
+        function = f"{row['function']['median_us']:.1f} ({row['function']['p99_us']:.1f})"
+        if "new_sample" in row:
+            function += f"; at a new 5 ms sample {row['new_sample']['median_us']:.1f}"
+        update = f"{row['update']['median_us']:.1f} ({row['update']['p99_us']:.1f})"
+        lines.append(f"| {name} | {function} | {update} | {row['paper_us']} |")
+    lines += [
+        "",
+        "**The whole run** (the default scenario, all blocks at 0.5 ms, the continuous plant)",
+        "",
+        "| | value |",
+        "|---|---|",
+        f"| simulated | {r['simulated_s']:.3f} s, {r['ticks']} ticks |",
+        f"| wall time, no log / MCAP log | {r['wall_no_log_s']:.2f} s / {r['wall_mcap_log_s']:.2f} s |",
+        f"| real-time factor, no log / MCAP log | {r['real_time_factor_no_log']:.2f} / "
+        f"{r['real_time_factor_mcap_log']:.2f} (target: 5 with the log, 4 at the very least) |",
+        f"| logging overhead | {100 * r['log_overhead']:.0f} % (target: under 30 %) |",
+        f"| offline (integrator robot, no plant), no log / plan file | {r['wall_offline_s']:.2f} s / "
+        f"{r['wall_offline_plan_s']:.2f} s: {r['offline_speedup_no_log']:.2f}x / "
+        f"{r['offline_speedup_logged']:.2f}x faster than online; real-time factor "
+        f"{r['real_time_factor_offline']:.2f} (target: 10) |",
+        f"| one control tick (every block, no plant), SM / QP | {c['sm']['median_us']:.0f} µs / "
+        f"{c['qp']['median_us']:.0f} µs, ratio {c['ratio']:.2f} (target: 1/3 or less) |",
+        f"| log size | {r['log_mb_per_simulated_s']:.2f} MB per simulated second |",
+        f"| peak resident memory | {r['peak_rss_mb']:.0f} MB |",
+        f"| start-up to the first tick: import / model and diagram / first tick | "
+        f"{up['import_s']:.2f} s / {up['build_s']:.2f} s / {up['first_tick_s']:.3f} s; "
+        f"`sm-drake run` of one tick {up['command_s']:.2f} s |",
+        "",
+        "**Same task, same constraints** (after t = 1 s; violations are the largest sigma > 0)",
+        "",
+        "| controller | time per tick | task time | PCA planes [m] | RRS constraints | joint speed [rad/s] "
+        "| tracking error max / RMS [mm] |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    names = {
+        "sm": "sliding modes (this project)",
+        "qp": "QP, OSQP, CBF-style constraints",
+        "diffik": "Drake DoDifferentialInverseKinematics (no planes, no cone: it cannot express them)",
+    }
+    for kind, row in report["baselines"].items():
+        per_tick = (
+            f"{c['sm']['median_us']:.0f} µs (whole tick)"
+            if kind == "sm"
+            else f"{row['solve_median_us']:.0f} µs solve ({row['solve_p99_us']:.0f})"
+        )
+        lines.append(
+            f"| {names[kind]} | {per_tick} | {_ms(row['task_time_s'])} s | {row['pca_violation_m']:.4f} | "
+            f"{row['rrs_violation']:.4f} | {row['joint_speed_violation_rad_s']:.3f} | "
+            f"{1e3 * row['tracking_error_max_m']:.1f} / {1e3 * row['tracking_error_rms_m']:.1f} |"
+        )
+    ct = report["cycle_time"]
+    if ct:
+        lines += [
+            "",
+            "**Cycle time** along the executed path under the same velocity limits",
+            "",
+            f"Bound {ct['bound_s']:.3f} s; SAA task time {ct['saa_task_time_s']:.3f} s, "
+            f"{ct['ratio']:.3f} of the bound ({ct['ratio_after_start']:.3f} counting from "
+            f"t = {ct['saa_start_s']:.3f} s, when lambda starts to move; target: within 1.05).",
+        ]
+    lines += [
+        "",
+        "**Growth** with N plane constraints on the RRS (cost per tick, µs: 9 ticks in 10 with held sensors,"
+        " 1 with a new sample)",
+        "",
+        "| constraints | SM held / new sample / mean | QP held / new sample / mean |",
+        "|---|---|---|",
+    ]
+    for count, row in report["growth"].items():
+        sm, qp = row["sm"], row["qp"]
+        lines.append(
+            f"| {count} | {sm['tick_us']:.1f} / {sm['sample_us']:.1f} / {sm['mean_us']:.1f} | "
+            f"{qp['tick_us']:.1f} / {qp['sample_us']:.1f} / {qp['mean_us']:.1f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def WriteReport(report: dict, out_dir: str | Path) -> tuple[Path, Path]:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    json_path, md_path = out / "bench.json", out / "bench.md"
+    json_path.write_text(json.dumps(report, indent=2, default=float) + "\n")
+    md_path.write_text(Markdown(report))
+    return json_path, md_path
