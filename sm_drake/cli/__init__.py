@@ -1,6 +1,6 @@
 """The ``sm-drake`` command's entry point.
 
-It imports nothing heavy itself: the command (``sm_drake.apps.cli``) and
+It imports nothing heavy itself: the command (``sm_drake.cli.commands``) and
 Drake load inside ``main``, with Ctrl-C and SIGTERM held off until they have
 loaded (an interrupt raised inside a compiled module's import comes out as
 some other error, with a traceback); then the command stops with one line
@@ -23,7 +23,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     previous = {signum: signal.signal(signum, hold) for signum in held}
     try:
-        from sm_drake.apps.cli import main as command
+        from sm_drake.cli.commands import main as command
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
