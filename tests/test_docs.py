@@ -63,14 +63,14 @@ def _readme_commands() -> list[list[str]]:
 def test_every_readme_command_parses_and_its_overrides_hold():
     """Each command of the README as written: its options exist, its scenario is packaged (or the
     user's file the README names as such), and every --set applies and passes the checks."""
-    from sm_drake.cli.commands import _parser
+    from sm_drake.cli.parser import MakeParser
     from sm_drake.diagram import ValidateScenario
     from sm_drake.load import LoadScenario, available_scenarios
     from sm_drake.scenario import DEFAULT_SCENARIO
 
     commands = _readme_commands()
     assert len(commands) >= 20
-    parser = _parser()
+    parser = MakeParser()
     for argv in commands:
         if argv[1:] == ["--help"]:
             continue

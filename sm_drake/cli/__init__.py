@@ -1,7 +1,14 @@
-"""The ``sm-drake`` command's entry point.
+"""The ``sm-drake`` command line; :func:`main` is its entry point (the console script's and
+``python -m sm_drake``'s).
 
-It imports nothing heavy itself: the command (``sm_drake.cli.commands``) and
-Drake load inside ``main``, with Ctrl-C and SIGTERM held off until they have
+Its parts: the parser and its argument types (``parser``, ``live``), the
+subcommands and the exit code each way they end gives (``commands``), the
+terminal (``terminal``: the guarded standard output, signals, progress),
+``sm-drake model``'s summary (``model_summary``) and the exit codes
+(``exits``).
+
+The entry point imports nothing heavy itself: the command (:mod:`sm_drake.cli.commands`)
+and Drake load inside ``main``, with Ctrl-C and SIGTERM held off until they have
 loaded (an interrupt raised inside a compiled module's import comes out as
 some other error, with a traceback); then the command stops with one line
 and exit 130 or 143, before anything runs.
@@ -13,6 +20,8 @@ import signal
 import sys
 from collections.abc import Sequence
 
+from sm_drake.cli.exits import EXIT_INTERRUPTED, EXIT_TERMINATED
+
 
 def main(argv: Sequence[str] | None = None) -> int:
     received: list[int] = []
@@ -23,12 +32,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     previous = {signum: signal.signal(signum, hold) for signum in held}
     try:
-        from sm_drake.cli.commands import main as command
+        from sm_drake.cli.commands import Execute
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
     if received:
-        word, code = ("terminated", 143) if received[0] == signal.SIGTERM else ("interrupted", 130)
+        terminated = received[0] == signal.SIGTERM
+        word, code = ("terminated", EXIT_TERMINATED) if terminated else ("interrupted", EXIT_INTERRUPTED)
         print(f"\nsm-drake: {word} while starting; nothing was run", file=sys.stderr)
         return code
-    return command(argv)
+    return Execute(argv)
