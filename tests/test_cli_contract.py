@@ -18,7 +18,8 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 
-DOCUMENTED = {0, 1, 2, 3, 4, 5, 6, 74, 130, 143}
+from sm_drake.cli.exits import EXIT_CODES
+
 SHORT = "simulation.duration_max=0.02"
 OVERRIDES = st.sampled_from(
     [
@@ -80,7 +81,7 @@ def test_hostile_invocations_keep_the_contract(args, tmp_path_factory):
         [sys.executable, "-m", "sm_drake", *args], cwd=root, capture_output=True, text=True, timeout=300
     )
     stderr = result.stderr
-    assert result.returncode in DOCUMENTED, (args, result.returncode, stderr)
+    assert result.returncode in EXIT_CODES, (args, result.returncode, stderr)
     assert "Traceback" not in stderr, (args, stderr)
     if result.returncode == 2:
         assert stderr.count("\n") == 1 and stderr.startswith("sm-drake: error: "), (args, stderr)

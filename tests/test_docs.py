@@ -31,6 +31,16 @@ def test_readme_quick_start_is_two_make_targets():
     assert "make test" in ci
 
 
+def test_the_readme_exit_codes_are_the_commands():
+    """The README's table of exit codes lists the codes sm_drake.cli.exits defines, each once."""
+    from sm_drake.cli.exits import EXIT_CODES
+
+    table = README.read_text().split("Its exit codes:", 1)[1].split("\n\n", 2)[1]
+    rows = [line.split("|")[1].strip() for line in table.splitlines()[2:]]
+    listed = [int(code) for row in rows for code in row.split(",")]
+    assert sorted(listed) == sorted(EXIT_CODES)
+
+
 def test_the_readme_library_snippet_is_the_tested_example():
     """The snippet that composes the blocks is examples/tap_any_signal.py's own code, which
     tests/test_examples.py runs."""

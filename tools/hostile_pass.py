@@ -27,7 +27,8 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 
-EXIT_CODES = {0, 1, 2, 3, 4, 5, 6, 74, 130, 143}
+from sm_drake.cli.exits import EXIT_CODES
+
 SHORT = "simulation.duration_max=0.3"
 
 
