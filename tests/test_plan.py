@@ -11,11 +11,11 @@ import pytest
 from cases import LITERAL, UNREACHABLE
 
 from sm_drake.load import LoadScenario
-from sm_drake.plan.check import RequireMatchingScenario
 from sm_drake.plan.execution import ExecuteHybrid, ReplayOpenLoop
 from sm_drake.plan.file import LoadPlan
 from sm_drake.plan.offline import MakePlan
 from sm_drake.plan.plan import PlanError
+from sm_drake.plan.requirements import RequireMatchingScenario
 from sm_drake.run.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
 from sm_drake.scenario import ScenarioError
 

@@ -1,7 +1,7 @@
 """The ``sm-drake`` command line; :func:`main` is its entry point (the console script's and
 ``python -m sm_drake``'s).
 
-Its parts: the parser and its argument types (``parser``, ``live``), the
+Its parts: the parser and its argument types (``parser``, ``live_options``), the
 subcommands and the exit code each way they end gives (``commands``), the
 terminal (``terminal``: the guarded standard output, signals, progress),
 ``sm-drake model``'s summary (``model_summary``) and the exit codes

@@ -28,7 +28,7 @@ from sm_drake.cli.exits import (
     EXIT_TRAPPED,
     EXIT_USAGE,
 )
-from sm_drake.cli.live import LiveViewOf
+from sm_drake.cli.live_options import LiveViewOf
 from sm_drake.cli.model_summary import model_summary
 from sm_drake.cli.parser import MakeParser
 from sm_drake.cli.terminal import (
@@ -259,8 +259,8 @@ def _plan(args) -> int:
 
 
 def _make_plan(args, scenario, out: Path, live: LiveView | None, layout: Path | None) -> int:
-    from sm_drake.plan.check import RemedyHint
     from sm_drake.plan.offline import MakePlan
+    from sm_drake.plan.requirements import RemedyHint
     from sm_drake.run.summary import summarize
 
     progress = Progress(*_LambdaRange(scenario))

@@ -7,7 +7,7 @@ import os
 
 from sm_drake import __version__
 from sm_drake.cli.exits import EXIT_USAGE
-from sm_drake.cli.live import AddLiveOptions
+from sm_drake.cli.live_options import AddLiveOptions
 from sm_drake.load import available_scenarios
 from sm_drake.robot.models import PUMA560_URL
 from sm_drake.scenario import DEFAULT_SCENARIO

@@ -24,9 +24,9 @@ from sm_drake.files import CheckLogPath
 from sm_drake.log.foxglove_scene import AddReplaySceneLogger
 from sm_drake.log.live import ServeLive
 from sm_drake.log.mcap_log import AddMcapLogger, RunLog, robot_layout
-from sm_drake.plan.check import RequireMatchingScenario, RequirePassed
 from sm_drake.plan.file import WritePlanChannel
 from sm_drake.plan.plan import Plan, PlanError, TcpPositions
+from sm_drake.plan.requirements import RequireMatchingScenario, RequirePassed
 from sm_drake.robot.plant import MakeKinematics
 from sm_drake.run.simulate import RunDiagram, SimulationResult, simulate
 from sm_drake.scenario import DumpScenario, Scenario

@@ -13,7 +13,7 @@ situation is a hybrid execution".
   of an offline run.
 - The rest of Section 6 beside this module: :func:`sm_drake.plan.offline.MakePlan`
   (the offline run that makes one), :mod:`sm_drake.plan.file` (its MCAP and
-  CSV files, :func:`~sm_drake.plan.file.LoadPlan`), :mod:`sm_drake.plan.check`
+  CSV files, :func:`~sm_drake.plan.file.LoadPlan`), :mod:`sm_drake.plan.requirements`
   (a plan refused for another robot or scenario, or for a failed check) and
   :mod:`sm_drake.plan.execution` (hybrid and open-loop execution).
 """
