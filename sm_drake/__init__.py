@@ -7,9 +7,11 @@ Robotics and Computer-Integrated Manufacturing 29 (2013), as Drake systems.
 
 Layout: ``sm_drake.blocks`` (the blocks of Fig. 1), ``sm_drake.robot`` (the
 model and its kinematics), ``sm_drake.scenario`` and ``sm_drake.constraints``
-(what a run is made of), ``sm_drake.diagram`` (Fig. 1 wired),
-``sm_drake.log`` (MCAP, Foxglove, Meshcat) and ``sm_drake.apps`` (running,
-planning, figures, benchmarks, the command line).
+(what a run is made of), ``sm_drake.load`` (loading a scenario),
+``sm_drake.diagram`` (Fig. 1 wired), ``sm_drake.log`` (MCAP, Foxglove,
+Meshcat), ``sm_drake.run`` (one run, its summary and checks),
+``sm_drake.plan`` (Section 6's plans), ``sm_drake.studies`` (figures,
+benchmarks, baselines, Monte Carlo) and ``sm_drake.cli`` (the command line).
 
 The names below load on first use (importing the package loads no Drake).
 """
