@@ -1,8 +1,11 @@
-"""Shared fixtures: the PUMA-560 in Drake and in Corke's Robotics Toolbox."""
+"""Shared fixtures: the PUMA-560 in Drake and in Corke's Robotics Toolbox; the command line as a
+user runs it (:func:`cli`)."""
 
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -11,6 +14,19 @@ from sm_drake.robot.kinematics import RobotKinematics
 from sm_drake.robot.models import LoadNamedPoses, MakePlant
 
 SEED = 20130101
+SM_DRAKE = (sys.executable, "-m", "sm_drake")  # the command, as a process
+CLI_TIMEOUT = 300  # s: a run of the paper's whole scenario takes about 15 s; a hang fails here
+
+
+def cli(
+    *args, cwd=None, timeout: float = CLI_TIMEOUT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, **options
+) -> subprocess.CompletedProcess:
+    """``python -m sm_drake ARGS`` run as a process in ``cwd``, its output captured as text (``stdout=``
+    a file, say, sends it there); ``options`` go on to :func:`subprocess.run` (``preexec_fn=``, ...)."""
+    command = [*SM_DRAKE, *map(str, args)]
+    return subprocess.run(
+        command, cwd=cwd, stdout=stdout, stderr=stderr, text=True, timeout=timeout, **options
+    )
 
 
 @pytest.fixture(scope="session")

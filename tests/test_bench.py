@@ -4,22 +4,16 @@ from __future__ import annotations
 
 import json
 import re
-import subprocess
-import sys
 
 import numpy as np
+from conftest import cli
 
 from sm_drake.load import LoadScenario
 from sm_drake.studies.baselines import SimulateBaseline
 
 
 def test_bench_quick_writes_its_report(tmp_path):
-    result = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "bench", "--quick", "--out", str(tmp_path)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    result = cli("bench", "--quick", "--out", str(tmp_path))
     assert result.returncode == 0, result.stderr
     report = json.loads((tmp_path / "bench.json").read_text())
     algorithms = {"speed_auto_regulation", "path_conditioning", "redundancy_resolution"}

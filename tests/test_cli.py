@@ -2,22 +2,14 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import pytest
+from conftest import cli
 
 from sm_drake.cli import main
 
 
-def _run(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "sm_drake", *args], capture_output=True, text=True, timeout=120
-    )
-
-
 def test_model_summary_of_the_puma():
-    result = _run("model")
+    result = cli("model")
     assert result.returncode == 0, result.stderr
     out = result.stdout
     assert "model 'puma560' from package://sm_drake/puma560/puma560.urdf" in out
@@ -28,7 +20,7 @@ def test_model_summary_of_the_puma():
 
 
 def test_help_lists_the_commands():
-    result = _run("--help")
+    result = cli("--help")
     assert result.returncode == 0
     assert "model" in result.stdout
 
@@ -41,7 +33,7 @@ def test_help_lists_the_commands():
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(args, message):
-    result = _run(*args)
+    result = cli(*args)
     assert result.returncode == 2
     assert result.stdout == ""
     assert result.stderr.strip() == message
@@ -58,7 +50,7 @@ def test_malformed_model_file(tmp_path, capsys):
 
 
 def test_unknown_command_exits_2():
-    result = _run("fly")
+    result = cli("fly")
     assert result.returncode == 2
     assert "invalid choice: 'fly'" in result.stderr
 
@@ -66,7 +58,7 @@ def test_unknown_command_exits_2():
 def test_an_output_path_that_cannot_be_made_is_one_line_and_exit_2(tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("not a folder")
-    result = _run("run", "--out", str(blocker / "run.mcap"), "--set", "simulation.duration_max=0.01")
+    result = cli("run", "--out", str(blocker / "run.mcap"), "--set", "simulation.duration_max=0.01")
     assert result.returncode == 2, result.stderr
     assert result.stderr.startswith("sm-drake: error: ") and result.stderr.count("\n") == 1
     assert "Traceback" not in result.stderr

@@ -10,10 +10,9 @@ one line on stderr, there is never a traceback, a file that existed is unchanged
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
 from pathlib import Path
 
+from conftest import cli
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
@@ -77,9 +76,7 @@ def invocations(draw):
 def test_hostile_invocations_keep_the_contract(args, tmp_path_factory):
     root = tmp_path_factory.mktemp("cli")
     before = _lay_out(root)
-    result = subprocess.run(
-        [sys.executable, "-m", "sm_drake", *args], cwd=root, capture_output=True, text=True, timeout=300
-    )
+    result = cli(*args, cwd=root)
     stderr = result.stderr
     assert result.returncode in EXIT_CODES, (args, result.returncode, stderr)
     assert "Traceback" not in stderr, (args, stderr)

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from conftest import cli
 from mcap.reader import make_reader
 
 from sm_drake.load import LoadScenario
@@ -63,12 +64,7 @@ def test_log_your_own_diagram_writes_a_log_figures_reads(tmp_path):
     assert {"/tcp_filtered", "/redundancy_resolution", "/robot", "/tf", "/scene"} <= topics
     counts = {summary.channels[i].topic: n for i, n in summary.statistics.channel_message_counts.items()}
     assert counts["/tcp_filtered"] == counts["/robot"] == 4001  # every tick of 2 s
-    done = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "figures", str(log), "--out", str(tmp_path / "figures")],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    done = cli("figures", str(log), "--out", str(tmp_path / "figures"))
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "figures" / "index.html").is_file()
 
@@ -82,20 +78,7 @@ def test_two_schemes_run_side_by_side_each_to_a_log_figures_reads(tmp_path):
         assert log.metadata["scheme"] == {"prefix": f"{side}/"}
         assert f"name: {scenario}" in log.metadata["scenario"]["yaml"]
         assert len(log.times["/robot"]) == 4001  # every tick of 2 s
-    done = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "sm_drake",
-            "figures",
-            str(tmp_path / "right.mcap"),
-            "--out",
-            str(tmp_path / "f"),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    done = cli("figures", str(tmp_path / "right.mcap"), "--out", str(tmp_path / "f"))
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "f" / "index.html").is_file()
 

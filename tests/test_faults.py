@@ -5,11 +5,11 @@ from __future__ import annotations
 import re
 import signal
 import subprocess
-import sys
 import time
 
 import pytest
 from cases import UNREACHABLE, BreakPathSource
+from conftest import SM_DRAKE, cli
 from mcap.exceptions import RecordLengthLimitExceeded
 from mcap.reader import make_reader
 
@@ -24,7 +24,7 @@ PROGRESS = re.compile(r"t =\s*([\d.]+) s.*\(\s*(\d+)%\)")
 
 def _start_run(log, *extra):
     return subprocess.Popen(
-        [sys.executable, "-m", "sm_drake", "run", "--out", str(log), *extra],
+        [*SM_DRAKE, "run", "--out", str(log), *extra],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -53,9 +53,7 @@ def test_sigkill_halfway_then_repair_keeps_all_but_the_last_second(tmp_path):
     process.communicate(timeout=30)  # reaps it and closes the pipes
     with pytest.raises(RecordLengthLimitExceeded), open(log, "rb") as f:  # no footer: a reader refuses it
         make_reader(f).get_summary()
-    result = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "repair", str(log)], capture_output=True, text=True, timeout=120
-    )
+    result = cli("repair", str(log))
     assert result.returncode == 0, result.stderr
     repaired = tmp_path / "killed.repaired.mcap"
     assert f"into {repaired}" in result.stdout
@@ -90,7 +88,7 @@ def test_sigterm_and_ctrl_c_close_the_log(tmp_path, sig, code, word):
 def test_ctrl_c_without_a_log_does_not_speak_of_one(tmp_path):
     """Issue 14, item 4: 'the log was closed' was said when there was no log."""
     process = subprocess.Popen(
-        [sys.executable, "-m", "sm_drake", "run", "--no-log"],
+        [*SM_DRAKE, "run", "--no-log"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -108,7 +106,7 @@ def test_ctrl_c_before_the_run_starts_is_one_line_and_writes_nothing(tmp_path, d
     and before the log existed it spoke of the log as closed."""
     log = tmp_path / "never.mcap"
     process = subprocess.Popen(
-        [sys.executable, "-m", "sm_drake", "run", "--out", str(log)],
+        [*SM_DRAKE, "run", "--out", str(log)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -174,9 +172,7 @@ def test_a_trapped_run_stops_with_a_report_exit_4_and_a_valid_log(tmp_path):
     args = ["--scenario", "arm4r_flower", "--out", str(log), "--html", str(page)]
     for override in UNREACHABLE:
         args += ["--set", override]
-    result = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "run", *args], capture_output=True, text=True, timeout=300
-    )
+    result = cli("run", *args)
     assert result.returncode == 4, result.stderr
     message = result.stderr.strip().splitlines()[-1]
     assert re.match(
@@ -247,7 +243,7 @@ def test_a_signal_is_acted_on_soon_even_with_a_very_short_period():
     2 us period was 50,000 ticks, about 15 s of computing; now at most every 200 ticks."""
     process = subprocess.Popen(
         [
-            sys.executable, "-m", "sm_drake", "run", "--no-log",
+            *SM_DRAKE, "run", "--no-log",
             "--set", "simulation.algorithm_period=2e-6", "--set", "simulation.duration_max=2.0",
         ],
         stdout=subprocess.PIPE,

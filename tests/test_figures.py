@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import matplotlib.image
 import numpy as np
 import pytest
 from cases import LITERAL
+from conftest import cli
 
 from sm_drake.load import LoadScenario
 from sm_drake.run.simulate import simulate
@@ -25,12 +23,7 @@ def short_log(tmp_path_factory):
 
 def test_figures_command_draws_figures_5_to_12(short_log, tmp_path):
     out = tmp_path / "figs"
-    result = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "figures", str(short_log), "--out", str(out)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    result = cli("figures", str(short_log), "--out", str(out))
     assert result.returncode == 0, result.stderr
     pngs = sorted(out.glob("fig*.png"))
     assert [p.name[:5] for p in pngs] == [f"fig{n:02d}" for n in range(5, 13)]
@@ -59,12 +52,7 @@ def test_figures_of_a_missing_or_foreign_file(tmp_path):
     junk = tmp_path / "junk.mcap"
     junk.write_text("not a log")
     for path in (tmp_path / "missing.mcap", junk):
-        result = subprocess.run(
-            [sys.executable, "-m", "sm_drake", "figures", str(path)],
-            capture_output=True,
-            text=True,
-            timeout=120,
-        )
+        result = cli("figures", str(path))
         assert result.returncode == 2
         assert result.stderr.startswith("sm-drake: error: ") and result.stderr.count("\n") == 1
 

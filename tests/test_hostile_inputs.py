@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from conftest import cli
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -276,12 +275,7 @@ def test_aliases_of_aliases_are_looked_at_once(tmp_path):
     lines += [f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 9) + "]" for i in range(1, 9)]
     scenario = tmp_path / "laughs.yaml"
     scenario.write_text("\n".join(lines) + "\n")
-    done = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "run", "--scenario", str(scenario), "--no-log"],
-        capture_output=True,
-        text=True,
-        timeout=120,  # a hang fails here
-    )
+    done = cli("run", "--scenario", str(scenario), "--no-log", timeout=120)
     assert done.returncode == 2
     assert "were unknown to the schema" in done.stderr and len(done.stderr.strip().splitlines()) == 1
 

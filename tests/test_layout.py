@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import pytest
+from conftest import cli
 from layouts import TOOLS, CheckLayout
 
 from sm_drake.load import LoadScenario
@@ -68,31 +67,27 @@ def test_the_shipped_layout_is_the_one_sm_drake_layout_makes(logs):
 
 def test_the_layout_command_writes_beside_the_log_and_never_over_a_file(logs, tmp_path):
     out = tmp_path / "mine.layout.json"
-    command = [sys.executable, "-m", "sm_drake", "layout", str(logs["default"]), "--out", str(out)]
-    first = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    command = ["layout", logs["default"], "--out", out]
+    first = cli(*command)
     assert first.returncode == 0, first.stderr
     assert json.loads(out.read_text()) == LayoutOf(ReadSignalLog(logs["default"]))
-    again = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    again = cli(*command)
     assert again.returncode == 2 and "pass --overwrite" in again.stderr
-    missing = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "layout", str(tmp_path / "none.mcap")],
-        capture_output=True,
-        text=True,
-    )
+    missing = cli("layout", str(tmp_path / "none.mcap"))
     assert missing.returncode == 2 and missing.stderr.strip().startswith("sm-drake: error:")
 
 
 def test_a_run_writes_its_layout_beside_its_log_and_checks_it_first(tmp_path):
     log = tmp_path / "run.mcap"
-    command = [sys.executable, "-m", "sm_drake", "run", "--layout", "--out", str(log), "--set", SHORT]
-    result = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    command = ["run", "--layout", "--out", log, "--set", SHORT]
+    result = cli(*command)
     assert result.returncode == 1, result.stderr  # 0.3 s: not completed
     layout = tmp_path / "run.layout.json"
     assert f"layout: {layout}" in result.stdout
     assert json.loads(layout.read_text()) == LayoutOf(ReadSignalLog(log))
     # An existing layout is an output like the log: refused before anything runs, the log untouched.
     log.unlink()
-    again = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    again = cli(*command)
     assert again.returncode == 2 and "pass --overwrite" in again.stderr and not log.exists()
 
 

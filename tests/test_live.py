@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import websockets
+from conftest import SM_DRAKE, cli
 from mcap.reader import make_reader
 
 MESSAGE_DATA, TIME = 1, 2  # the Foxglove WebSocket protocol's binary opcodes: a channel's message, the time
@@ -102,7 +103,7 @@ def AssertStreamed(logged: list, got: list, topic: str, within: float) -> None:
 )
 def test_a_connected_client_receives_every_message_of_the_run_as_the_log_has_it(tmp_path, command, code):
     port, log = _FreePort(), tmp_path / "live.mcap"
-    command = [sys.executable, "-m", "sm_drake", *command, "--foxglove", "--port", str(port), "--realtime"]
+    command = [*SM_DRAKE, *command, "--foxglove", "--port", str(port), "--realtime"]
     command += ["--out", str(log), "--set", "simulation.duration_max=1.2"]  # the static topics again at 1 s
     topics, received, clocks, returncode, stderr = Serve(command, port)
     assert returncode == code, stderr
@@ -131,22 +132,7 @@ def test_a_port_in_use_is_refused_in_one_line_before_any_log_is_written(tmp_path
     server = foxglove.start_server(port=0)
     try:
         log = tmp_path / "never.mcap"
-        result = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "sm_drake",
-                "run",
-                "--foxglove",
-                "--port",
-                str(server.port),
-                "--out",
-                str(log),
-            ],
-            capture_output=True,
-            text=True,
-            timeout=120,
-        )
+        result = cli("run", "--foxglove", "--port", str(server.port), "--out", str(log))
     finally:
         server.stop()
     assert result.returncode == 2
@@ -171,12 +157,7 @@ def test_a_port_in_use_is_refused_in_one_line_before_any_log_is_written(tmp_path
     ],
 )
 def test_live_view_options_out_of_place(arguments, message):
-    result = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "run", "--no-log", *arguments],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    result = cli("run", "--no-log", *arguments)
     assert result.returncode == 2 and message in result.stderr
     assert result.stderr.startswith("sm-drake: error: ") and result.stderr.count("\n") == 1, result.stderr
 
@@ -201,9 +182,7 @@ def test_host_0_0_0_0_serves_other_machines_and_the_default_this_one_only(tmp_pa
     short = ["--no-log", "--realtime", "--set", "simulation.duration_max=0.5"]
     port = _FreePort()
     command = [
-        sys.executable,
-        "-m",
-        "sm_drake",
+        *SM_DRAKE,
         "run",
         "--foxglove",
         "--host",
@@ -236,7 +215,7 @@ def test_host_0_0_0_0_serves_other_machines_and_the_default_this_one_only(tmp_pa
                 return True, False
 
     port = _FreePort()
-    command = [sys.executable, "-m", "sm_drake", "run", "--foxglove", "--port", str(port), *short]
+    command = [*SM_DRAKE, "run", "--foxglove", "--port", str(port), *short]
     with subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) as process:
         try:
             assert asyncio.run(Reachable(port)) == (True, False)
@@ -249,7 +228,7 @@ def test_ctrl_c_closes_the_server_and_the_log(tmp_path):
     import signal
 
     port, log = _FreePort(), tmp_path / "stopped.mcap"
-    command = [sys.executable, "-m", "sm_drake", "run", "--foxglove", "--port", str(port), "--realtime"]
+    command = [*SM_DRAKE, "run", "--foxglove", "--port", str(port), "--realtime"]
     with subprocess.Popen(
         [*command, "--out", str(log)], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True
     ) as process:
@@ -279,7 +258,7 @@ def test_an_app_of_the_older_subprotocol_watches_through_the_bridge_in_tools(tmp
         [sys.executable, str(tool), str(bridge_port), str(port)], stdout=subprocess.PIPE, text=True
     )
     assert bridge.stdout.readline().strip() == "bridging"
-    command = [sys.executable, "-m", "sm_drake", "run", "--foxglove", "--port", str(port), "--realtime"]
+    command = [*SM_DRAKE, "run", "--foxglove", "--port", str(port), "--realtime"]
     command += ["--no-log", "--set", "simulation.duration_max=0.5"]
 
     async def direct_and_bridged():

@@ -5,11 +5,11 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
-import sys
 
 import matplotlib.image
 import numpy as np
 import pytest
+from conftest import cli
 
 CHROMIUM = shutil.which("chromium")
 # .ci/run installs Debian's chromium and sets this, so CI cannot skip the test.
@@ -52,22 +52,7 @@ def _coloured_fraction(png) -> float:
 @pytest.mark.skipif(CHROMIUM is None and not REQUIRED, reason="Debian's chromium is not installed")
 def test_html_replay_page_renders_the_robot(tmp_path):
     page = tmp_path / "replay.html"
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "sm_drake",
-            "run",
-            "--no-log",
-            "--html",
-            str(page),
-            "--set",
-            "simulation.duration_max=0.5",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    result = cli("run", "--no-log", "--html", str(page), "--set", "simulation.duration_max=0.5")
     assert result.returncode == 1, result.stderr  # half a second does not finish the task
     assert f"replay page: {page}" in result.stdout
     text = page.read_text()

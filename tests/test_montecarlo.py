@@ -5,11 +5,11 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 import time
 
 import numpy as np
 import pytest
+from conftest import SM_DRAKE, cli
 
 from sm_drake.blocks.joint_controller import JointController
 from sm_drake.blocks.sensor_hold import SensorHold
@@ -74,15 +74,7 @@ def test_a_small_study_on_a_local_cluster():
 
 
 def test_montecarlo_command_refuses_bad_input():
-    import subprocess
-    import sys
-
-    result = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "montecarlo", "--runs", "0"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    result = cli("montecarlo", "--runs", "0")
     assert result.returncode == 2
     assert result.stderr.strip().endswith("--runs 0: expected 1 to 100,000")
 
@@ -138,9 +130,7 @@ def test_every_wait_of_a_study_is_bounded(monkeypatch):
     ],
 )
 def test_study_arguments_are_checked_before_any_cluster_starts(args, message):
-    result = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "montecarlo", *args], capture_output=True, text=True, timeout=60
-    )
+    result = cli("montecarlo", *args)
     assert result.returncode == 2 and result.stderr == f"sm-drake: error: {message}\n"
 
 
@@ -153,7 +143,7 @@ def test_a_study_stops_on_a_signal_in_one_line_with_its_workers(sig, code, word,
     """Issue 14: Ctrl-C printed the Dask workers' tracebacks and notes; SIGTERM killed the study
     outright and leaked the cluster's semaphores."""
     process = subprocess.Popen(
-        [sys.executable, "-m", "sm_drake", "montecarlo", "--runs", "4", "--workers", "2"],
+        [*SM_DRAKE, "montecarlo", "--runs", "4", "--workers", "2"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

@@ -4,17 +4,11 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
 
 import pytest
+from conftest import SM_DRAKE, cli
 
 SHORT = ["--set", "simulation.duration_max=0.2"]
-
-
-def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "sm_drake", *args], capture_output=True, text=True, timeout=300, cwd=cwd
-    )
 
 
 def _refused(result: subprocess.CompletedProcess, words: str) -> None:
@@ -25,21 +19,21 @@ def _refused(result: subprocess.CompletedProcess, words: str) -> None:
 
 def test_one_file_for_two_outputs_is_refused_before_anything_runs(tmp_path):
     same = tmp_path / "a.x"
-    _refused(_cli("run", "--out", str(same), "--html", str(same), *SHORT), "given twice")
-    _refused(_cli("plan", "--out", str(same), "--csv", str(same), *SHORT), "given twice")
+    _refused(cli("run", "--out", str(same), "--html", str(same), *SHORT), "given twice")
+    _refused(cli("plan", "--out", str(same), "--csv", str(same), *SHORT), "given twice")
     assert not same.exists() and list(tmp_path.iterdir()) == []
 
 
 def test_an_output_that_cannot_be_written_is_refused_before_anything_runs(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("keep me")
-    _refused(_cli("run", "--no-log", "--html", str(blocker / "page.html"), *SHORT), "is not a folder")
+    _refused(cli("run", "--no-log", "--html", str(blocker / "page.html"), *SHORT), "is not a folder")
     _refused(
-        _cli("plan", "--out", str(tmp_path / "p.mcap"), "--csv", str(blocker / "p.csv")), "is not a folder"
+        cli("plan", "--out", str(tmp_path / "p.mcap"), "--csv", str(blocker / "p.csv")), "is not a folder"
     )
     dangling = tmp_path / "link.mcap"
     os.symlink(tmp_path / "nowhere" / "x.mcap", dangling)
-    _refused(_cli("run", "--out", str(dangling), *SHORT), f"{dangling} is a symbolic link to nothing")
+    _refused(cli("run", "--out", str(dangling), *SHORT), f"{dangling} is a symbolic link to nothing")
     assert blocker.read_text() == "keep me" and sorted(p.name for p in tmp_path.iterdir()) == [
         "file",
         "link.mcap",
@@ -48,13 +42,13 @@ def test_an_output_that_cannot_be_written_is_refused_before_anything_runs(tmp_pa
 
 def test_figures_never_replace_a_folder_s_files_unless_asked(tmp_path):
     log = tmp_path / "short.mcap"
-    assert _cli("run", "--out", str(log), *SHORT).returncode == 1  # not completed in 0.2 s; its log is whole
+    assert cli("run", "--out", str(log), *SHORT).returncode == 1  # not completed in 0.2 s; its log is whole
     out = tmp_path / "mine"
     out.mkdir()
     (out / "index.html").write_text("my page")
-    _refused(_cli("figures", str(log), "--out", str(out)), "already holds index.html")
+    _refused(cli("figures", str(log), "--out", str(out)), "already holds index.html")
     assert (out / "index.html").read_text() == "my page" and len(list(out.iterdir())) == 1
-    assert _cli("figures", str(log), "--out", str(out), "--overwrite").returncode == 0
+    assert cli("figures", str(log), "--out", str(out), "--overwrite").returncode == 0
     assert "Fig. 12" in (out / "index.html").read_text()
 
 
@@ -62,7 +56,7 @@ def test_a_run_that_completes_outside_its_limits_exits_6_and_says_which(tmp_path
     """Issue 14, item 7: a plane the path always breaks is not a success."""
     plane = "path_conditioning.constraints=[!Plane {name: w, normal: [1.0, 0.0, 0.0], offset: 0.3, K: 0.03}]"
     log = tmp_path / "broken.mcap"
-    result = _cli("run", "--out", str(log), "--set", plane, "--set", "path.lambda_end=0.3")
+    result = cli("run", "--out", str(log), "--set", plane, "--set", "path.lambda_end=0.3")
     assert result.returncode == 6, result.stderr
     assert "task completed" in result.stdout
     last = result.stderr.splitlines()[-1]  # after the progress lines
@@ -73,17 +67,17 @@ def test_a_run_that_completes_outside_its_limits_exits_6_and_says_which(tmp_path
 def test_a_scenario_that_gives_a_key_twice_is_refused(tmp_path):
     scenario = tmp_path / "twice.yaml"
     scenario.write_text("name: twice\npath:\n  radius: 0.2\n  radius: 0.3\n")
-    _refused(_cli("run", "--no-log", "--scenario", str(scenario)), "line 4: key 'radius' given twice")
+    _refused(cli("run", "--no-log", "--scenario", str(scenario)), "line 4: key 'radius' given twice")
 
 
 def test_repair_of_a_file_with_nothing_to_recover_is_an_error(tmp_path):
     garbage = tmp_path / "garbage.mcap"
     garbage.write_bytes(b"\x89MCAP0\r\n" + os.urandom(4096))
-    _refused(_cli("repair", str(garbage)), "no whole message to recover")
+    _refused(cli("repair", str(garbage)), "no whole message to recover")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["garbage.mcap"]
     existing = tmp_path / "existing.mcap"
     existing.write_bytes(b"keep me")
-    result = _cli("repair", str(garbage), "--out", str(existing))
+    result = cli("repair", str(garbage), "--out", str(existing))
     _refused(result, "repair never overwrites")
     assert "--overwrite" not in result.stderr and existing.read_bytes() == b"keep me"
 
@@ -91,7 +85,7 @@ def test_repair_of_a_file_with_nothing_to_recover_is_an_error(tmp_path):
 @pytest.mark.parametrize("mode", ["run", "plan"])
 def test_the_default_scenario_succeeds_within_its_limits(mode, tmp_path):
     """The packaged scenario meets its own limits: exit 0 (not 6) online and offline."""
-    result = _cli(mode, "--out", str(tmp_path / "x.mcap"), "--scenario", "arm4r_flower")
+    result = cli(mode, "--out", str(tmp_path / "x.mcap"), "--scenario", "arm4r_flower")
     assert result.returncode == 0, result.stderr
 
 
@@ -107,24 +101,18 @@ def test_a_file_another_sm_drake_is_writing_is_refused_even_with_overwrite(tmp_p
         with open(lock) as held, pytest.raises(BlockingIOError):  # the lock is really taken
             fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
         for command in ("run", "plan"):
-            result = _cli(command, "--out", str(log), "--overwrite", *SHORT)
+            result = cli(command, "--out", str(log), "--overwrite", *SHORT)
             _refused(result, f"{log} is being written by another sm-drake")
         assert not log.exists()
     assert not lock.exists()  # released and removed
-    assert _cli("run", "--out", str(log), "--overwrite", *SHORT).returncode == 1  # free again: runs
+    assert cli("run", "--out", str(log), "--overwrite", *SHORT).returncode == 1  # free again: runs
 
 
 def test_a_standard_output_that_cannot_be_written_is_not_bad_input(tmp_path):
     """Issue 14, item 6: a full device or a closed pipe on stdout is exit 74, and the log is whole."""
     log = tmp_path / "run.mcap"
     with open("/dev/full", "w") as full:
-        result = subprocess.run(
-            [sys.executable, "-m", "sm_drake", "run", "--out", str(log), *SHORT],
-            stdout=full,
-            stderr=subprocess.PIPE,
-            text=True,
-            timeout=300,
-        )
+        result = cli("run", "--out", str(log), *SHORT, stdout=full)
     assert result.returncode == 74, result.stderr
     last = result.stderr.splitlines()[-1]
     assert last == (
@@ -135,9 +123,7 @@ def test_a_standard_output_that_cannot_be_written_is_not_bad_input(tmp_path):
     from sm_drake.studies.figure_log import ReadLog
 
     assert len(ReadLog(log).t["/path_source"]) == 401  # the whole 0.2 s, every tick
-    closed = subprocess.Popen(
-        [sys.executable, "-m", "sm_drake", "model"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
-    )
+    closed = subprocess.Popen([*SM_DRAKE, "model"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     closed.stdout.close()  # the reader goes away before the first line
     _, errors = closed.communicate(timeout=120)
     assert closed.returncode == 74 and b"(Broken pipe)" in errors and b"Traceback" not in errors
@@ -152,13 +138,7 @@ def _run_with_file_size_limit(limit: int, *args: str) -> subprocess.CompletedPro
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # fail the write instead of killing the process
         resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
 
-    return subprocess.run(
-        [sys.executable, "-m", "sm_drake", *args],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        preexec_fn=limit_files,
-    )
+    return cli(*args, preexec_fn=limit_files)
 
 
 def test_a_log_that_cannot_be_written_is_one_line_and_keeps_what_reached_it(tmp_path):
@@ -174,7 +154,7 @@ def test_a_log_that_cannot_be_written_is_one_line_and_keeps_what_reached_it(tmp_
     )
     assert "Traceback" not in result.stderr
     repaired = tmp_path / "repaired.mcap"
-    recovered = _cli("repair", str(log), "--out", str(repaired))
+    recovered = cli("repair", str(log), "--out", str(repaired))
     assert recovered.returncode == 0 and "recovered" in recovered.stdout and repaired.exists()
     # Full from the first byte: nothing to recover, so no file is left to block the next run.
     empty = tmp_path / "empty.mcap"

@@ -7,12 +7,12 @@ end from the command line, its summary and figures included.
 
 from __future__ import annotations
 
-import subprocess
 import sys
 import warnings
 
 import numpy as np
 import pytest
+from conftest import cli
 from pydrake.multibody.tree import MultibodyForces
 from spatialmath import SE3
 
@@ -105,18 +105,8 @@ def panda_run(tmp_path_factory):
     """The scenario from the command line, logged, then its figures from the log alone."""
     folder = tmp_path_factory.mktemp("panda")
     log = folder / "panda.mcap"
-    run = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "run", "--scenario", "panda_wall_painting", "--out", str(log)],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    figures = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "figures", str(log), "--out", str(folder / "figures")],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    run = cli("run", "--scenario", "panda_wall_painting", "--out", str(log), timeout=600)
+    figures = cli("figures", str(log), "--out", str(folder / "figures"), timeout=600)
     return run, figures, log, folder
 
 

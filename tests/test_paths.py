@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import copy
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from conftest import cli
 from pydrake.math import BsplineBasis
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.trajectories import BsplineTrajectory, PiecewisePolynomial
@@ -224,13 +223,7 @@ BAD_PATHS = [
 @pytest.mark.parametrize(("override", "message"), BAD_PATHS, ids=[m for _, m in BAD_PATHS])
 def test_a_bad_path_is_one_line_and_exit_2_with_nothing_written(tmp_path, override, message):
     out = tmp_path / "run.mcap"
-    result = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "run", "--set", override, "--out", str(out)],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-        timeout=120,
-    )
+    result = cli("run", "--set", override, "--out", str(out), cwd=tmp_path)
     assert result.returncode == 2, result.stderr
     assert message in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1, result.stderr
@@ -240,12 +233,7 @@ def test_a_bad_path_is_one_line_and_exit_2_with_nothing_written(tmp_path, overri
 def test_a_nan_in_the_waypoints_file_names_the_line(tmp_path):
     (tmp_path / "p.csv").write_text("x,y,z\n0.78,-0.05,0.03\n0.78,nan,0.05\n")
     (tmp_path / "s.yaml").write_text("name: s\npath: !Waypoints {file: p.csv}\n")
-    result = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "run", "--scenario", str(tmp_path / "s.yaml"), "--no-log"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    result = cli("run", "--scenario", str(tmp_path / "s.yaml"), "--no-log")
     assert result.returncode == 2
     assert (
         "path.file = " in result.stderr
@@ -257,20 +245,10 @@ def test_a_nan_in_the_waypoints_file_names_the_line(tmp_path):
 def test_the_raster_scenario_runs_within_its_limits_and_draws_its_figures(tmp_path):
     """The packaged raster (the Panda painting a tilted panel): exit 0 is completed within every limit."""
     log = tmp_path / "raster.mcap"
-    run = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "run", "--scenario", "panda_panel_raster", "--out", str(log)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    run = cli("run", "--scenario", "panda_panel_raster", "--out", str(log))
     assert run.returncode == 0, run.stderr
     assert "task completed" in run.stdout
-    figures = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "figures", str(log), "--out", str(tmp_path / "figures")],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    figures = cli("figures", str(log), "--out", str(tmp_path / "figures"))
     assert figures.returncode == 0, figures.stderr
     assert len(list((tmp_path / "figures").glob("fig*.png"))) == 8
 

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 from cases import LITERAL, UNREACHABLE
+from conftest import SM_DRAKE, cli
 
 from sm_drake.load import LoadScenario
 from sm_drake.plan.execution import ExecuteHybrid, ReplayOpenLoop
@@ -219,33 +218,27 @@ def test_a_truncated_csv_plan_is_refused(default_plan, tmp_path):
         LoadPlan(cut)
 
 
-def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "sm_drake", *args], capture_output=True, text=True, timeout=300, cwd=cwd
-    )
-
-
 def test_cli_refuses_without_losing_anything(default_plan, literal_plan, tmp_path):
     _, _, folder = default_plan
     existing = tmp_path / "existing.mcap"
     existing.write_bytes(b"keep me")
-    result = _cli("plan", "--out", str(existing))
+    result = cli("plan", "--out", str(existing))
     assert result.returncode == 2 and "exists" in result.stderr and existing.read_bytes() == b"keep me"
-    result = _cli("run", "--open-loop")
+    result = cli("run", "--open-loop")
     assert result.returncode == 2 and "--plan FILE" in result.stderr
     plan_csv = str(folder / "plan.csv")
     fresh = tmp_path / "fresh.mcap"
-    result = _cli("run", "--plan", plan_csv, "--set", "path.radius=0.2", "--out", str(fresh))
+    result = cli("run", "--plan", plan_csv, "--set", "path.radius=0.2", "--out", str(fresh))
     assert result.returncode == 2
     assert result.stderr.count("\n") == 1 and "another scenario" in result.stderr
     assert not fresh.exists()
-    result = _cli("run", "--plan", plan_csv, "--out", str(existing))  # outputs first: nothing runs
+    result = cli("run", "--plan", plan_csv, "--out", str(existing))  # outputs first: nothing runs
     assert result.returncode == 2 and "exists" in result.stderr and existing.read_bytes() == b"keep me"
-    result = _cli("run", "--plan", str(tmp_path / "missing.csv"))
+    result = cli("run", "--plan", str(tmp_path / "missing.csv"))
     assert result.returncode == 2 and "no plan" in result.stderr
     page = tmp_path / "page.html"  # refused before anything ran: no replay page either
     failed_csv = str(literal_plan[1] / "plan.csv")
-    result = _cli("run", "--plan", failed_csv, "--html", str(page), "--out", str(tmp_path / "x.mcap"))
+    result = cli("run", "--plan", failed_csv, "--html", str(page), "--out", str(tmp_path / "x.mcap"))
     assert result.returncode == 2 and "failed its check" in result.stderr and not page.exists()
 
 
@@ -267,7 +260,7 @@ def test_a_plan_opens_like_a_log_with_its_3d_scene_and_figures(default_plan, tmp
 
 
 def test_run_with_a_plan_runs_the_plan_scenario_with_overrides_on_top(saturated_plan):
-    result = _cli(
+    result = cli(
         "run", "--plan", saturated_plan.source, "--set", "spray_gun.error_threshold=0.02", "--print-scenario"
     )
     assert result.returncode == 0, result.stderr
@@ -302,7 +295,7 @@ def test_a_plan_run_that_stops_keeps_the_earlier_plan(tmp_path):
     args = ["plan", "--scenario", "arm4r_flower", "--out", str(out), "--overwrite"]
     for override in UNREACHABLE:
         args += ["--set", override]
-    result = _cli(*args)
+    result = cli(*args)
     assert result.returncode == 4, result.stderr
     assert out.read_bytes() == b"the earlier plan"
     partial = tmp_path / "arm.plan.mcap.partial"
@@ -336,7 +329,7 @@ def test_an_open_loop_replay_streams_live_to_a_connected_client(saturated_plan, 
     from test_live import AssertStreamed, Logged, Serve, _FreePort
 
     port, log = _FreePort(), tmp_path / "open_loop.mcap"
-    command = [sys.executable, "-m", "sm_drake", "run", "--plan", saturated_plan.source, "--open-loop"]
+    command = [*SM_DRAKE, "run", "--plan", saturated_plan.source, "--open-loop"]
     command += ["--foxglove", "--port", str(port), "--realtime", "--out", str(log)]  # the client in time
     _, received, _, returncode, stderr = Serve(command, port)
     assert returncode == 0, stderr

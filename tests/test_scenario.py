@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import dataclasses
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from conftest import cli
 
 from sm_drake.load import SCENARIOS_DIR, LoadScenario, available_scenarios
 from sm_drake.run.simulate import simulate
@@ -87,15 +86,9 @@ def test_invalid_value_is_a_scenario_error():
         simulate(LoadScenario(overrides=["path_conditioning.constraints.0.y_a=-0.5"]))
 
 
-def _run(*args):
-    return subprocess.run(
-        [sys.executable, "-m", "sm_drake", "run", *args], capture_output=True, text=True, timeout=300
-    )
-
-
 def test_run_command_prints_the_summary_and_exits_0(tmp_path):
     log = tmp_path / "run.mcap"
-    result = _run("--out", str(log))
+    result = cli("run", "--out", str(log))
     assert result.returncode == 0, result.stderr
     out = result.stdout
     assert "sm-drake run: puma560_spray_painting" in out
@@ -108,13 +101,13 @@ def test_run_command_prints_the_summary_and_exits_0(tmp_path):
 
 
 def test_run_exits_1_when_the_task_does_not_complete():
-    result = _run("--set", "simulation.duration_max=0.5", "--no-log")
+    result = cli("run", "--set", "simulation.duration_max=0.5", "--no-log")
     assert result.returncode == 1
     assert "task NOT completed" in result.stdout
 
 
 def test_run_bad_input_is_one_line_exit_2():
-    result = _run("--set", "path.radius=abc")
+    result = cli("run", "--set", "path.radius=abc")
     assert result.returncode == 2
     assert result.stdout == ""
     assert (
@@ -126,17 +119,17 @@ def test_run_bad_input_is_one_line_exit_2():
 def test_run_never_overwrites_a_log_unless_asked(tmp_path):
     log = tmp_path / "kept.mcap"
     log.write_bytes(b"precious")
-    result = _run("--out", str(log), "--set", "simulation.duration_max=0.01")
+    result = cli("run", "--out", str(log), "--set", "simulation.duration_max=0.01")
     assert result.returncode == 2
     assert "exists; pass --overwrite" in result.stderr
     assert log.read_bytes() == b"precious"
-    result = _run("--out", str(log), "--overwrite", "--set", "simulation.duration_max=0.01")
+    result = cli("run", "--out", str(log), "--overwrite", "--set", "simulation.duration_max=0.01")
     assert result.returncode == 1  # a 10 ms run does not finish the task, but it logs
     assert log.read_bytes().startswith(b"\x89MCAP")
 
 
 def test_print_scenario():
-    result = _run("--print-scenario", "--set", "path.radius=0.2")
+    result = cli("run", "--print-scenario", "--set", "path.radius=0.2")
     assert result.returncode == 0
     assert "radius: 0.2" in result.stdout
     assert "!Walls" in result.stdout or "y_e: 0.01" in result.stdout

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
 
 import pytest
+from conftest import cli
 
 from sm_drake.diagram import ValidateScenario
 from sm_drake.load import LoadScenario
@@ -103,12 +102,7 @@ MODEL_BAD = [  # found only once the model is loaded, with a log or without (iss
 )  # [-1]: over one argument's size
 def test_the_command_line_exits_2_with_one_line_and_writes_nothing(tmp_path, override, message):
     log = tmp_path / "never.mcap"
-    result = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "run", "--set", override, "--out", str(log)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    result = cli("run", "--set", override, "--out", str(log))
     assert result.returncode == 2
     assert result.stderr.startswith("sm-drake: error: ") and result.stderr.count("\n") == 1
     assert "Traceback" not in result.stderr and message in result.stderr
@@ -131,12 +125,7 @@ def test_yaml_syntax_and_size_errors_are_one_line_and_exit_2(tmp_path, args, mes
     bad.write_text("path:\n  radius: [1,\n")
     args = [arg.format(bad_yaml=bad) for arg in args]
     log = tmp_path / "never.mcap"
-    result = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "run", *args, "--out", str(log)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    result = cli("run", *args, "--out", str(log))
     assert result.returncode == 2, result.stderr
     assert result.stderr.count("\n") == 1 and message in result.stderr
     assert not log.exists()
@@ -151,12 +140,7 @@ def test_a_model_without_actuators_is_refused_in_one_line(tmp_path):
     assert bare.count("<transmission") == 0 < urdf.count("<transmission")
     path = tmp_path / "puma560_bare.urdf"
     path.write_text(bare)
-    result = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "run", "--no-log", "--set", f"robot.model={path}"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    result = cli("run", "--no-log", "--set", f"robot.model={path}")
     assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
     assert "0 actuated joints of 6" in result.stderr and "<transmission>" in result.stderr
 

@@ -4,12 +4,11 @@ load, and no PUMA value for a field you did not write."""
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
 import warnings
 
 import numpy as np
 import pytest
+from conftest import cli
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
@@ -258,12 +257,6 @@ def test_a_new_robot_must_write_what_no_model_states(tmp_path):
         LoadScenario(str(_WriteScenario(tmp_path / "walls", urdf, more=walls)))
 
 
-def _Cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "sm_drake", *args], capture_output=True, text=True, timeout=120
-    )
-
-
 @pytest.mark.parametrize(
     ("drop", "tcp", "message"),
     [
@@ -281,7 +274,7 @@ def test_a_model_that_cannot_run_is_exit_2_in_one_line_at_load(tmp_path, drop, t
     urdf = _WriteMyArm(tmp_path, drop=drop)
     scenario = _WriteScenario(tmp_path / "cell", urdf, tcp=tcp)
     log = tmp_path / "never.mcap"
-    result = _Cli("run", "--scenario", str(scenario), "--out", str(log))
+    result = cli("run", "--scenario", str(scenario), "--out", str(log))
     assert result.returncode == 2, result.stderr
     last = result.stderr.splitlines()[-1]
     assert last.startswith("sm-drake: error: robot.") and message.format(model=urdf) in last, result.stderr
