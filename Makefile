@@ -1,6 +1,8 @@
 # Two commands do all the set-up on a fresh machine with Python 3.11 and git:
 #   make run    the main job
 #   make test   lint, format check and the test suite
+# While working, make quick: lint, format check and the tests not marked slow (those that start the
+# command as a process or simulate for seconds).
 # Both create .venv and install the package (editable) with its test extras.
 
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
@@ -8,7 +10,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint format clean
+.PHONY: run test quick lint format clean
 
 # Foxglove's own TypeScript reader and schemas check the logs in the suite (tests/test_foxglove_check.py),
 # where Node.js is installed.
@@ -33,6 +35,9 @@ $(CHECK)/node_modules/.installed: $(CHECK)/package-lock.json
 
 test: lint $(NODE_DEPS)
 	$(BIN)/pytest
+
+quick: lint
+	$(BIN)/pytest -q -m "not slow"
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

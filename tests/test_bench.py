@@ -6,10 +6,13 @@ import json
 import re
 
 import numpy as np
+import pytest
 from conftest import cli
 
 from sm_drake.load import LoadScenario
 from sm_drake.studies.baselines import SimulateBaseline
+
+pytestmark = pytest.mark.slow  # every test here starts the command or runs for seconds
 
 
 def test_bench_quick_writes_its_report(tmp_path):

@@ -15,6 +15,7 @@ from sm_drake.run.summary import summarize
 CANVAS = {"y": (-0.37, 0.07), "z": (-0.123, 0.177)}
 
 
+@pytest.mark.slow
 def test_task_completes(default_run):
     lam = default_run.signals["path_source"]["lambda"]
     assert default_run.completed
@@ -22,6 +23,7 @@ def test_task_completes(default_run):
     assert 6.3 < default_run.task_time < 15.0
 
 
+@pytest.mark.slow
 def test_lambda_waits_for_the_initial_error_then_runs_at_the_desired_rate(default_run):
     """Fig. 11: lambda_dot = 0 while the initial error is corrected; = lambda_dot_d when free."""
     t = default_run.t
@@ -39,6 +41,7 @@ def test_lambda_waits_for_the_initial_error_then_runs_at_the_desired_rate(defaul
     assert lambda_dot[settled].min() > 0.999
 
 
+@pytest.mark.slow
 def test_every_pca_constraint_acts_and_the_reference_stays_on_the_canvas(default_run):
     """Figs. 7 and 8."""
     pca = default_run.signals["path_conditioning"]
@@ -56,6 +59,7 @@ def test_every_pca_constraint_acts_and_the_reference_stays_on_the_canvas(default
     assert p_ref[:, 1].max() > 0.1 and p_ref[:, 2].min() < -0.2
 
 
+@pytest.mark.slow
 def test_rrs_constraints_of_all_three_kinds_act_and_hold(default_run):
     """Figs. 9 and 10: four or more constraints active, all kinds; none violated after 1 s."""
     names = default_run.constraint_names["redundancy_resolution"]
@@ -72,18 +76,21 @@ def test_rrs_constraints_of_all_three_kinds_act_and_hold(default_run):
     assert np.ptp(sigma[:, names.index("p1e")]) < 1e-12
 
 
+@pytest.mark.slow
 def test_initial_error_is_corrected(default_run):
     e = np.linalg.norm(default_run.signals["kinematic_controller"]["e_p"], axis=1)
     assert e[0] == pytest.approx(0.1225, abs=1e-3)  # |[0.05, 0.1, -0.05]| = 122 mm
     assert e[default_run.t > 1.0].max() < 0.010
 
 
+@pytest.mark.slow
 def test_workspace_speed_within_five_percent_after_the_transient(default_run):
     speed = np.linalg.norm(default_run.tcp_velocity(), axis=1)
     assert speed[default_run.t > 1.0].max() <= 0.6 * 1.05
     assert speed[default_run.t < 0.1].max() > 0.6  # the transient exceeds it, as Fig. 12b shows
 
 
+@pytest.mark.slow
 def test_bounds_are_computed_beside_the_amplitudes(default_run):
     for block in ("path_conditioning", "redundancy_resolution"):
         s = default_run.signals[block]
@@ -130,16 +137,19 @@ def _check_the_paper_s_claims(run):
     return summary
 
 
+@pytest.mark.slow
 def test_fig12c_joint_speeds_within_their_limits_and_no_ringing(default_run):
     """The paper's Section 7.4: speeds within the limits except at the beginning (docs/choices.md)."""
     summary = _check_the_paper_s_claims(default_run)
     assert summary.joint_speed_max <= 1.0  # within the limit itself, by the SAA's margin
 
 
+@pytest.mark.slow
 def test_the_second_robot_meets_the_same_claims(arm4r_run):
     _check_the_paper_s_claims(arm4r_run)
 
 
+@pytest.mark.slow
 def test_the_literal_main_loop_reading_rings(default_run):
     """phi_RR from the sampled qdot puts the joint controller and the 5 ms hold in the sliding loop."""
     literal = simulate(LoadScenario(overrides=LITERAL))
@@ -150,6 +160,7 @@ def test_the_literal_main_loop_reading_rings(default_run):
     assert summary.ringing > 5 * summarize(default_run).ringing
 
 
+@pytest.mark.slow
 def test_summary_reports_amplitudes_below_their_bounds_and_torque_saturation(default_run):
     """Issue 6: when the switching amplitude falls below (22)/(30), and when the actuators saturate."""
     summary = summarize(default_run)
@@ -171,6 +182,7 @@ def test_summary_reports_amplitudes_below_their_bounds_and_torque_saturation(def
     assert "redundancy_resolution:" in text and "path_conditioning:" in text
 
 
+@pytest.mark.slow
 def test_the_gun_is_off_at_the_start_and_on_once_the_error_is_small(default_run):
     """Issue 7 / Section 7.1.1: paint only on target."""
     gun = default_run.signals["spray_gun"]
@@ -184,6 +196,7 @@ def test_the_gun_is_off_at_the_start_and_on_once_the_error_is_small(default_run)
     assert "spray gun: painted" in summary.format()
 
 
+@pytest.mark.slow
 def test_the_joint_speed_summary_weighs_each_joint_against_its_own_limit(short_run):
     import dataclasses
 

@@ -8,6 +8,7 @@ from conftest import cli
 from sm_drake.cli import main
 
 
+@pytest.mark.slow
 def test_model_summary_of_the_puma():
     result = cli("model")
     assert result.returncode == 0, result.stderr
@@ -19,12 +20,14 @@ def test_model_summary_of_the_puma():
     assert "at q0: tcp p = [ 0.7319, -0.2498,  0.0769] m" in out
 
 
+@pytest.mark.slow
 def test_help_lists_the_commands():
     result = cli("--help")
     assert result.returncode == 0
     assert "model" in result.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("args", "message"),
     [
@@ -49,12 +52,14 @@ def test_malformed_model_file(tmp_path, capsys):
     assert err.count("\n") == 1
 
 
+@pytest.mark.slow
 def test_unknown_command_exits_2():
     result = cli("fly")
     assert result.returncode == 2
     assert "invalid choice: 'fly'" in result.stderr
 
 
+@pytest.mark.slow
 def test_an_output_path_that_cannot_be_made_is_one_line_and_exit_2(tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("not a folder")

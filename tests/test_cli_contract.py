@@ -12,12 +12,15 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import pytest
 from conftest import cli
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 
 from sm_drake.cli.exits import EXIT_CODES
+
+pytestmark = pytest.mark.slow  # every test here starts the command or runs for seconds
 
 SHORT = "simulation.duration_max=0.02"
 OVERRIDES = st.sampled_from(

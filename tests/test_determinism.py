@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import pytest
 from mcap.reader import make_reader
 
 from sm_drake.load import LoadScenario
 from sm_drake.run.simulate import simulate
+
+pytestmark = pytest.mark.slow  # every test here starts the command or runs for seconds
 
 
 def _records(path):

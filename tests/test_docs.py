@@ -8,9 +8,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
+@pytest.mark.slow
 def test_readme_python_examples_run():
     blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.DOTALL)
     assert blocks, "README.md has no Python example"
@@ -92,6 +95,7 @@ def test_every_readme_command_parses_and_its_overrides_hold():
         ValidateScenario(LoadScenario(name, getattr(args, "overrides", [])))
 
 
+@pytest.mark.slow
 def test_the_readme_commands_that_need_nothing_run_as_written(tmp_path):
     command = Path(sys.executable).parent / "sm-drake"
     for argv in (["sm-drake", "--help"], ["sm-drake", "model"]):

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from conftest import cli
 from mcap.reader import make_reader
 
@@ -31,12 +32,14 @@ def test_every_example_is_tested_here():
     assert tested == {path.name for path in EXAMPLES.glob("*.py")}
 
 
+@pytest.mark.slow
 def test_tap_any_signal_reads_ports_by_name():
     out = _run("tap_any_signal.py")
     assert re.search(r"sigma_p6f: largest -0\.\d+ m", out)  # the wall f near the nozzle, as in Fig. 10
     assert float(re.search(r"largest \|qdot_d\| sent: ([\d.]+)", out).group(1)) < 1.05
 
 
+@pytest.mark.slow
 def test_your_own_constraint_keeps_the_elbow_out_of_the_lamp_and_still_paints():
     out = _run("your_own_constraint.py")
     without, with_it = (float(x) for x in re.findall(r"comes ([+-][\d.]+) mm into", out))
@@ -46,6 +49,7 @@ def test_your_own_constraint_keeps_the_elbow_out_of_the_lamp_and_still_paints():
     assert errors[1] < 1.2 * errors[0]  # in the null space: the tcp tracks as before
 
 
+@pytest.mark.slow
 def test_another_robot_is_the_packaged_panda_scenario_and_runs():
     out = _run("another_robot.py")
     assert "my_panda" in out and "above its limit + 5% for 0.000 s" in out
@@ -55,6 +59,7 @@ def test_another_robot_is_the_packaged_panda_scenario_and_runs():
     assert DumpScenario(written) == DumpScenario(packaged)
 
 
+@pytest.mark.slow
 def test_log_your_own_diagram_writes_a_log_figures_reads(tmp_path):
     log = tmp_path / "mine.mcap"
     _run("log_your_own_diagram.py", str(log))
@@ -69,6 +74,7 @@ def test_log_your_own_diagram_writes_a_log_figures_reads(tmp_path):
     assert (tmp_path / "figures" / "index.html").is_file()
 
 
+@pytest.mark.slow
 def test_two_schemes_run_side_by_side_each_to_a_log_figures_reads(tmp_path):
     out = _run("two_schemes.py", str(tmp_path))
     errors = dict(re.findall(r"(\w+/) \w+: largest tracking error after 1 s ([\d.]+) mm", out))
@@ -83,6 +89,7 @@ def test_two_schemes_run_side_by_side_each_to_a_log_figures_reads(tmp_path):
     assert (tmp_path / "f" / "index.html").is_file()
 
 
+@pytest.mark.slow
 def test_your_own_path_is_followed_to_its_end():
     out = _run("your_own_path.py")
     end = re.search(r"lambda in \[0, ([\d.]+)\] m", out).group(1)

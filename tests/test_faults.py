@@ -45,6 +45,7 @@ def _summary(path):
         return make_reader(f, validate_crcs=True).get_summary()
 
 
+@pytest.mark.slow
 def test_sigkill_halfway_then_repair_keeps_all_but_the_last_second(tmp_path):
     log = tmp_path / "killed.mcap"
     process = _start_run(log)
@@ -70,6 +71,7 @@ def test_sigkill_halfway_then_repair_keeps_all_but_the_last_second(tmp_path):
         assert {m.name for m in make_reader(f).iter_metadata()} == {"constraints", "scenario"}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("sig", "code", "word"), [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")]
 )
@@ -85,6 +87,7 @@ def test_sigterm_and_ctrl_c_close_the_log(tmp_path, sig, code, word):
     assert _summary(log).statistics.message_end_time / 1e9 >= t_stopped  # valid, footer and all
 
 
+@pytest.mark.slow
 def test_ctrl_c_without_a_log_does_not_speak_of_one(tmp_path):
     """Issue 14, item 4: 'the log was closed' was said when there was no log."""
     process = subprocess.Popen(
@@ -100,6 +103,7 @@ def test_ctrl_c_without_a_log_does_not_speak_of_one(tmp_path):
     assert err.splitlines()[-1] == "sm-drake: interrupted; nothing was left half-written"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("delay", [0.3, 1.5], ids=["loading Drake", "building the diagram"])
 def test_ctrl_c_before_the_run_starts_is_one_line_and_writes_nothing(tmp_path, delay):
     """Issue 14: Ctrl-C while the command starts (imports, the model, the diagram) was a traceback,
@@ -167,6 +171,7 @@ def test_a_non_finite_value_stops_the_run_and_names_its_origin(tmp_path, monkeyp
     assert 0.1 < summary.statistics.message_end_time / 1e9 < 2.0
 
 
+@pytest.mark.slow
 def test_a_trapped_run_stops_with_a_report_exit_4_and_a_valid_log(tmp_path):
     log, page = tmp_path / "trapped.mcap", tmp_path / "trapped.html"
     args = ["--scenario", "arm4r_flower", "--out", str(log), "--html", str(page)]
@@ -184,6 +189,7 @@ def test_a_trapped_run_stops_with_a_report_exit_4_and_a_valid_log(tmp_path):
     assert "<html" in page.read_text().lower()
 
 
+@pytest.mark.slow
 def test_trap_detection_can_be_switched_off():
     from sm_drake.run.simulate import TrappedError
 
@@ -199,6 +205,7 @@ def test_trap_detection_can_be_switched_off():
     assert not result.completed and result.simulated_time == pytest.approx(4.0)
 
 
+@pytest.mark.slow
 def test_a_scenario_with_no_constraints_runs_summarises_and_draws(tmp_path):
     from sm_drake.run.summary import summarize
     from sm_drake.studies.figures import DrawFigures
@@ -238,6 +245,7 @@ def test_the_simulator_giving_up_is_a_fault_not_a_traceback():
         RunToLambdaEnd(diagram, handles, asking_too_much)
 
 
+@pytest.mark.slow
 def test_a_signal_is_acted_on_soon_even_with_a_very_short_period():
     """Issue 14: the run reports (and honours a stop) every 0.1 s of simulated time, which at a
     2 us period was 50,000 ticks, about 15 s of computing; now at most every 200 ticks."""

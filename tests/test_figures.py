@@ -21,6 +21,7 @@ def short_log(tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 def test_figures_command_draws_figures_5_to_12(short_log, tmp_path):
     out = tmp_path / "figs"
     result = cli("figures", str(short_log), "--out", str(out))
@@ -48,6 +49,7 @@ def test_the_log_alone_carries_what_the_figures_need(short_log):
     )
 
 
+@pytest.mark.slow
 def test_figures_of_a_missing_or_foreign_file(tmp_path):
     junk = tmp_path / "junk.mcap"
     junk.write_text("not a log")
@@ -66,6 +68,7 @@ def test_foxglove_layout_plots_only_what_the_log_has(short_log):
     assert CheckLayout("foxglove_layout.json", ReadSignalLog(short_log)) >= 20
 
 
+@pytest.mark.slow
 def test_captions_say_whether_the_run_shows_the_paper_s_claim(short_log, tmp_path):
     """Issue 11: Fig. 12's caption states the paper's claim and whether the log shows it."""
     claims = {label: departure for label, _, departure in Claims(ReadLog(short_log))}
@@ -79,6 +82,7 @@ def test_captions_say_whether_the_run_shows_the_paper_s_claim(short_log, tmp_pat
     assert "Departs from the paper" in page and "joint 4 reaches" in page
 
 
+@pytest.mark.slow
 def test_a_log_of_json_channels_from_before_protobuf_reads_to_the_same_arrays(short_log, tmp_path):
     """sm-drake wrote JSON channels (the same topics and fields, null for a non-finite number) before
     issue 15: such a log, rebuilt here from a new one, reads to the same arrays."""

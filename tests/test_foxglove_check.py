@@ -24,9 +24,10 @@ NODE = shutil.which("node")
 READY = NODE is not None and (CHECK / "node_modules").is_dir()
 # .ci/run sets this (make test installs the packages with npm), so CI cannot skip these tests.
 REQUIRED = os.environ.get("SM_DRAKE_REQUIRE_NODE") == "1"
-pytestmark = pytest.mark.skipif(
-    not READY and not REQUIRED, reason="Node.js or tools/foxglove_check's packages"
-)
+pytestmark = [
+    pytest.mark.slow,  # each test runs the scheme and checks its log with Node.js
+    pytest.mark.skipif(not READY and not REQUIRED, reason="Node.js or tools/foxglove_check's packages"),
+]
 
 SHORT = "simulation.duration_max=0.5"
 

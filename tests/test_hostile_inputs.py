@@ -64,6 +64,7 @@ def _yaml(value) -> str:
     return str(value)
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(field=st.sampled_from(SCALAR_FIELDS), value=HOSTILE_SCALARS)
 def test_loader_and_validation_on_hostile_scalars(field, value):
@@ -76,6 +77,7 @@ def test_loader_and_validation_on_hostile_scalars(field, value):
         assert field.split(".")[-1] in text or "override" in text
 
 
+@pytest.mark.slow
 @settings(max_examples=200, deadline=None)
 @given(
     field=st.sampled_from(VECTOR_FIELDS),
@@ -221,6 +223,7 @@ def _synthetic_plan_mcap(folder):
     return path
 
 
+@pytest.mark.slow
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(cut=st.integers(min_value=0, max_value=100_000), flip=st.one_of(st.none(), st.integers(0, 100_000)))
 def test_a_torn_or_corrupted_plan_mcap_is_refused_in_one_line(tmp_path, cut, flip):
@@ -241,6 +244,7 @@ def test_a_torn_or_corrupted_plan_mcap_is_refused_in_one_line(tmp_path, cut, fli
         assert plan.q.shape == (5, 6)
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(
     line=st.integers(min_value=0, max_value=200),
@@ -268,6 +272,7 @@ def test_a_damaged_plan_csv_loads_or_is_refused_in_one_line(tmp_path, line, repl
         assert np.isfinite(plan.q).all()
 
 
+@pytest.mark.slow
 def test_aliases_of_aliases_are_looked_at_once(tmp_path):
     """A 477-byte "billion laughs" (nine levels of nine aliases: 4e8 nodes expanded) is refused at once
     for its unknown fields; walked as a tree, the duplicate-key check took hours (ninefold per level)."""

@@ -6,6 +6,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.slow  # every test here starts the command or runs for seconds
+
 TOOL = Path(__file__).resolve().parents[1] / "tools" / "hostile_pass.py"
 
 

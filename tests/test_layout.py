@@ -65,6 +65,7 @@ def test_the_shipped_layout_is_the_one_sm_drake_layout_makes(logs):
     assert shipped == LayoutOf(ReadSignalLog(logs["default"]))
 
 
+@pytest.mark.slow
 def test_the_layout_command_writes_beside_the_log_and_never_over_a_file(logs, tmp_path):
     out = tmp_path / "mine.layout.json"
     command = ["layout", logs["default"], "--out", out]
@@ -77,6 +78,7 @@ def test_the_layout_command_writes_beside_the_log_and_never_over_a_file(logs, tm
     assert missing.returncode == 2 and missing.stderr.strip().startswith("sm-drake: error:")
 
 
+@pytest.mark.slow
 def test_a_run_writes_its_layout_beside_its_log_and_checks_it_first(tmp_path):
     log = tmp_path / "run.mcap"
     command = ["run", "--layout", "--out", log, "--set", SHORT]

@@ -17,6 +17,8 @@ import websockets
 from conftest import SM_DRAKE, cli
 from mcap.reader import make_reader
 
+pytestmark = pytest.mark.slow  # every test here starts the command or runs for seconds
+
 MESSAGE_DATA, TIME = 1, 2  # the Foxglove WebSocket protocol's binary opcodes: a channel's message, the time
 STATIC = {"/scene/static", "/robot_description"}  # once in the file, again every second to the live view
 

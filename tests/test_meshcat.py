@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 from conftest import cli
 
+pytestmark = pytest.mark.slow  # every test here starts the command or runs for seconds
+
 CHROMIUM = shutil.which("chromium")
 # .ci/run installs Debian's chromium and sets this, so CI cannot skip the test.
 REQUIRED = os.environ.get("SM_DRAKE_REQUIRE_CHROMIUM") == "1"

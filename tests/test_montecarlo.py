@@ -60,6 +60,7 @@ def test_sensor_noise_and_latency():
     assert samples[10] == samples[19] and abs(samples[20] - 19.0) < 0.5
 
 
+@pytest.mark.slow
 def test_a_small_study_on_a_local_cluster():
     base = LoadScenario(overrides=["simulation.duration_max=1.0"])
     study = RunStudy(base, runs=3, seed=5, workers=2)
@@ -73,6 +74,7 @@ def test_a_small_study_on_a_local_cluster():
     assert "3 runs on 2 Dask workers (local cluster)" in text and "error_max" in text
 
 
+@pytest.mark.slow
 def test_montecarlo_command_refuses_bad_input():
     result = cli("montecarlo", "--runs", "0")
     assert result.returncode == 2
@@ -101,6 +103,7 @@ def test_a_run_that_fails_otherwise_is_reported_and_the_study_goes_on():
     assert "completed 0 of 1" in text and "failed 1: " in text
 
 
+@pytest.mark.slow
 def test_every_wait_of_a_study_is_bounded(monkeypatch):
     """Issue 14: a scheduler that cannot be reached, or has no worker, is a one-line error in bounded time."""
     from dask.distributed import LocalCluster
@@ -120,6 +123,7 @@ def test_every_wait_of_a_study_is_bounded(monkeypatch):
         RunStudy(scenario, 1, address=empty.scheduler_address)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("args", "message"),
     [
@@ -134,6 +138,7 @@ def test_study_arguments_are_checked_before_any_cluster_starts(args, message):
     assert result.returncode == 2 and result.stderr == f"sm-drake: error: {message}\n"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("sig", "code", "word", "group"),
     [(signal.SIGINT, 130, "interrupted", True), (signal.SIGTERM, 143, "terminated", False)],

@@ -8,6 +8,8 @@ import subprocess
 import pytest
 from conftest import SM_DRAKE, cli
 
+pytestmark = pytest.mark.slow  # every test here starts the command or runs for seconds
+
 SHORT = ["--set", "simulation.duration_max=0.2"]
 
 

@@ -110,6 +110,7 @@ def panda_run(tmp_path_factory):
     return run, figures, log, folder
 
 
+@pytest.mark.slow
 def test_the_panda_paints_the_wall_within_every_limit(panda_run):
     run, figures, log, folder = panda_run
     assert run.returncode == 0, run.stderr  # completed, within its limits
@@ -123,6 +124,7 @@ def test_the_panda_paints_the_wall_within_every_limit(panda_run):
     assert data.channels["/robot"]["q"].shape[1] == 7
 
 
+@pytest.mark.slow
 def test_the_panda_run_meets_the_papers_claims():
     """The claims the case study checks, on the third robot: constraints of all three groups act and
     hold, speeds within their limits after the start, no ringing."""

@@ -140,6 +140,7 @@ def test_the_raster_is_c2_on_its_panel_with_a_length_like_lambda():
         RasterTrajectory(corner, U, V, 0.5)
 
 
+@pytest.mark.slow
 def test_the_flower_given_as_waypoints_runs_as_the_flower(default_run):
     """Sampled finely, with the flower's own lambda: the same task time and error within 1 %."""
     lams, points = _flower_samples(1001)
@@ -220,6 +221,7 @@ BAD_PATHS = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("override", "message"), BAD_PATHS, ids=[m for _, m in BAD_PATHS])
 def test_a_bad_path_is_one_line_and_exit_2_with_nothing_written(tmp_path, override, message):
     out = tmp_path / "run.mcap"
@@ -230,6 +232,7 @@ def test_a_bad_path_is_one_line_and_exit_2_with_nothing_written(tmp_path, overri
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_a_nan_in_the_waypoints_file_names_the_line(tmp_path):
     (tmp_path / "p.csv").write_text("x,y,z\n0.78,-0.05,0.03\n0.78,nan,0.05\n")
     (tmp_path / "s.yaml").write_text("name: s\npath: !Waypoints {file: p.csv}\n")
@@ -242,6 +245,7 @@ def test_a_nan_in_the_waypoints_file_names_the_line(tmp_path):
     assert len(result.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_the_raster_scenario_runs_within_its_limits_and_draws_its_figures(tmp_path):
     """The packaged raster (the Panda painting a tilted panel): exit 0 is completed within every limit."""
     log = tmp_path / "raster.mcap"

@@ -53,6 +53,7 @@ def saturated_plan(tmp_path_factory):
     return plan
 
 
+@pytest.mark.slow
 def test_offline_plan_of_the_default_scenario_passes_without_saturating_the_commands(default_plan):
     """Issue 11: the paper's scenario as it is (saturate_commands off) plans within every limit."""
     plan, result, folder = default_plan
@@ -77,6 +78,7 @@ def test_offline_plan_of_the_default_scenario_passes_without_saturating_the_comm
     assert plan.t[-1] <= plan.task_time < plan.t[-1] + 0.005
 
 
+@pytest.mark.slow
 def test_the_integrator_robot_is_exact(default_plan):
     """q_(k+1) = q_k + T_R qdot_d_k: Section 6's robot model, with no integration error."""
     plan, _, _ = default_plan
@@ -84,6 +86,7 @@ def test_the_integrator_robot_is_exact(default_plan):
     np.testing.assert_array_equal(plan.q[0], LoadScenario().robot.q0)
 
 
+@pytest.mark.slow
 def test_plans_reload_from_mcap_and_csv(default_plan):
     plan, _, folder = default_plan
     for path in (folder / "plan.mcap", folder / "plan.csv"):
@@ -95,6 +98,7 @@ def test_plans_reload_from_mcap_and_csv(default_plan):
         RequireMatchingScenario(loaded, LoadScenario())  # the scenario travels with the plan
 
 
+@pytest.mark.slow
 def test_saturated_plan_passes_every_check_and_replays_open_loop_with_a_small_deviation(
     saturated_plan, tmp_path
 ):
@@ -130,6 +134,7 @@ def test_saturated_plan_passes_every_check_and_replays_open_loop_with_a_small_de
     assert {"Plot!replayed_qdot", "3D!sm_drake"} <= set(layout["configById"])
 
 
+@pytest.mark.slow
 def test_hybrid_execution_on_a_perturbed_plant_completes_with_constraints_held(saturated_plan, tmp_path):
     scenario = LoadScenario(overrides=SATURATED + HEAVIER)
     log = tmp_path / "hybrid.mcap"
@@ -156,6 +161,7 @@ def test_hybrid_execution_on_a_perturbed_plant_completes_with_constraints_held(s
     assert json.loads((TOOLS / "foxglove_plan_layout.json").read_text()) == LayoutOf(signals)
 
 
+@pytest.mark.slow
 def test_the_literal_main_loop_plans_with_joint_4_above_its_limit(literal_plan):
     """phi_RR from the sampled qdot rings offline as online (docs/choices.md): the check says so."""
     plan, _ = literal_plan
@@ -163,6 +169,7 @@ def test_the_literal_main_loop_plans_with_joint_4_above_its_limit(literal_plan):
     assert not plan.passed and not joints.passed and "joint 4" in joints.detail
 
 
+@pytest.mark.slow
 def test_a_plan_for_another_scenario_or_robot_is_refused_before_anything_runs(
     default_plan, literal_plan, tmp_path
 ):
@@ -179,6 +186,7 @@ def test_a_plan_for_another_scenario_or_robot_is_refused_before_anything_runs(
     assert not log.exists()
 
 
+@pytest.mark.slow
 def test_a_field_that_does_not_shape_the_plan_may_differ(default_plan):
     plan, _, _ = default_plan
     RequireMatchingScenario(plan, LoadScenario(overrides=[*HEAVIER, "spray_gun.error_threshold=0.02"]))
@@ -209,6 +217,7 @@ def test_an_online_log_is_not_a_plan(tmp_path):
         LoadPlan(log)
 
 
+@pytest.mark.slow
 def test_a_truncated_csv_plan_is_refused(default_plan, tmp_path):
     _, _, folder = default_plan
     lines = (folder / "plan.csv").read_text().splitlines(keepends=True)
@@ -218,6 +227,7 @@ def test_a_truncated_csv_plan_is_refused(default_plan, tmp_path):
         LoadPlan(cut)
 
 
+@pytest.mark.slow
 def test_cli_refuses_without_losing_anything(default_plan, literal_plan, tmp_path):
     _, _, folder = default_plan
     existing = tmp_path / "existing.mcap"
@@ -242,6 +252,7 @@ def test_cli_refuses_without_losing_anything(default_plan, literal_plan, tmp_pat
     assert result.returncode == 2 and "failed its check" in result.stderr and not page.exists()
 
 
+@pytest.mark.slow
 def test_a_plan_opens_like_a_log_with_its_3d_scene_and_figures(default_plan, tmp_path):
     from mcap.reader import make_reader
 
@@ -259,6 +270,7 @@ def test_a_plan_opens_like_a_log_with_its_3d_scene_and_figures(default_plan, tmp
     assert "Not in this log" in paths[-1].read_text()
 
 
+@pytest.mark.slow
 def test_run_with_a_plan_runs_the_plan_scenario_with_overrides_on_top(saturated_plan):
     result = cli(
         "run", "--plan", saturated_plan.source, "--set", "spray_gun.error_threshold=0.02", "--print-scenario"
@@ -268,6 +280,7 @@ def test_run_with_a_plan_runs_the_plan_scenario_with_overrides_on_top(saturated_
     assert "error_threshold: 0.02" in result.stdout
 
 
+@pytest.mark.slow
 def test_a_csv_plan_cut_at_a_line_is_refused(default_plan, tmp_path):
     _, _, folder = default_plan
     lines = (folder / "plan.csv").read_text().splitlines(keepends=True)
@@ -277,6 +290,7 @@ def test_a_csv_plan_cut_at_a_line_is_refused(default_plan, tmp_path):
         LoadPlan(cut)
 
 
+@pytest.mark.slow
 def test_bad_input_to_a_replay_or_a_hybrid_run_stops_before_anything_runs(saturated_plan, tmp_path):
     log = tmp_path / "never.mcap"
     scenario = LoadScenario(overrides=[*SATURATED, "simulation.integrator_accuracy=-1"])
@@ -289,6 +303,7 @@ def test_bad_input_to_a_replay_or_a_hybrid_run_stops_before_anything_runs(satura
     assert not log.exists()
 
 
+@pytest.mark.slow
 def test_a_plan_run_that_stops_keeps_the_earlier_plan(tmp_path):
     out = tmp_path / "arm.plan.mcap"
     out.write_bytes(b"the earlier plan")
@@ -302,6 +317,7 @@ def test_a_plan_run_that_stops_keeps_the_earlier_plan(tmp_path):
     assert f"the offline run's log: {partial}" in result.stderr and partial.stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_an_edited_plan_is_refused(default_plan, tmp_path):
     """Issue 14, item 9: a plan's file carries a SHA-256 of its samples, checks and scenario."""
     _, _, folder = default_plan
@@ -325,6 +341,7 @@ def test_an_edited_plan_is_refused(default_plan, tmp_path):
             LoadPlan(path)
 
 
+@pytest.mark.slow
 def test_an_open_loop_replay_streams_live_to_a_connected_client(saturated_plan, tmp_path):
     from test_live import AssertStreamed, Logged, Serve, _FreePort
 

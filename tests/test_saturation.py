@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from sm_drake.load import LoadScenario
 from sm_drake.run.simulate import simulate
 
 
+@pytest.mark.slow
 def test_with_saturation_no_speed_or_joint_velocity_limit_is_exceeded(default_run):
     run = simulate(LoadScenario(overrides=["limits.saturate_commands=true"]))
     assert run.completed
@@ -24,6 +26,7 @@ def test_with_saturation_no_speed_or_joint_velocity_limit_is_exceeded(default_ru
     assert np.linalg.norm(run.signals["kinematic_controller"]["e_p"][run.t > 1.0], axis=1).max() < 0.01
 
 
+@pytest.mark.slow
 def test_saturation_is_off_by_default(default_run):
     assert not default_run.scenario.limits.saturate_commands
     kc = default_run.signals["kinematic_controller"]

@@ -86,6 +86,7 @@ def test_invalid_value_is_a_scenario_error():
         simulate(LoadScenario(overrides=["path_conditioning.constraints.0.y_a=-0.5"]))
 
 
+@pytest.mark.slow
 def test_run_command_prints_the_summary_and_exits_0(tmp_path):
     log = tmp_path / "run.mcap"
     result = cli("run", "--out", str(log))
@@ -100,12 +101,14 @@ def test_run_command_prints_the_summary_and_exits_0(tmp_path):
     assert f"log: {log}" in out and log.stat().st_size > 1_000_000
 
 
+@pytest.mark.slow
 def test_run_exits_1_when_the_task_does_not_complete():
     result = cli("run", "--set", "simulation.duration_max=0.5", "--no-log")
     assert result.returncode == 1
     assert "task NOT completed" in result.stdout
 
 
+@pytest.mark.slow
 def test_run_bad_input_is_one_line_exit_2():
     result = cli("run", "--set", "path.radius=abc")
     assert result.returncode == 2
@@ -116,6 +119,7 @@ def test_run_bad_input_is_one_line_exit_2():
     )
 
 
+@pytest.mark.slow
 def test_run_never_overwrites_a_log_unless_asked(tmp_path):
     log = tmp_path / "kept.mcap"
     log.write_bytes(b"precious")
@@ -128,6 +132,7 @@ def test_run_never_overwrites_a_log_unless_asked(tmp_path):
     assert log.read_bytes().startswith(b"\x89MCAP")
 
 
+@pytest.mark.slow
 def test_print_scenario():
     result = cli("run", "--print-scenario", "--set", "path.radius=0.2")
     assert result.returncode == 0
@@ -135,6 +140,7 @@ def test_print_scenario():
     assert "!Walls" in result.stdout or "y_e: 0.01" in result.stdout
 
 
+@pytest.mark.slow
 def test_a_second_robot_through_the_same_builder():
     """A 4-joint redundant arm (models/arm4r) with its own constraints completes its task."""
     result = simulate(LoadScenario("arm4r_flower"))

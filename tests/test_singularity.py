@@ -48,6 +48,7 @@ def test_at_a_singular_jacobian_the_inverse_stays_bounded():
     np.testing.assert_allclose(J @ N, 0.0, atol=1e-8)
 
 
+@pytest.mark.slow
 def test_a_path_that_passes_near_a_singularity():
     with pytest.warns(ScenarioWarning, match=r"beyond its reach of 0.850 m \(by up to 1.9 mm\)"):
         damped = simulate(LoadScenario("arm4r_flower", overrides=NEAR_SINGULAR))

@@ -110,6 +110,7 @@ class MainLoop:
         return dict(lam=self.lam, p_ref=p_ref, p_star=self.p_star, p_dot_d=p_dot_d, qdot_d=qdot_d)
 
 
+@pytest.mark.slow
 def test_every_tick_is_one_main_loop_pass(short_run):
     S = short_run.signals
     sensors = S["sensor_hold"]

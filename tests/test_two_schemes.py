@@ -79,6 +79,7 @@ def test_offline_schemes_take_a_prefix_too():
     builder.Build()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "right",
     [
@@ -131,6 +132,7 @@ RIGHT = [
 ]
 
 
+@pytest.mark.slow
 def test_two_robots_of_one_plant_driven_by_two_schemes_run_each_as_it_runs_alone():
     """Two Pandas in one MultibodyPlant, 1 m apart (contact is not simulated), each painting its own
     flower; the controllers' models stand each where your plant welds it."""
@@ -184,6 +186,7 @@ def test_a_bad_prefix_is_refused_in_one_line_before_anything_is_added(prefix):
         assert "did you mean 'left/'" in str(error.value)
 
 
+@pytest.mark.slow
 def test_each_scheme_logs_to_a_file_of_its_own_that_the_readers_read(tmp_path):
     scenarios = {
         "left/": LoadScenario(overrides=SHORT),
@@ -220,6 +223,7 @@ def test_each_scheme_logs_to_a_file_of_its_own_that_the_readers_read(tmp_path):
     )
 
 
+@pytest.mark.slow
 def test_the_run_loop_runs_a_prefixed_scheme_of_a_diagram_of_two(tmp_path):
     """RunToLambdaEnd (``simulate``'s loop) takes the scheme by its handles, never a system by name."""
     scenario = LoadScenario(overrides=SHORT)

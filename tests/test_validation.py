@@ -61,9 +61,10 @@ BAD = [
     ("perturbation.seed=-1", "perturbation.seed = -1: expected a whole number >= 0"),
     ("name=../../x", "name = '../../x': expected letters, digits"),
     ("path_conditioning.constraints=[!Plane {name: 'x,y'}]", "constraints[0].name = 'x,y': expected letters"),
-    (
+    pytest.param(
         "robot.q0=[" + ", ".join(["0"] * 100000) + "]",
         "robot.q0 = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ...]: expected at most 1000 values, not 100000",
+        marks=pytest.mark.slow,  # a list of 100,000 numbers, parsed and refused: seconds
     ),
 ]
 
@@ -97,6 +98,7 @@ MODEL_BAD = [  # found only once the model is loaded, with a log or without (iss
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("override", "message"), BAD[:3] + BAD[-6:-1] + MODEL_BAD
 )  # [-1]: over one argument's size
@@ -109,6 +111,7 @@ def test_the_command_line_exits_2_with_one_line_and_writes_nothing(tmp_path, ove
     assert not log.exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("args", "message"),
     [
@@ -131,6 +134,7 @@ def test_yaml_syntax_and_size_errors_are_one_line_and_exit_2(tmp_path, args, mes
     assert not log.exists()
 
 
+@pytest.mark.slow
 def test_a_model_without_actuators_is_refused_in_one_line(tmp_path):
     """Issue 14, item 4: a URDF without transmissions was a Drake traceback."""
     from sm_drake.robot.models import models_dir

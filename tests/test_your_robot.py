@@ -69,6 +69,7 @@ def test_the_default_base_pose_leaves_the_model_and_the_dump_as_they_were():
     assert ParseScenario(DumpScenario(moved)) == moved
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("offline", [False, True], ids=["online", "offline"])
 def test_a_robot_moved_with_its_task_runs_the_same_run(offline):
     """The PUMA on a pedestal, the path and the constraints moved with it: the origin's run, to rounding
@@ -257,6 +258,7 @@ def test_a_new_robot_must_write_what_no_model_states(tmp_path):
         LoadScenario(str(_WriteScenario(tmp_path / "walls", urdf, more=walls)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("drop", "tcp", "message"),
     [

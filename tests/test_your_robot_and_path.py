@@ -8,6 +8,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.slow  # every test here starts the command or runs for seconds
+
 PAGE = Path(__file__).resolve().parents[1] / "docs" / "your_robot_and_path.md"
 
 
