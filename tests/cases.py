@@ -12,7 +12,7 @@ UNREACHABLE = [
 ]
 
 # The appendix's Main Loop as printed: phi_RR from the sampled qdot, no chattering margin in the SAA
-# (the defaults before issue 11; docs/choices.md). Joint 4 rings at 10-12 Hz above its limit.
+# (docs/choices.md). Joint 4 rings at 10-12 Hz above its limit.
 LITERAL = ["redundancy_resolution.phi_velocity=measured", "speed_auto_regulation.qdot_margin=0"]
 
 

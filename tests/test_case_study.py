@@ -115,7 +115,7 @@ def arm4r_run():
 
 
 def _check_the_paper_s_claims(run):
-    """Item 5 of issue 11: Fig. 12c's claim and the constraints, on one run."""
+    """Fig. 12c's claim and the constraints, on one run."""
     assert run.completed
     summary = summarize(run)
     after = run.t > 1.0
@@ -156,13 +156,14 @@ def test_the_literal_main_loop_reading_rings(default_run):
     summary = summarize(literal)
     assert literal.completed and literal.task_time == pytest.approx(9.861, abs=1e-3)
     assert summary.joint_speed_max > 2.0 and summary.joint_speed_joint == 4
-    assert summary.ringing > 0.15  # 10-12 Hz, as issue 11 measured
+    assert summary.ringing > 0.15  # at 10-12 Hz (docs/choices.md)
     assert summary.ringing > 5 * summarize(default_run).ringing
 
 
 @pytest.mark.slow
 def test_summary_reports_amplitudes_below_their_bounds_and_torque_saturation(default_run):
-    """Issue 6: when the switching amplitude falls below (22)/(30), and when the actuators saturate."""
+    """The summary says when the switching amplitude falls below (22)/(30), and when the actuators
+    saturate."""
     summary = summarize(default_run)
     rrs = next(a for a in summary.amplitudes if a.block == "redundancy_resolution")
     signals = default_run.signals["redundancy_resolution"]
@@ -184,7 +185,7 @@ def test_summary_reports_amplitudes_below_their_bounds_and_torque_saturation(def
 
 @pytest.mark.slow
 def test_the_gun_is_off_at_the_start_and_on_once_the_error_is_small(default_run):
-    """Issue 7 / Section 7.1.1: paint only on target."""
+    """Section 7.1.1: paint only on target."""
     gun = default_run.signals["spray_gun"]
     e = np.linalg.norm(default_run.signals["kinematic_controller"]["e_p"], axis=1)
     assert gun["on"][0] == 0.0 and e[0] > 0.1  # 122 mm: off

@@ -1,4 +1,4 @@
-"""The command line's contract under generated hostile invocations (issue 14).
+"""The command line's contract under generated hostile invocations.
 
 Hypothesis draws a command, its output paths (new, existing, a folder, under a file, one path
 twice, a dangling link), --overwrite or not, and scenario overrides (good, bad, garbage), and

@@ -89,7 +89,7 @@ def test_sigterm_and_ctrl_c_close_the_log(tmp_path, sig, code, word):
 
 @pytest.mark.slow
 def test_ctrl_c_without_a_log_does_not_speak_of_one(tmp_path):
-    """Issue 14, item 4: 'the log was closed' was said when there was no log."""
+    """Without a log, Ctrl-C does not say 'the log was closed'."""
     process = subprocess.Popen(
         [*SM_DRAKE, "run", "--no-log"],
         stdout=subprocess.PIPE,
@@ -106,8 +106,8 @@ def test_ctrl_c_without_a_log_does_not_speak_of_one(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("delay", [0.3, 1.5], ids=["loading Drake", "building the diagram"])
 def test_ctrl_c_before_the_run_starts_is_one_line_and_writes_nothing(tmp_path, delay):
-    """Issue 14: Ctrl-C while the command starts (imports, the model, the diagram) was a traceback,
-    and before the log existed it spoke of the log as closed."""
+    """Ctrl-C while the command starts (imports, the model, the diagram) is one line, no traceback,
+    and before the log exists it does not speak of the log as closed."""
     log = tmp_path / "never.mcap"
     process = subprocess.Popen(
         [*SM_DRAKE, "run", "--out", str(log)],
@@ -230,8 +230,8 @@ def test_repairing_a_complete_log_copies_each_channel_once(tmp_path):
 
 
 def test_the_simulator_giving_up_is_a_fault_not_a_traceback():
-    """Issue 14: Drake's integrator refusing a step ('Error control wants to select step smaller than
-    minimum allowed') came out as a traceback; now IntegrationError, exit 3 from the command."""
+    """Drake's integrator refusing a step ('Error control wants to select step smaller than minimum
+    allowed') is an IntegrationError (exit 3 from the command), not a traceback."""
     import copy
 
     from sm_drake.run.simulate import IntegrationError, MakeTrackingDiagram, RunToLambdaEnd
@@ -240,15 +240,15 @@ def test_the_simulator_giving_up_is_a_fault_not_a_traceback():
     diagram, handles, _ = MakeTrackingDiagram(scenario)
     asking_too_much = copy.deepcopy(scenario)
     asking_too_much.simulation.integration_scheme = "runge_kutta3"  # a scheme that controls its error
-    asking_too_much.simulation.integrator_accuracy = 1e-100  # what the validation now refuses
+    asking_too_much.simulation.integrator_accuracy = 1e-100  # what the validation refuses
     with pytest.raises(IntegrationError, match=r"the simulator stopped at t = 0\.\d+ s: Error control"):
         RunToLambdaEnd(diagram, handles, asking_too_much)
 
 
 @pytest.mark.slow
 def test_a_signal_is_acted_on_soon_even_with_a_very_short_period():
-    """Issue 14: the run reports (and honours a stop) every 0.1 s of simulated time, which at a
-    2 us period was 50,000 ticks, about 15 s of computing; now at most every 200 ticks."""
+    """The run reports (and honours a stop) every 0.1 s of simulated time or every 200 ticks, whichever
+    is sooner: at a 2 us period 0.1 s would be 50,000 ticks, about 15 s of computing."""
     process = subprocess.Popen(
         [
             *SM_DRAKE, "run", "--no-log",

@@ -70,7 +70,7 @@ def test_foxglove_layout_plots_only_what_the_log_has(short_log):
 
 @pytest.mark.slow
 def test_captions_say_whether_the_run_shows_the_paper_s_claim(short_log, tmp_path):
-    """Issue 11: Fig. 12's caption states the paper's claim and whether the log shows it."""
+    """Fig. 12's caption states the paper's claim and whether the log shows it."""
     claims = {label: departure for label, _, departure in Claims(ReadLog(short_log))}
     assert claims["Fig. 12"] is None  # the default: joint speeds within their limits after 1 s
     literal = tmp_path / "literal.mcap"
@@ -84,8 +84,8 @@ def test_captions_say_whether_the_run_shows_the_paper_s_claim(short_log, tmp_pat
 
 @pytest.mark.slow
 def test_a_log_of_json_channels_from_before_protobuf_reads_to_the_same_arrays(short_log, tmp_path):
-    """sm-drake wrote JSON channels (the same topics and fields, null for a non-finite number) before
-    issue 15: such a log, rebuilt here from a new one, reads to the same arrays."""
+    """A log whose signals are JSON channels (the same topics and fields, null for a non-finite number)
+    reads to the same arrays as the protobuf one it is rebuilt from here."""
     import orjson
     from mcap.reader import make_reader
     from mcap.writer import Writer
@@ -104,7 +104,7 @@ def test_a_log_of_json_channels_from_before_protobuf_reads_to_the_same_arrays(sh
                 if channel.topic in signals:
                     json_schema = writer.register_schema(f"sm_drake.{channel.topic[1:]}", "jsonschema", b"{}")
                     ids[channel.topic] = writer.register_channel(channel.topic, "json", json_schema)
-                else:  # /tf and /scene: protobuf then as now
+                else:  # /tf and /scene: protobuf in either kind of log
                     kept = writer.register_schema(schema.name, schema.encoding, schema.data)
                     ids[channel.topic] = writer.register_channel(
                         channel.topic, channel.message_encoding, kept

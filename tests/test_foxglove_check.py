@@ -105,7 +105,7 @@ def test_a_meshed_robot_scene_is_valid_for_foxglove(tmp_path):
 
 
 def test_the_check_finds_what_foxglove_s_schema_refuses(tmp_path):
-    """A scene entity without its lifetime (as sm-drake wrote them before issue 13) is refused."""
+    """The check refuses what Foxglove's schema refuses: a scene entity without its lifetime."""
     import foxglove
     from foxglove.channels import SceneUpdateChannel
     from foxglove.messages import SceneEntity, SceneUpdate, Timestamp

@@ -1,4 +1,4 @@
-"""tools/hostile_pass.py: the hostile pass of issue 14 over cases the issue did not list, kept passing."""
+"""tools/hostile_pass.py: its hostile pass over the command line finds no breach of the contract."""
 
 from __future__ import annotations
 

@@ -105,7 +105,7 @@ def test_a_run_that_fails_otherwise_is_reported_and_the_study_goes_on():
 
 @pytest.mark.slow
 def test_every_wait_of_a_study_is_bounded(monkeypatch):
-    """Issue 14: a scheduler that cannot be reached, or has no worker, is a one-line error in bounded time."""
+    """A scheduler that cannot be reached, or has no worker, is a one-line error in bounded time."""
     from dask.distributed import LocalCluster
 
     from sm_drake.studies import montecarlo
@@ -145,8 +145,8 @@ def test_study_arguments_are_checked_before_any_cluster_starts(args, message):
     ids=["ctrl-c to the terminal's process group", "sigterm"],
 )
 def test_a_study_stops_on_a_signal_in_one_line_with_its_workers(sig, code, word, group):
-    """Issue 14: Ctrl-C printed the Dask workers' tracebacks and notes; SIGTERM killed the study
-    outright and leaked the cluster's semaphores."""
+    """Ctrl-C (to the whole process group) and SIGTERM stop a study in one line: no Dask worker's
+    traceback or note, no leaked semaphore of the cluster."""
     process = subprocess.Popen(
         [*SM_DRAKE, "montecarlo", "--runs", "4", "--workers", "2"],
         stdout=subprocess.PIPE,

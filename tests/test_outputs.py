@@ -1,4 +1,4 @@
-"""Every output of a command is checked before anything runs; success means within the limits (issue 14)."""
+"""Every output of a command is checked before anything runs; success means within the limits."""
 
 from __future__ import annotations
 
@@ -55,7 +55,7 @@ def test_figures_never_replace_a_folder_s_files_unless_asked(tmp_path):
 
 
 def test_a_run_that_completes_outside_its_limits_exits_6_and_says_which(tmp_path):
-    """Issue 14, item 7: a plane the path always breaks is not a success."""
+    """A plane the path always breaks is not a success."""
     plane = "path_conditioning.constraints=[!Plane {name: w, normal: [1.0, 0.0, 0.0], offset: 0.3, K: 0.03}]"
     log = tmp_path / "broken.mcap"
     result = cli("run", "--out", str(log), "--set", plane, "--set", "path.lambda_end=0.3")
@@ -92,7 +92,7 @@ def test_the_default_scenario_succeeds_within_its_limits(mode, tmp_path):
 
 
 def test_a_file_another_sm_drake_is_writing_is_refused_even_with_overwrite(tmp_path):
-    """Issue 14, item 5: two runs told to write one file used to both succeed and leave it corrupt."""
+    """Of two runs told to write one file, the second is refused: neither leaves it corrupt."""
     import fcntl
 
     from sm_drake.files import LockOutputs
@@ -111,7 +111,7 @@ def test_a_file_another_sm_drake_is_writing_is_refused_even_with_overwrite(tmp_p
 
 
 def test_a_standard_output_that_cannot_be_written_is_not_bad_input(tmp_path):
-    """Issue 14, item 6: a full device or a closed pipe on stdout is exit 74, and the log is whole."""
+    """A full device or a closed pipe on stdout is exit 74, and the log is whole."""
     log = tmp_path / "run.mcap"
     with open("/dev/full", "w") as full:
         result = cli("run", "--out", str(log), *SHORT, stdout=full)
@@ -144,7 +144,8 @@ def _run_with_file_size_limit(limit: int, *args: str) -> subprocess.CompletedPro
 
 
 def test_a_log_that_cannot_be_written_is_one_line_and_keeps_what_reached_it(tmp_path):
-    """Issue 14, item 2: a full disk printed thousands of lines and two tracebacks, and exited 1."""
+    """A full disk is one line and exit 74 (not a line per message, nor a traceback); what reached the
+    log is kept."""
     log = tmp_path / "full.mcap"
     result = _run_with_file_size_limit(
         300_000, "run", "--out", str(log), "--set", "simulation.duration_max=1"

@@ -55,7 +55,7 @@ def saturated_plan(tmp_path_factory):
 
 @pytest.mark.slow
 def test_offline_plan_of_the_default_scenario_passes_without_saturating_the_commands(default_plan):
-    """Issue 11: the paper's scenario as it is (saturate_commands off) plans within every limit."""
+    """The paper's scenario as it is (saturate_commands off) plans within every limit."""
     plan, result, folder = default_plan
     from layouts import CheckLayout
 
@@ -319,7 +319,7 @@ def test_a_plan_run_that_stops_keeps_the_earlier_plan(tmp_path):
 
 @pytest.mark.slow
 def test_an_edited_plan_is_refused(default_plan, tmp_path):
-    """Issue 14, item 9: a plan's file carries a SHA-256 of its samples, checks and scenario."""
+    """A plan's file carries a SHA-256 of its samples, checks and scenario: an edited one is refused."""
     _, _, folder = default_plan
     lines = (folder / "plan.csv").read_text().splitlines(keepends=True)
     samples = [k for k, line in enumerate(lines) if not line.startswith("#")][1:]  # after the column names

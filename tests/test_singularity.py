@@ -1,4 +1,4 @@
-"""Near-singular configurations: damped least squares keeps the joint speeds bounded (issue 6)."""
+"""Near-singular configurations: damped least squares keeps the joint speeds bounded."""
 
 from __future__ import annotations
 

@@ -40,12 +40,12 @@ BAD = [
     ),
     ("robot.tool_axis=[0, 0, 0]", "robot.tool_axis = [0.0, 0.0, 0.0]: expected a non-zero list of 3"),
     ("spray_gun.error_threshold=0", "spray_gun.error_threshold = 0.0: expected a finite number > 0 (m)"),
-    # Issue 11's options.
+    # The SAA's margins and the amplitudes' bound factors.
     ("speed_auto_regulation.qdot_margin=1", "qdot_margin = 1.0: expected a fraction in [0, 1)"),
     ("speed_auto_regulation.p_dot_margin=-0.1", "p_dot_margin = -0.1: expected a fraction in [0, 1)"),
     ("redundancy_resolution.amplitude_bound_factor=0.5", "amplitude_bound_factor = 0.5: expected 0 (the"),
     ("path_conditioning.amplitude_bound_factor=nan", "amplitude_bound_factor = nan: expected 0 (the fixed"),
-    # Issue 14: gaps a hostile pass found.
+    # Hostile values: negative or NaN times, too many ticks, absurd speeds, names, sizes.
     ("simulation.trap_time=-1", "simulation.trap_time = -1.0: expected a number >= 0"),
     ("simulation.trap_time=.nan", "simulation.trap_time = nan: expected a number >= 0"),
     ("simulation.algorithm_period=1e-7", "expected at most 2,000,000 ticks of simulation.algorithm_period"),
@@ -93,7 +93,7 @@ def test_q0_of_the_wrong_size_is_an_error_and_outside_the_limits_a_warning():
         simulate(LoadScenario(overrides=[outside, "simulation.duration_max=0.01"]))
 
 
-MODEL_BAD = [  # found only once the model is loaded, with a log or without (issue 14, item 4)
+MODEL_BAD = [  # found only once the model is loaded, with a log or without
     ("spray_gun.nozzle_frame=nope", "spray_gun.nozzle_frame: unknown frame 'nope' in model 'puma560'"),
 ]
 
@@ -136,7 +136,7 @@ def test_yaml_syntax_and_size_errors_are_one_line_and_exit_2(tmp_path, args, mes
 
 @pytest.mark.slow
 def test_a_model_without_actuators_is_refused_in_one_line(tmp_path):
-    """Issue 14, item 4: a URDF without transmissions was a Drake traceback."""
+    """A URDF without transmissions (no actuators) is refused in one line, not with Drake's traceback."""
     from sm_drake.robot.models import models_dir
 
     urdf = (models_dir() / "puma560" / "puma560.urdf").read_text()
@@ -150,7 +150,7 @@ def test_a_model_without_actuators_is_refused_in_one_line(tmp_path):
 
 
 def test_a_scenario_of_the_old_layout_says_where_the_limits_went(tmp_path):
-    """The speed limits moved from speed_auto_regulation to limits (issue 12): the error says so."""
+    """Speed limits written under speed_auto_regulation: the error says they belong to limits."""
     old = tmp_path / "old.yaml"
     old.write_text("speed_auto_regulation:\n  qdot_max: [1, 1, 1, 1, 1, 1]\n")
     with pytest.raises(ScenarioError, match=r"qdot_max moved to the limits section \(limits\.qdot_max\)"):

@@ -1,5 +1,5 @@
-"""Your own robot (issue 20, items 2 and 4): anywhere in the world, from a package of your own, checked at
-load, and no PUMA value for a field you did not write."""
+"""Your own robot: anywhere in the world, from a package of your own, checked at load, and no PUMA
+value for a field you did not write."""
 
 from __future__ import annotations
 

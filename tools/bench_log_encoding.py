@@ -4,8 +4,8 @@ Takes every block's rows (and the robot's state) from 2 s of the paper's
 scenario and writes them to MCAP through foxglove-sdk three ways, batches of
 200 ticks as the run's logger does:
 
-- ``json``: one JSON channel per block, a dict and orjson per message (the
-  log before issue 15);
+- ``json``: one JSON channel per block, a dict and orjson per message (an
+  encoding the readers read too);
 - ``protobuf per channel``: one protobuf channel per block, the batch encoded
   by ``RowCodec`` (the log now);
 - ``protobuf per tick``: one protobuf message per tick holding every channel's

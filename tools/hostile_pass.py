@@ -5,9 +5,9 @@ a file the case must not touch, and is held to the README's contract: an
 exit code from its table; for bad input (2) exactly one stderr line, and no
 file written; never a traceback; files that existed before unchanged unless
 the case says ``--overwrite``; a log left behind valid (it reads whole,
-CRCs checked); done within the case's time bound. The cases are not the ones
-issue 14 listed (tests/test_hostile_inputs.py and test_outputs.py hold
-those); each found defect was fixed at its cause.
+CRCs checked); done within the case's time bound. The cases are other than
+those of tests/test_hostile_inputs.py and tests/test_outputs.py; a breach is a
+defect to fix at its cause.
 
     .venv/bin/python tools/hostile_pass.py            # all cases, about 3 minutes on 2 cores
     .venv/bin/python tools/hostile_pass.py -k figures # the cases whose name holds "figures"

@@ -342,7 +342,7 @@ def WriteRunMetadata(
 
     ``prefix``: the names' prefix of the scheme logged, when its diagram holds
     several (``AddTrackingControl(..., prefix=)``); written as the record
-    ``scheme`` only when not ``""``, so a one-scheme log is as it always was.
+    ``scheme`` only when not ``""``: a log of one scheme has no such record.
     """
     writer.write_metadata(
         "constraints", {block: ",".join(names) for block, names in constraint_names.items()}

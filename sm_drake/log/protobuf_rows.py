@@ -67,8 +67,8 @@ class RowCodec:
         name: the message's name (the channel's, without the slash).
         layout: the signals, each a field of its name.
         timestamp: whether the message has the field ``timestamp`` after the
-            layout's (the log's messages have; a log written before it was
-            a field is read with ``False``).
+            layout's (the log's messages have it; a log whose messages lack
+            it is read with ``False``).
 
     Raises:
         ValueError: a name is not a protobuf identifier, or a signal is named ``timestamp``.

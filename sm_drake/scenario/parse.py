@@ -12,7 +12,8 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from sm_drake.scenario.config import Scenario, ScenarioError
 
 MAX_SCENARIO_BYTES = 1_000_000  # a scenario file or override: far more than any robot cell needs
-# Fields that moved to the limits section (sm-drake 0.1 scenarios had them in speed_auto_regulation).
+# Fields of the limits section: an unknown-field error that names one (written under
+# speed_auto_regulation, say) says where it belongs.
 MOVED_TO_LIMITS = ("p_dot_max", "qdot_max", "saturate_commands")
 
 
@@ -28,7 +29,8 @@ def _one_line(error: Exception) -> str:
 
 
 # robot.base_pose and robot.packages at their defaults, as yaml_dump_typed writes them: left out of
-# a dump, so that a scenario's dump (a log's metadata, a plan's digest) is what it was before they existed.
+# a dump, so that a scenario that does not place its robot dumps (a log's metadata, a plan's digest)
+# the text of one written without these fields.
 _DEFAULT_ROBOT_PLACEMENT = (
     "  base_pose:\n    translation: [0.0, 0.0, 0.0]\n    rpy: [0.0, 0.0, 0.0]\n  packages: {}\n"
 )

@@ -36,7 +36,7 @@ def ReadLog(path: str | Path) -> Log:
     log = ReadSignalLog(path)
     metadata, times = log.metadata, log.times
     channels = dict(log.channels)
-    for topic, messages in log.messages.items():  # a log of JSON channels (sm-drake before protobuf)
+    for topic, messages in log.messages.items():  # a log of JSON channels (docs/log.md)
         try:
             channels[topic] = {name: np.array([m[name] for m in messages], float) for name in messages[0]}
         except (KeyError, TypeError, ValueError):
