@@ -28,6 +28,7 @@ def _FileName(text: str) -> str:
 
 
 def MakeParser() -> argparse.ArgumentParser:
+    """The parser of every subcommand, in the order ``--help`` lists them."""
     parser = _Parser(
         prog="sm-drake",
         description=(
@@ -37,7 +38,19 @@ def MakeParser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"sm-drake {__version__}")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    _AddModel(commands)
+    _AddRun(commands)
+    _AddPlan(commands)
+    _AddFigures(commands)
+    _AddBench(commands)
+    _AddMonteCarlo(commands)
+    _AddLayout(commands)
+    _AddRepair(commands)
+    return parser
 
+
+def _AddModel(commands) -> None:
+    """``sm-drake model``."""
     model = commands.add_parser(
         "model",
         help="load a robot model and print its summary",
@@ -57,6 +70,10 @@ def MakeParser() -> argparse.ArgumentParser:
         metavar="URL|PATH",
         help="YAML file of named poses (default: the PUMA-560's, with the default model)",
     )
+
+
+def _AddRun(commands) -> None:
+    """``sm-drake run``: online, hybrid (``--plan``) or open loop (``--open-loop``)."""
     run = commands.add_parser(
         "run",
         help="run a scenario (default: the paper's Section 7 case study) and print its summary",
@@ -123,6 +140,10 @@ def MakeParser() -> argparse.ArgumentParser:
         help="with --plan: send the plan's joint velocities to the joint controller with no scheme "
         "in the loop (as a robot controller replaying it), and compare",
     )
+
+
+def _AddPlan(commands) -> None:
+    """``sm-drake plan``: offline execution."""
     plan = commands.add_parser(
         "plan",
         help="offline execution (Section 6): make a joint-velocity plan against an integrator robot",
@@ -163,6 +184,10 @@ def MakeParser() -> argparse.ArgumentParser:
     plan.add_argument("--overwrite", action="store_true", help="replace the plan files if they exist")
     AddLiveOptions(plan)
     _AddLayoutOption(plan)
+
+
+def _AddFigures(commands) -> None:
+    """``sm-drake figures``."""
     figures = commands.add_parser(
         "figures",
         help="draw the paper's Figs. 5-12 from a run's MCAP log",
@@ -173,6 +198,10 @@ def MakeParser() -> argparse.ArgumentParser:
         "--out", metavar="DIR", help="where to write them (default: LOG without .mcap, + _figures)"
     )
     figures.add_argument("--overwrite", action="store_true", help="replace figures already in DIR")
+
+
+def _AddBench(commands) -> None:
+    """``sm-drake bench``."""
     bench = commands.add_parser(
         "bench",
         help="measure the algorithms, the run and the QP baselines side by side",
@@ -185,6 +214,10 @@ def MakeParser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--quick", action="store_true", help="shorter runs and fewer repeats (under a minute)")
     bench.add_argument("--out", metavar="DIR", default="logs", help="where to write (default: %(default)s)")
+
+
+def _AddMonteCarlo(commands) -> None:
+    """``sm-drake montecarlo``."""
     montecarlo = commands.add_parser(
         "montecarlo",
         help="run the scenario many times with seeded perturbations, on a Dask cluster",
@@ -205,6 +238,10 @@ def MakeParser() -> argparse.ArgumentParser:
         help="a Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: a local cluster)",
     )
     montecarlo.add_argument("--workers", type=int, help="local workers (default: one per core)")
+
+
+def _AddLayout(commands) -> None:
+    """``sm-drake layout``."""
     layout = commands.add_parser(
         "layout",
         help="write a Foxglove layout made from a log's own channels (Layouts, Import from file)",
@@ -220,6 +257,10 @@ def MakeParser() -> argparse.ArgumentParser:
         "--out", metavar="FILE", type=_FileName, help="the layout (default: LOG with .layout.json)"
     )
     layout.add_argument("--overwrite", action="store_true", help="replace FILE if it exists")
+
+
+def _AddRepair(commands) -> None:
+    """``sm-drake repair``."""
     repair = commands.add_parser(
         "repair",
         help="recover a damaged MCAP log (a killed run) into a valid file",
@@ -232,7 +273,6 @@ def MakeParser() -> argparse.ArgumentParser:
     repair.add_argument(
         "--out", metavar="FILE", type=_FileName, help="the repaired file (default: LOG with .repaired.mcap)"
     )
-    return parser
 
 
 def _AddLayoutOption(parser) -> None:
