@@ -9,9 +9,9 @@ systems before building. The diagram it leaves starts where the scenario
 does: a plain ``Simulator(diagram)``, given the run's integration
 (``ApplySimulatorConfig(handles.simulator_config, simulator)``) and, for a
 scenario with qdot0 != 0, ``handles.SetInitialState``, runs exactly what
-:func:`sm_drake.apps.simulate.simulate` runs. ``AddRobotLoop`` is the part
+:func:`sm_drake.run.simulate.simulate` runs. ``AddRobotLoop`` is the part
 every controller shares (plant, path source, sensors, joint controller); the
-QP baselines of ``sm_drake.apps.baselines`` use it too. With ``offline=True``
+QP baselines of ``sm_drake.studies.baselines`` use it too. With ``offline=True``
 the plant and the joint controller give way to Section 6's integrator robot
 (``sm_drake.blocks.kinematic_robot``): the offline execution that makes a plan.
 With ``prefix="left/"`` every system a scheme adds is named ``left/<name>``,

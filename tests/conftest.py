@@ -1,8 +1,11 @@
-"""Shared fixtures: the PUMA-560 in Drake and in Corke's Robotics Toolbox."""
+"""Shared fixtures: the PUMA-560 in Drake and in Corke's Robotics Toolbox; the command line as a
+user runs it (:func:`cli`)."""
 
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -11,6 +14,19 @@ from sm_drake.robot.kinematics import RobotKinematics
 from sm_drake.robot.models import LoadNamedPoses, MakePlant
 
 SEED = 20130101
+SM_DRAKE = (sys.executable, "-m", "sm_drake")  # the command, as a process
+CLI_TIMEOUT = 300  # s: a run of the paper's whole scenario takes about 15 s; a hang fails here
+
+
+def cli(
+    *args, cwd=None, timeout: float = CLI_TIMEOUT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, **options
+) -> subprocess.CompletedProcess:
+    """``python -m sm_drake ARGS`` run as a process in ``cwd``, its output captured as text (``stdout=``
+    a file, say, sends it there); ``options`` go on to :func:`subprocess.run` (``preexec_fn=``, ...)."""
+    command = [*SM_DRAKE, *map(str, args)]
+    return subprocess.run(
+        command, cwd=cwd, stdout=stdout, stderr=stderr, text=True, timeout=timeout, **options
+    )
 
 
 @pytest.fixture(scope="session")
@@ -40,8 +56,8 @@ def random_configurations(puma) -> np.ndarray:
 @pytest.fixture(scope="session")
 def default_run():
     """The paper's scenario, run once to the end for all tests that read it."""
-    from sm_drake.apps.simulate import simulate
-    from sm_drake.scenario import LoadScenario
+    from sm_drake.load import LoadScenario
+    from sm_drake.run.simulate import simulate
 
     return simulate(LoadScenario())
 
@@ -49,8 +65,8 @@ def default_run():
 @pytest.fixture(scope="session")
 def short_run():
     """The first 3 s of the paper's scenario: the transient and the first constraints."""
-    from sm_drake.apps.simulate import simulate
-    from sm_drake.scenario import LoadScenario
+    from sm_drake.load import LoadScenario
+    from sm_drake.run.simulate import simulate
 
     return simulate(LoadScenario(overrides=["simulation.duration_max=3.0"]))
 

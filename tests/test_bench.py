@@ -4,22 +4,19 @@ from __future__ import annotations
 
 import json
 import re
-import subprocess
-import sys
 
 import numpy as np
+import pytest
+from conftest import cli
 
-from sm_drake.apps.baselines import SimulateBaseline
-from sm_drake.scenario import LoadScenario
+from sm_drake.load import LoadScenario
+from sm_drake.studies.baselines import SimulateBaseline
+
+pytestmark = pytest.mark.slow  # every test here starts the command or runs for seconds
 
 
 def test_bench_quick_writes_its_report(tmp_path):
-    result = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "bench", "--quick", "--out", str(tmp_path)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    result = cli("bench", "--quick", "--out", str(tmp_path))
     assert result.returncode == 0, result.stderr
     report = json.loads((tmp_path / "bench.json").read_text())
     algorithms = {"speed_auto_regulation", "path_conditioning", "redundancy_resolution"}

@@ -2,22 +2,15 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import pytest
+from conftest import cli
 
 from sm_drake.cli import main
 
 
-def _run(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "sm_drake", *args], capture_output=True, text=True, timeout=120
-    )
-
-
+@pytest.mark.slow
 def test_model_summary_of_the_puma():
-    result = _run("model")
+    result = cli("model")
     assert result.returncode == 0, result.stderr
     out = result.stdout
     assert "model 'puma560' from package://sm_drake/puma560/puma560.urdf" in out
@@ -27,12 +20,14 @@ def test_model_summary_of_the_puma():
     assert "at q0: tcp p = [ 0.7319, -0.2498,  0.0769] m" in out
 
 
+@pytest.mark.slow
 def test_help_lists_the_commands():
-    result = _run("--help")
+    result = cli("--help")
     assert result.returncode == 0
     assert "model" in result.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("args", "message"),
     [
@@ -41,7 +36,7 @@ def test_help_lists_the_commands():
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(args, message):
-    result = _run(*args)
+    result = cli(*args)
     assert result.returncode == 2
     assert result.stdout == ""
     assert result.stderr.strip() == message
@@ -57,16 +52,18 @@ def test_malformed_model_file(tmp_path, capsys):
     assert err.count("\n") == 1
 
 
+@pytest.mark.slow
 def test_unknown_command_exits_2():
-    result = _run("fly")
+    result = cli("fly")
     assert result.returncode == 2
     assert "invalid choice: 'fly'" in result.stderr
 
 
+@pytest.mark.slow
 def test_an_output_path_that_cannot_be_made_is_one_line_and_exit_2(tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("not a folder")
-    result = _run("run", "--out", str(blocker / "run.mcap"), "--set", "simulation.duration_max=0.01")
+    result = cli("run", "--out", str(blocker / "run.mcap"), "--set", "simulation.duration_max=0.01")
     assert result.returncode == 2, result.stderr
     assert result.stderr.startswith("sm-drake: error: ") and result.stderr.count("\n") == 1
     assert "Traceback" not in result.stderr

@@ -1,4 +1,4 @@
-"""The command line's contract under generated hostile invocations (issue 14).
+"""The command line's contract under generated hostile invocations.
 
 Hypothesis draws a command, its output paths (new, existing, a folder, under a file, one path
 twice, a dangling link), --overwrite or not, and scenario overrides (good, bad, garbage), and
@@ -10,15 +10,18 @@ one line on stderr, there is never a traceback, a file that existed is unchanged
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
 from pathlib import Path
 
+import pytest
+from conftest import cli
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 
-DOCUMENTED = {0, 1, 2, 3, 4, 5, 6, 74, 130, 143}
+from sm_drake.cli.exits import EXIT_CODES
+
+pytestmark = pytest.mark.slow  # every test here starts the command or runs for seconds
+
 SHORT = "simulation.duration_max=0.02"
 OVERRIDES = st.sampled_from(
     [
@@ -76,11 +79,9 @@ def invocations(draw):
 def test_hostile_invocations_keep_the_contract(args, tmp_path_factory):
     root = tmp_path_factory.mktemp("cli")
     before = _lay_out(root)
-    result = subprocess.run(
-        [sys.executable, "-m", "sm_drake", *args], cwd=root, capture_output=True, text=True, timeout=300
-    )
+    result = cli(*args, cwd=root)
     stderr = result.stderr
-    assert result.returncode in DOCUMENTED, (args, result.returncode, stderr)
+    assert result.returncode in EXIT_CODES, (args, result.returncode, stderr)
     assert "Traceback" not in stderr, (args, stderr)
     if result.returncode == 2:
         assert stderr.count("\n") == 1 and stderr.startswith("sm-drake: error: "), (args, stderr)

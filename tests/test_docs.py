@@ -8,9 +8,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
+@pytest.mark.slow
 def test_readme_python_examples_run():
     blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.DOTALL)
     assert blocks, "README.md has no Python example"
@@ -29,6 +32,16 @@ def test_readme_quick_start_is_two_make_targets():
     assert commands == ["make run", "make test"]
     ci = (README.parent / ".ci" / "run").read_text()
     assert "make test" in ci
+
+
+def test_the_readme_exit_codes_are_the_commands():
+    """The README's table of exit codes lists the codes sm_drake.cli.exits defines, each once."""
+    from sm_drake.cli.exits import EXIT_CODES
+
+    table = README.read_text().split("Its exit codes:", 1)[1].split("\n\n", 2)[1]
+    rows = [line.split("|")[1].strip() for line in table.splitlines()[2:]]
+    listed = [int(code) for row in rows for code in row.split(",")]
+    assert sorted(listed) == sorted(EXIT_CODES)
 
 
 def test_the_readme_library_snippet_is_the_tested_example():
@@ -63,13 +76,14 @@ def _readme_commands() -> list[list[str]]:
 def test_every_readme_command_parses_and_its_overrides_hold():
     """Each command of the README as written: its options exist, its scenario is packaged (or the
     user's file the README names as such), and every --set applies and passes the checks."""
-    from sm_drake.apps.cli import _parser
+    from sm_drake.cli.parser import MakeParser
     from sm_drake.diagram import ValidateScenario
-    from sm_drake.scenario import DEFAULT_SCENARIO, LoadScenario, available_scenarios
+    from sm_drake.load import LoadScenario, available_scenarios
+    from sm_drake.scenario import DEFAULT_SCENARIO
 
     commands = _readme_commands()
     assert len(commands) >= 20
-    parser = _parser()
+    parser = MakeParser()
     for argv in commands:
         if argv[1:] == ["--help"]:
             continue
@@ -81,6 +95,7 @@ def test_every_readme_command_parses_and_its_overrides_hold():
         ValidateScenario(LoadScenario(name, getattr(args, "overrides", [])))
 
 
+@pytest.mark.slow
 def test_the_readme_commands_that_need_nothing_run_as_written(tmp_path):
     command = Path(sys.executable).parent / "sm-drake"
     for argv in (["sm-drake", "--help"], ["sm-drake", "model"]):
@@ -93,7 +108,7 @@ def test_the_readme_commands_that_need_nothing_run_as_written(tmp_path):
 def test_the_readme_path_kinds_load_as_written(tmp_path):
     """Each ``path:`` of the README's "Your own path" block is a scenario's path section that loads."""
     from sm_drake.blocks.path_source import MakePath
-    from sm_drake.scenario import LoadScenario
+    from sm_drake.load import LoadScenario
 
     section = README.read_text().split("### Your own path", 1)[1].split("###", 1)[0]
     (block,) = re.findall(r"```yaml\n(.*?)```", section, flags=re.DOTALL)

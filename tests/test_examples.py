@@ -8,10 +8,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+from conftest import cli
 from mcap.reader import make_reader
 
-from sm_drake.log.mcap_log import ReadSignalLog
-from sm_drake.scenario import DumpScenario, LoadScenario
+from sm_drake.load import LoadScenario
+from sm_drake.log.mcap_reader import ReadSignalLog
+from sm_drake.scenario import DumpScenario
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -29,12 +32,14 @@ def test_every_example_is_tested_here():
     assert tested == {path.name for path in EXAMPLES.glob("*.py")}
 
 
+@pytest.mark.slow
 def test_tap_any_signal_reads_ports_by_name():
     out = _run("tap_any_signal.py")
     assert re.search(r"sigma_p6f: largest -0\.\d+ m", out)  # the wall f near the nozzle, as in Fig. 10
     assert float(re.search(r"largest \|qdot_d\| sent: ([\d.]+)", out).group(1)) < 1.05
 
 
+@pytest.mark.slow
 def test_your_own_constraint_keeps_the_elbow_out_of_the_lamp_and_still_paints():
     out = _run("your_own_constraint.py")
     without, with_it = (float(x) for x in re.findall(r"comes ([+-][\d.]+) mm into", out))
@@ -44,6 +49,7 @@ def test_your_own_constraint_keeps_the_elbow_out_of_the_lamp_and_still_paints():
     assert errors[1] < 1.2 * errors[0]  # in the null space: the tcp tracks as before
 
 
+@pytest.mark.slow
 def test_another_robot_is_the_packaged_panda_scenario_and_runs():
     out = _run("another_robot.py")
     assert "my_panda" in out and "above its limit + 5% for 0.000 s" in out
@@ -53,6 +59,7 @@ def test_another_robot_is_the_packaged_panda_scenario_and_runs():
     assert DumpScenario(written) == DumpScenario(packaged)
 
 
+@pytest.mark.slow
 def test_log_your_own_diagram_writes_a_log_figures_reads(tmp_path):
     log = tmp_path / "mine.mcap"
     _run("log_your_own_diagram.py", str(log))
@@ -62,16 +69,12 @@ def test_log_your_own_diagram_writes_a_log_figures_reads(tmp_path):
     assert {"/tcp_filtered", "/redundancy_resolution", "/robot", "/tf", "/scene"} <= topics
     counts = {summary.channels[i].topic: n for i, n in summary.statistics.channel_message_counts.items()}
     assert counts["/tcp_filtered"] == counts["/robot"] == 4001  # every tick of 2 s
-    done = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "figures", str(log), "--out", str(tmp_path / "figures")],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    done = cli("figures", str(log), "--out", str(tmp_path / "figures"))
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "figures" / "index.html").is_file()
 
 
+@pytest.mark.slow
 def test_two_schemes_run_side_by_side_each_to_a_log_figures_reads(tmp_path):
     out = _run("two_schemes.py", str(tmp_path))
     errors = dict(re.findall(r"(\w+/) \w+: largest tracking error after 1 s ([\d.]+) mm", out))
@@ -81,24 +84,12 @@ def test_two_schemes_run_side_by_side_each_to_a_log_figures_reads(tmp_path):
         assert log.metadata["scheme"] == {"prefix": f"{side}/"}
         assert f"name: {scenario}" in log.metadata["scenario"]["yaml"]
         assert len(log.times["/robot"]) == 4001  # every tick of 2 s
-    done = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "sm_drake",
-            "figures",
-            str(tmp_path / "right.mcap"),
-            "--out",
-            str(tmp_path / "f"),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    done = cli("figures", str(tmp_path / "right.mcap"), "--out", str(tmp_path / "f"))
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "f" / "index.html").is_file()
 
 
+@pytest.mark.slow
 def test_your_own_path_is_followed_to_its_end():
     out = _run("your_own_path.py")
     end = re.search(r"lambda in \[0, ([\d.]+)\] m", out).group(1)

@@ -5,24 +5,26 @@ from __future__ import annotations
 import re
 import signal
 import subprocess
-import sys
 import time
 
 import pytest
 from cases import UNREACHABLE, BreakPathSource
+from conftest import SM_DRAKE, cli
 from mcap.exceptions import RecordLengthLimitExceeded
 from mcap.reader import make_reader
 
-from sm_drake.apps.simulate import FLUSH_INTERVAL_S, simulate
-from sm_drake.log.mcap_log import LogExistsError, RepairError, RepairMcapLog
-from sm_drake.scenario import LoadScenario, ScenarioWarning
+from sm_drake.files import LogExistsError
+from sm_drake.load import LoadScenario
+from sm_drake.log.mcap_repair import RepairError, RepairMcapLog
+from sm_drake.run.simulate import FLUSH_INTERVAL_S, simulate
+from sm_drake.scenario import ScenarioWarning
 
 PROGRESS = re.compile(r"t =\s*([\d.]+) s.*\(\s*(\d+)%\)")
 
 
 def _start_run(log, *extra):
     return subprocess.Popen(
-        [sys.executable, "-m", "sm_drake", "run", "--out", str(log), *extra],
+        [*SM_DRAKE, "run", "--out", str(log), *extra],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -43,6 +45,7 @@ def _summary(path):
         return make_reader(f, validate_crcs=True).get_summary()
 
 
+@pytest.mark.slow
 def test_sigkill_halfway_then_repair_keeps_all_but_the_last_second(tmp_path):
     log = tmp_path / "killed.mcap"
     process = _start_run(log)
@@ -51,9 +54,7 @@ def test_sigkill_halfway_then_repair_keeps_all_but_the_last_second(tmp_path):
     process.communicate(timeout=30)  # reaps it and closes the pipes
     with pytest.raises(RecordLengthLimitExceeded), open(log, "rb") as f:  # no footer: a reader refuses it
         make_reader(f).get_summary()
-    result = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "repair", str(log)], capture_output=True, text=True, timeout=120
-    )
+    result = cli("repair", str(log))
     assert result.returncode == 0, result.stderr
     repaired = tmp_path / "killed.repaired.mcap"
     assert f"into {repaired}" in result.stdout
@@ -70,6 +71,7 @@ def test_sigkill_halfway_then_repair_keeps_all_but_the_last_second(tmp_path):
         assert {m.name for m in make_reader(f).iter_metadata()} == {"constraints", "scenario"}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("sig", "code", "word"), [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")]
 )
@@ -85,10 +87,11 @@ def test_sigterm_and_ctrl_c_close_the_log(tmp_path, sig, code, word):
     assert _summary(log).statistics.message_end_time / 1e9 >= t_stopped  # valid, footer and all
 
 
+@pytest.mark.slow
 def test_ctrl_c_without_a_log_does_not_speak_of_one(tmp_path):
-    """Issue 14, item 4: 'the log was closed' was said when there was no log."""
+    """Without a log, Ctrl-C does not say 'the log was closed'."""
     process = subprocess.Popen(
-        [sys.executable, "-m", "sm_drake", "run", "--no-log"],
+        [*SM_DRAKE, "run", "--no-log"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -100,13 +103,14 @@ def test_ctrl_c_without_a_log_does_not_speak_of_one(tmp_path):
     assert err.splitlines()[-1] == "sm-drake: interrupted; nothing was left half-written"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("delay", [0.3, 1.5], ids=["loading Drake", "building the diagram"])
 def test_ctrl_c_before_the_run_starts_is_one_line_and_writes_nothing(tmp_path, delay):
-    """Issue 14: Ctrl-C while the command starts (imports, the model, the diagram) was a traceback,
-    and before the log existed it spoke of the log as closed."""
+    """Ctrl-C while the command starts (imports, the model, the diagram) is one line, no traceback,
+    and before the log exists it does not speak of the log as closed."""
     log = tmp_path / "never.mcap"
     process = subprocess.Popen(
-        [sys.executable, "-m", "sm_drake", "run", "--out", str(log)],
+        [*SM_DRAKE, "run", "--out", str(log)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -156,7 +160,7 @@ def test_repair_refuses_what_it_cannot_do(tmp_path):
 
 def test_a_non_finite_value_stops_the_run_and_names_its_origin(tmp_path, monkeypatch):
     """A path that returns NaN from lambda = 0.05 on: the run stops, the log is valid up to it."""
-    from sm_drake.apps.simulate import NonFiniteError
+    from sm_drake.run.simulate import NonFiniteError
 
     BreakPathSource(monkeypatch, after=0.05)
     log = tmp_path / "nan.mcap"
@@ -167,14 +171,13 @@ def test_a_non_finite_value_stops_the_run_and_names_its_origin(tmp_path, monkeyp
     assert 0.1 < summary.statistics.message_end_time / 1e9 < 2.0
 
 
+@pytest.mark.slow
 def test_a_trapped_run_stops_with_a_report_exit_4_and_a_valid_log(tmp_path):
     log, page = tmp_path / "trapped.mcap", tmp_path / "trapped.html"
     args = ["--scenario", "arm4r_flower", "--out", str(log), "--html", str(page)]
     for override in UNREACHABLE:
         args += ["--set", override]
-    result = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "run", *args], capture_output=True, text=True, timeout=300
-    )
+    result = cli("run", *args)
     assert result.returncode == 4, result.stderr
     message = result.stderr.strip().splitlines()[-1]
     assert re.match(
@@ -186,8 +189,9 @@ def test_a_trapped_run_stops_with_a_report_exit_4_and_a_valid_log(tmp_path):
     assert "<html" in page.read_text().lower()
 
 
+@pytest.mark.slow
 def test_trap_detection_can_be_switched_off():
-    from sm_drake.apps.simulate import TrappedError
+    from sm_drake.run.simulate import TrappedError
 
     scenario = LoadScenario("arm4r_flower", overrides=[*UNREACHABLE, "simulation.duration_max=4.0"])
     with (
@@ -201,9 +205,10 @@ def test_trap_detection_can_be_switched_off():
     assert not result.completed and result.simulated_time == pytest.approx(4.0)
 
 
+@pytest.mark.slow
 def test_a_scenario_with_no_constraints_runs_summarises_and_draws(tmp_path):
-    from sm_drake.apps.figures import DrawFigures
-    from sm_drake.apps.summary import summarize
+    from sm_drake.run.summary import summarize
+    from sm_drake.studies.figures import DrawFigures
 
     log = tmp_path / "free.mcap"
     overrides = ["path_conditioning.constraints=[]", "redundancy_resolution.constraints=[]"]
@@ -225,27 +230,28 @@ def test_repairing_a_complete_log_copies_each_channel_once(tmp_path):
 
 
 def test_the_simulator_giving_up_is_a_fault_not_a_traceback():
-    """Issue 14: Drake's integrator refusing a step ('Error control wants to select step smaller than
-    minimum allowed') came out as a traceback; now IntegrationError, exit 3 from the command."""
+    """Drake's integrator refusing a step ('Error control wants to select step smaller than minimum
+    allowed') is an IntegrationError (exit 3 from the command), not a traceback."""
     import copy
 
-    from sm_drake.apps.simulate import IntegrationError, MakeTrackingDiagram, RunToLambdaEnd
+    from sm_drake.run.simulate import IntegrationError, MakeTrackingDiagram, RunToLambdaEnd
 
     scenario = LoadScenario(overrides=["simulation.duration_max=0.1"])
     diagram, handles, _ = MakeTrackingDiagram(scenario)
     asking_too_much = copy.deepcopy(scenario)
     asking_too_much.simulation.integration_scheme = "runge_kutta3"  # a scheme that controls its error
-    asking_too_much.simulation.integrator_accuracy = 1e-100  # what the validation now refuses
+    asking_too_much.simulation.integrator_accuracy = 1e-100  # what the validation refuses
     with pytest.raises(IntegrationError, match=r"the simulator stopped at t = 0\.\d+ s: Error control"):
         RunToLambdaEnd(diagram, handles, asking_too_much)
 
 
+@pytest.mark.slow
 def test_a_signal_is_acted_on_soon_even_with_a_very_short_period():
-    """Issue 14: the run reports (and honours a stop) every 0.1 s of simulated time, which at a
-    2 us period was 50,000 ticks, about 15 s of computing; now at most every 200 ticks."""
+    """The run reports (and honours a stop) every 0.1 s of simulated time or every 200 ticks, whichever
+    is sooner: at a 2 us period 0.1 s would be 50,000 ticks, about 15 s of computing."""
     process = subprocess.Popen(
         [
-            sys.executable, "-m", "sm_drake", "run", "--no-log",
+            *SM_DRAKE, "run", "--no-log",
             "--set", "simulation.algorithm_period=2e-6", "--set", "simulation.duration_max=2.0",
         ],
         stdout=subprocess.PIPE,

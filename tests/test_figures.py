@@ -2,17 +2,16 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import matplotlib.image
 import numpy as np
 import pytest
 from cases import LITERAL
+from conftest import cli
 
-from sm_drake.apps.figures import FIGURES, Claims, DrawFigures, ReadLog
-from sm_drake.apps.simulate import simulate
-from sm_drake.scenario import LoadScenario
+from sm_drake.load import LoadScenario
+from sm_drake.run.simulate import simulate
+from sm_drake.studies.figure_log import ReadLog
+from sm_drake.studies.figures import FIGURES, Claims, DrawFigures
 
 
 @pytest.fixture(scope="module")
@@ -22,14 +21,10 @@ def short_log(tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 def test_figures_command_draws_figures_5_to_12(short_log, tmp_path):
     out = tmp_path / "figs"
-    result = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "figures", str(short_log), "--out", str(out)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    result = cli("figures", str(short_log), "--out", str(out))
     assert result.returncode == 0, result.stderr
     pngs = sorted(out.glob("fig*.png"))
     assert [p.name[:5] for p in pngs] == [f"fig{n:02d}" for n in range(5, 13)]
@@ -54,16 +49,12 @@ def test_the_log_alone_carries_what_the_figures_need(short_log):
     )
 
 
+@pytest.mark.slow
 def test_figures_of_a_missing_or_foreign_file(tmp_path):
     junk = tmp_path / "junk.mcap"
     junk.write_text("not a log")
     for path in (tmp_path / "missing.mcap", junk):
-        result = subprocess.run(
-            [sys.executable, "-m", "sm_drake", "figures", str(path)],
-            capture_output=True,
-            text=True,
-            timeout=120,
-        )
+        result = cli("figures", str(path))
         assert result.returncode == 2
         assert result.stderr.startswith("sm-drake: error: ") and result.stderr.count("\n") == 1
 
@@ -72,13 +63,14 @@ def test_foxglove_layout_plots_only_what_the_log_has(short_log):
     """Every plot path of tools/foxglove_layout.json names a channel and field of a real log."""
     from layouts import CheckLayout
 
-    from sm_drake.log.mcap_log import ReadSignalLog
+    from sm_drake.log.mcap_reader import ReadSignalLog
 
     assert CheckLayout("foxglove_layout.json", ReadSignalLog(short_log)) >= 20
 
 
+@pytest.mark.slow
 def test_captions_say_whether_the_run_shows_the_paper_s_claim(short_log, tmp_path):
-    """Issue 11: Fig. 12's caption states the paper's claim and whether the log shows it."""
+    """Fig. 12's caption states the paper's claim and whether the log shows it."""
     claims = {label: departure for label, _, departure in Claims(ReadLog(short_log))}
     assert claims["Fig. 12"] is None  # the default: joint speeds within their limits after 1 s
     literal = tmp_path / "literal.mcap"
@@ -90,9 +82,10 @@ def test_captions_say_whether_the_run_shows_the_paper_s_claim(short_log, tmp_pat
     assert "Departs from the paper" in page and "joint 4 reaches" in page
 
 
+@pytest.mark.slow
 def test_a_log_of_json_channels_from_before_protobuf_reads_to_the_same_arrays(short_log, tmp_path):
-    """sm-drake wrote JSON channels (the same topics and fields, null for a non-finite number) before
-    issue 15: such a log, rebuilt here from a new one, reads to the same arrays."""
+    """A log whose signals are JSON channels (the same topics and fields, null for a non-finite number)
+    reads to the same arrays as the protobuf one it is rebuilt from here."""
     import orjson
     from mcap.reader import make_reader
     from mcap.writer import Writer
@@ -111,7 +104,7 @@ def test_a_log_of_json_channels_from_before_protobuf_reads_to_the_same_arrays(sh
                 if channel.topic in signals:
                     json_schema = writer.register_schema(f"sm_drake.{channel.topic[1:]}", "jsonschema", b"{}")
                     ids[channel.topic] = writer.register_channel(channel.topic, "json", json_schema)
-                else:  # /tf and /scene: protobuf then as now
+                else:  # /tf and /scene: protobuf in either kind of log
                     kept = writer.register_schema(schema.name, schema.encoding, schema.data)
                     ids[channel.topic] = writer.register_channel(
                         channel.topic, channel.message_encoding, kept

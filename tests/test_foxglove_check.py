@@ -14,19 +14,20 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from sm_drake.apps.offline import MakePlan
-from sm_drake.apps.plan_execution import ReplayOpenLoop
-from sm_drake.apps.simulate import simulate
-from sm_drake.scenario import LoadScenario
+from sm_drake.load import LoadScenario
+from sm_drake.plan.execution import ReplayOpenLoop
+from sm_drake.plan.offline import MakePlan
+from sm_drake.run.simulate import simulate
 
 CHECK = Path(__file__).resolve().parents[1] / "tools" / "foxglove_check"
 NODE = shutil.which("node")
 READY = NODE is not None and (CHECK / "node_modules").is_dir()
 # .ci/run sets this (make test installs the packages with npm), so CI cannot skip these tests.
 REQUIRED = os.environ.get("SM_DRAKE_REQUIRE_NODE") == "1"
-pytestmark = pytest.mark.skipif(
-    not READY and not REQUIRED, reason="Node.js or tools/foxglove_check's packages"
-)
+pytestmark = [
+    pytest.mark.slow,  # each test runs the scheme and checks its log with Node.js
+    pytest.mark.skipif(not READY and not REQUIRED, reason="Node.js or tools/foxglove_check's packages"),
+]
 
 SHORT = "simulation.duration_max=0.5"
 
@@ -104,7 +105,7 @@ def test_a_meshed_robot_scene_is_valid_for_foxglove(tmp_path):
 
 
 def test_the_check_finds_what_foxglove_s_schema_refuses(tmp_path):
-    """A scene entity without its lifetime (as sm-drake wrote them before issue 13) is refused."""
+    """The check refuses what Foxglove's schema refuses: a scene entity without its lifetime."""
     import foxglove
     from foxglove.channels import SceneUpdateChannel
     from foxglove.messages import SceneEntity, SceneUpdate, Timestamp

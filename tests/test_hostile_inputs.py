@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from conftest import cli
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -20,8 +19,9 @@ from sm_drake.constraints import (
     WorkspaceSpeed,
 )
 from sm_drake.diagram import ValidateScenario
+from sm_drake.load import LoadScenario
 from sm_drake.robot.kinematics import RobotKinematics
-from sm_drake.scenario import LoadScenario, ScenarioError
+from sm_drake.scenario import ScenarioError
 
 HOSTILE_SCALARS = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
@@ -64,6 +64,7 @@ def _yaml(value) -> str:
     return str(value)
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(field=st.sampled_from(SCALAR_FIELDS), value=HOSTILE_SCALARS)
 def test_loader_and_validation_on_hostile_scalars(field, value):
@@ -76,6 +77,7 @@ def test_loader_and_validation_on_hostile_scalars(field, value):
         assert field.split(".")[-1] in text or "override" in text
 
 
+@pytest.mark.slow
 @settings(max_examples=200, deadline=None)
 @given(
     field=st.sampled_from(VECTOR_FIELDS),
@@ -178,7 +180,8 @@ def _kinematics() -> RobotKinematics:
 
 def _synthetic_plan(folder):
     """A small valid plan (made from arrays, not a run: the loaders are what is tested)."""
-    from sm_drake.apps.plan import Plan, PlanCheck
+    from sm_drake.plan.plan import Plan
+    from sm_drake.run.checks import PlanCheck
 
     t = np.arange(5) * 0.005
     q = np.linspace(0.0, 0.1, 30).reshape(5, 6)
@@ -198,7 +201,7 @@ def _synthetic_plan(folder):
 
 
 def _synthetic_plan_csv(folder):
-    from sm_drake.apps.plan_file import WritePlanCsv
+    from sm_drake.plan.file import WritePlanCsv
 
     path = folder / "plan.csv"
     WritePlanCsv(_synthetic_plan(folder), path)
@@ -208,8 +211,8 @@ def _synthetic_plan_csv(folder):
 def _synthetic_plan_mcap(folder):
     import foxglove
 
-    from sm_drake.apps.plan_file import WritePlanChannel
     from sm_drake.log.mcap_log import OpenMcapLog, WriteRunMetadata
+    from sm_drake.plan.file import WritePlanChannel
     from sm_drake.scenario import DumpScenario
 
     plan, path, context = _synthetic_plan(folder), folder / "plan.mcap", foxglove.Context()
@@ -220,11 +223,12 @@ def _synthetic_plan_mcap(folder):
     return path
 
 
+@pytest.mark.slow
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(cut=st.integers(min_value=0, max_value=100_000), flip=st.one_of(st.none(), st.integers(0, 100_000)))
 def test_a_torn_or_corrupted_plan_mcap_is_refused_in_one_line(tmp_path, cut, flip):
-    from sm_drake.apps.plan import PlanError
-    from sm_drake.apps.plan_file import LoadPlan
+    from sm_drake.plan.file import LoadPlan
+    from sm_drake.plan.plan import PlanError
 
     path = _synthetic_plan_mcap(tmp_path)
     data = bytearray(path.read_bytes())
@@ -240,6 +244,7 @@ def test_a_torn_or_corrupted_plan_mcap_is_refused_in_one_line(tmp_path, cut, fli
         assert plan.q.shape == (5, 6)
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(
     line=st.integers(min_value=0, max_value=200),
@@ -250,8 +255,8 @@ def test_a_torn_or_corrupted_plan_mcap_is_refused_in_one_line(tmp_path, cut, fli
     cut=st.one_of(st.none(), st.integers(min_value=0, max_value=20000)),
 )
 def test_a_damaged_plan_csv_loads_or_is_refused_in_one_line(tmp_path, line, replacement, cut):
-    from sm_drake.apps.plan import PlanError
-    from sm_drake.apps.plan_file import LoadPlan
+    from sm_drake.plan.file import LoadPlan
+    from sm_drake.plan.plan import PlanError
 
     path = _synthetic_plan_csv(tmp_path)
     lines = path.read_text().splitlines(keepends=True)
@@ -267,6 +272,7 @@ def test_a_damaged_plan_csv_loads_or_is_refused_in_one_line(tmp_path, line, repl
         assert np.isfinite(plan.q).all()
 
 
+@pytest.mark.slow
 def test_aliases_of_aliases_are_looked_at_once(tmp_path):
     """A 477-byte "billion laughs" (nine levels of nine aliases: 4e8 nodes expanded) is refused at once
     for its unknown fields; walked as a tree, the duplicate-key check took hours (ninefold per level)."""
@@ -274,12 +280,7 @@ def test_aliases_of_aliases_are_looked_at_once(tmp_path):
     lines += [f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 9) + "]" for i in range(1, 9)]
     scenario = tmp_path / "laughs.yaml"
     scenario.write_text("\n".join(lines) + "\n")
-    done = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "run", "--scenario", str(scenario), "--no-log"],
-        capture_output=True,
-        text=True,
-        timeout=120,  # a hang fails here
-    )
+    done = cli("run", "--scenario", str(scenario), "--no-log", timeout=120)
     assert done.returncode == 2
     assert "were unknown to the schema" in done.stderr and len(done.stderr.strip().splitlines()) == 1
 

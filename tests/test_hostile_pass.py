@@ -1,10 +1,14 @@
-"""tools/hostile_pass.py: the hostile pass of issue 14 over cases the issue did not list, kept passing."""
+"""tools/hostile_pass.py: its hostile pass over the command line finds no breach of the contract."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.slow  # every test here starts the command or runs for seconds
 
 TOOL = Path(__file__).resolve().parents[1] / "tools" / "hostile_pass.py"
 

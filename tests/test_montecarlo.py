@@ -5,17 +5,17 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 import time
 
 import numpy as np
 import pytest
+from conftest import SM_DRAKE, cli
 
-from sm_drake.apps.montecarlo import MASS_ERROR, RunStudy, SampleScenarios
 from sm_drake.blocks.joint_controller import JointController
 from sm_drake.blocks.sensor_hold import SensorHold
+from sm_drake.load import LoadScenario
 from sm_drake.robot.models import MakePlant
-from sm_drake.scenario import LoadScenario
+from sm_drake.studies.montecarlo import MASS_ERROR, RunStudy, SampleScenarios
 
 
 def test_perturbations_are_seeded_and_within_their_ranges():
@@ -60,6 +60,7 @@ def test_sensor_noise_and_latency():
     assert samples[10] == samples[19] and abs(samples[20] - 19.0) < 0.5
 
 
+@pytest.mark.slow
 def test_a_small_study_on_a_local_cluster():
     base = LoadScenario(overrides=["simulation.duration_max=1.0"])
     study = RunStudy(base, runs=3, seed=5, workers=2)
@@ -73,16 +74,9 @@ def test_a_small_study_on_a_local_cluster():
     assert "3 runs on 2 Dask workers (local cluster)" in text and "error_max" in text
 
 
+@pytest.mark.slow
 def test_montecarlo_command_refuses_bad_input():
-    import subprocess
-    import sys
-
-    result = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "montecarlo", "--runs", "0"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    result = cli("montecarlo", "--runs", "0")
     assert result.returncode == 2
     assert result.stderr.strip().endswith("--runs 0: expected 1 to 100,000")
 
@@ -100,7 +94,7 @@ def test_bad_perturbations_are_refused(override):
 
 
 def test_a_run_that_fails_otherwise_is_reported_and_the_study_goes_on():
-    from sm_drake.apps.montecarlo import RunOne, Study
+    from sm_drake.studies.montecarlo import RunOne, Study
 
     broken = LoadScenario(overrides=["robot.model=missing.urdf"])
     row = RunOne(broken)
@@ -109,12 +103,13 @@ def test_a_run_that_fails_otherwise_is_reported_and_the_study_goes_on():
     assert "completed 0 of 1" in text and "failed 1: " in text
 
 
+@pytest.mark.slow
 def test_every_wait_of_a_study_is_bounded(monkeypatch):
-    """Issue 14: a scheduler that cannot be reached, or has no worker, is a one-line error in bounded time."""
+    """A scheduler that cannot be reached, or has no worker, is a one-line error in bounded time."""
     from dask.distributed import LocalCluster
 
-    from sm_drake.apps import montecarlo
-    from sm_drake.apps.montecarlo import ClusterError, RunStudy
+    from sm_drake.studies import montecarlo
+    from sm_drake.studies.montecarlo import ClusterError, RunStudy
 
     monkeypatch.setattr(montecarlo, "CONNECT_TIMEOUT_S", 2.0)
     monkeypatch.setattr(montecarlo, "WORKERS_TIMEOUT_S", 2.0)
@@ -128,6 +123,7 @@ def test_every_wait_of_a_study_is_bounded(monkeypatch):
         RunStudy(scenario, 1, address=empty.scheduler_address)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("args", "message"),
     [
@@ -138,22 +134,21 @@ def test_every_wait_of_a_study_is_bounded(monkeypatch):
     ],
 )
 def test_study_arguments_are_checked_before_any_cluster_starts(args, message):
-    result = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "montecarlo", *args], capture_output=True, text=True, timeout=60
-    )
+    result = cli("montecarlo", *args)
     assert result.returncode == 2 and result.stderr == f"sm-drake: error: {message}\n"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("sig", "code", "word", "group"),
     [(signal.SIGINT, 130, "interrupted", True), (signal.SIGTERM, 143, "terminated", False)],
     ids=["ctrl-c to the terminal's process group", "sigterm"],
 )
 def test_a_study_stops_on_a_signal_in_one_line_with_its_workers(sig, code, word, group):
-    """Issue 14: Ctrl-C printed the Dask workers' tracebacks and notes; SIGTERM killed the study
-    outright and leaked the cluster's semaphores."""
+    """Ctrl-C (to the whole process group) and SIGTERM stop a study in one line: no Dask worker's
+    traceback or note, no leaked semaphore of the cluster."""
     process = subprocess.Popen(
-        [sys.executable, "-m", "sm_drake", "montecarlo", "--runs", "4", "--workers", "2"],
+        [*SM_DRAKE, "montecarlo", "--runs", "4", "--workers", "2"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

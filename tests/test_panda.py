@@ -7,20 +7,20 @@ end from the command line, its summary and figures included.
 
 from __future__ import annotations
 
-import subprocess
 import sys
 import warnings
 
 import numpy as np
 import pytest
+from conftest import cli
 from pydrake.multibody.tree import MultibodyForces
 from spatialmath import SE3
 
-from sm_drake.apps.simulate import simulate
-from sm_drake.apps.summary import summarize
-from sm_drake.log.mcap_log import ReadSignalLog
+from sm_drake.load import LoadScenario
+from sm_drake.log.mcap_reader import ReadSignalLog
 from sm_drake.robot.models import MakePlant
-from sm_drake.scenario import LoadScenario
+from sm_drake.run.simulate import simulate
+from sm_drake.run.summary import summarize
 
 PANDA_URL = "package://sm_drake/panda/panda.urdf"
 
@@ -105,21 +105,12 @@ def panda_run(tmp_path_factory):
     """The scenario from the command line, logged, then its figures from the log alone."""
     folder = tmp_path_factory.mktemp("panda")
     log = folder / "panda.mcap"
-    run = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "run", "--scenario", "panda_wall_painting", "--out", str(log)],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    figures = subprocess.run(
-        [sys.executable, "-m", "sm_drake", "figures", str(log), "--out", str(folder / "figures")],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    run = cli("run", "--scenario", "panda_wall_painting", "--out", str(log), timeout=600)
+    figures = cli("figures", str(log), "--out", str(folder / "figures"), timeout=600)
     return run, figures, log, folder
 
 
+@pytest.mark.slow
 def test_the_panda_paints_the_wall_within_every_limit(panda_run):
     run, figures, log, folder = panda_run
     assert run.returncode == 0, run.stderr  # completed, within its limits
@@ -133,6 +124,7 @@ def test_the_panda_paints_the_wall_within_every_limit(panda_run):
     assert data.channels["/robot"]["q"].shape[1] == 7
 
 
+@pytest.mark.slow
 def test_the_panda_run_meets_the_papers_claims():
     """The claims the case study checks, on the third robot: constraints of all three groups act and
     hold, speeds within their limits after the start, no ringing."""

@@ -3,19 +3,20 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 from cases import LITERAL, UNREACHABLE
+from conftest import SM_DRAKE, cli
 
-from sm_drake.apps.offline import MakePlan
-from sm_drake.apps.plan import PlanError, RequireMatchingScenario
-from sm_drake.apps.plan_execution import ExecuteHybrid, ReplayOpenLoop
-from sm_drake.apps.plan_file import LoadPlan
-from sm_drake.apps.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
-from sm_drake.scenario import LoadScenario, ScenarioError
+from sm_drake.load import LoadScenario
+from sm_drake.plan.execution import ExecuteHybrid, ReplayOpenLoop
+from sm_drake.plan.file import LoadPlan
+from sm_drake.plan.offline import MakePlan
+from sm_drake.plan.plan import PlanError
+from sm_drake.plan.requirements import RequireMatchingScenario
+from sm_drake.run.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
+from sm_drake.scenario import ScenarioError
 
 SATURATED = ["limits.saturate_commands=true"]
 # Dynamics off by 10 %: the joint controller's model of every body 10 % heavier than the plant.
@@ -52,13 +53,14 @@ def saturated_plan(tmp_path_factory):
     return plan
 
 
+@pytest.mark.slow
 def test_offline_plan_of_the_default_scenario_passes_without_saturating_the_commands(default_plan):
-    """Issue 11: the paper's scenario as it is (saturate_commands off) plans within every limit."""
+    """The paper's scenario as it is (saturate_commands off) plans within every limit."""
     plan, result, folder = default_plan
     from layouts import CheckLayout
 
     from sm_drake.log.foxglove_layout import LayoutOf
-    from sm_drake.log.mcap_log import ReadSignalLog
+    from sm_drake.log.mcap_reader import ReadSignalLog
 
     signals = ReadSignalLog(folder / "plan.mcap")  # the plan file's layout: the plan and its offline run
     assert CheckLayout(LayoutOf(signals), signals) >= 50
@@ -76,6 +78,7 @@ def test_offline_plan_of_the_default_scenario_passes_without_saturating_the_comm
     assert plan.t[-1] <= plan.task_time < plan.t[-1] + 0.005
 
 
+@pytest.mark.slow
 def test_the_integrator_robot_is_exact(default_plan):
     """q_(k+1) = q_k + T_R qdot_d_k: Section 6's robot model, with no integration error."""
     plan, _, _ = default_plan
@@ -83,6 +86,7 @@ def test_the_integrator_robot_is_exact(default_plan):
     np.testing.assert_array_equal(plan.q[0], LoadScenario().robot.q0)
 
 
+@pytest.mark.slow
 def test_plans_reload_from_mcap_and_csv(default_plan):
     plan, _, folder = default_plan
     for path in (folder / "plan.mcap", folder / "plan.csv"):
@@ -94,6 +98,7 @@ def test_plans_reload_from_mcap_and_csv(default_plan):
         RequireMatchingScenario(loaded, LoadScenario())  # the scenario travels with the plan
 
 
+@pytest.mark.slow
 def test_saturated_plan_passes_every_check_and_replays_open_loop_with_a_small_deviation(
     saturated_plan, tmp_path
 ):
@@ -114,7 +119,7 @@ def test_saturated_plan_passes_every_check_and_replays_open_loop_with_a_small_de
     from mcap_protobuf.decoder import DecoderFactory
 
     from sm_drake.log.foxglove_layout import LayoutOf
-    from sm_drake.log.mcap_log import ReadSignalLog
+    from sm_drake.log.mcap_reader import ReadSignalLog
 
     with open(log, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
@@ -129,6 +134,7 @@ def test_saturated_plan_passes_every_check_and_replays_open_loop_with_a_small_de
     assert {"Plot!replayed_qdot", "3D!sm_drake"} <= set(layout["configById"])
 
 
+@pytest.mark.slow
 def test_hybrid_execution_on_a_perturbed_plant_completes_with_constraints_held(saturated_plan, tmp_path):
     scenario = LoadScenario(overrides=SATURATED + HEAVIER)
     log = tmp_path / "hybrid.mcap"
@@ -147,7 +153,7 @@ def test_hybrid_execution_on_a_perturbed_plant_completes_with_constraints_held(s
     from layouts import TOOLS, CheckLayout
 
     from sm_drake.log.foxglove_layout import LayoutOf
-    from sm_drake.log.mcap_log import ReadSignalLog
+    from sm_drake.log.mcap_reader import ReadSignalLog
 
     signals = ReadSignalLog(log)
     assert CheckLayout("foxglove_plan_layout.json", signals) >= 16
@@ -155,6 +161,7 @@ def test_hybrid_execution_on_a_perturbed_plant_completes_with_constraints_held(s
     assert json.loads((TOOLS / "foxglove_plan_layout.json").read_text()) == LayoutOf(signals)
 
 
+@pytest.mark.slow
 def test_the_literal_main_loop_plans_with_joint_4_above_its_limit(literal_plan):
     """phi_RR from the sampled qdot rings offline as online (docs/choices.md): the check says so."""
     plan, _ = literal_plan
@@ -162,6 +169,7 @@ def test_the_literal_main_loop_plans_with_joint_4_above_its_limit(literal_plan):
     assert not plan.passed and not joints.passed and "joint 4" in joints.detail
 
 
+@pytest.mark.slow
 def test_a_plan_for_another_scenario_or_robot_is_refused_before_anything_runs(
     default_plan, literal_plan, tmp_path
 ):
@@ -178,6 +186,7 @@ def test_a_plan_for_another_scenario_or_robot_is_refused_before_anything_runs(
     assert not log.exists()
 
 
+@pytest.mark.slow
 def test_a_field_that_does_not_shape_the_plan_may_differ(default_plan):
     plan, _, _ = default_plan
     RequireMatchingScenario(plan, LoadScenario(overrides=[*HEAVIER, "spray_gun.error_threshold=0.02"]))
@@ -200,7 +209,7 @@ def test_damaged_or_foreign_files_are_refused_in_one_line(tmp_path, content, mes
 
 
 def test_an_online_log_is_not_a_plan(tmp_path):
-    from sm_drake.apps.simulate import simulate
+    from sm_drake.run.simulate import simulate
 
     log = tmp_path / "online.mcap"
     simulate(LoadScenario(overrides=["simulation.duration_max=0.05"]), log_path=log)
@@ -208,6 +217,7 @@ def test_an_online_log_is_not_a_plan(tmp_path):
         LoadPlan(log)
 
 
+@pytest.mark.slow
 def test_a_truncated_csv_plan_is_refused(default_plan, tmp_path):
     _, _, folder = default_plan
     lines = (folder / "plan.csv").read_text().splitlines(keepends=True)
@@ -217,40 +227,36 @@ def test_a_truncated_csv_plan_is_refused(default_plan, tmp_path):
         LoadPlan(cut)
 
 
-def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "sm_drake", *args], capture_output=True, text=True, timeout=300, cwd=cwd
-    )
-
-
+@pytest.mark.slow
 def test_cli_refuses_without_losing_anything(default_plan, literal_plan, tmp_path):
     _, _, folder = default_plan
     existing = tmp_path / "existing.mcap"
     existing.write_bytes(b"keep me")
-    result = _cli("plan", "--out", str(existing))
+    result = cli("plan", "--out", str(existing))
     assert result.returncode == 2 and "exists" in result.stderr and existing.read_bytes() == b"keep me"
-    result = _cli("run", "--open-loop")
+    result = cli("run", "--open-loop")
     assert result.returncode == 2 and "--plan FILE" in result.stderr
     plan_csv = str(folder / "plan.csv")
     fresh = tmp_path / "fresh.mcap"
-    result = _cli("run", "--plan", plan_csv, "--set", "path.radius=0.2", "--out", str(fresh))
+    result = cli("run", "--plan", plan_csv, "--set", "path.radius=0.2", "--out", str(fresh))
     assert result.returncode == 2
     assert result.stderr.count("\n") == 1 and "another scenario" in result.stderr
     assert not fresh.exists()
-    result = _cli("run", "--plan", plan_csv, "--out", str(existing))  # outputs first: nothing runs
+    result = cli("run", "--plan", plan_csv, "--out", str(existing))  # outputs first: nothing runs
     assert result.returncode == 2 and "exists" in result.stderr and existing.read_bytes() == b"keep me"
-    result = _cli("run", "--plan", str(tmp_path / "missing.csv"))
+    result = cli("run", "--plan", str(tmp_path / "missing.csv"))
     assert result.returncode == 2 and "no plan" in result.stderr
     page = tmp_path / "page.html"  # refused before anything ran: no replay page either
     failed_csv = str(literal_plan[1] / "plan.csv")
-    result = _cli("run", "--plan", failed_csv, "--html", str(page), "--out", str(tmp_path / "x.mcap"))
+    result = cli("run", "--plan", failed_csv, "--html", str(page), "--out", str(tmp_path / "x.mcap"))
     assert result.returncode == 2 and "failed its check" in result.stderr and not page.exists()
 
 
+@pytest.mark.slow
 def test_a_plan_opens_like_a_log_with_its_3d_scene_and_figures(default_plan, tmp_path):
     from mcap.reader import make_reader
 
-    from sm_drake.apps.figures import DrawFigures
+    from sm_drake.studies.figures import DrawFigures
 
     _, result, folder = default_plan
     with open(folder / "plan.mcap", "rb") as f:
@@ -264,8 +270,9 @@ def test_a_plan_opens_like_a_log_with_its_3d_scene_and_figures(default_plan, tmp
     assert "Not in this log" in paths[-1].read_text()
 
 
+@pytest.mark.slow
 def test_run_with_a_plan_runs_the_plan_scenario_with_overrides_on_top(saturated_plan):
-    result = _cli(
+    result = cli(
         "run", "--plan", saturated_plan.source, "--set", "spray_gun.error_threshold=0.02", "--print-scenario"
     )
     assert result.returncode == 0, result.stderr
@@ -273,6 +280,7 @@ def test_run_with_a_plan_runs_the_plan_scenario_with_overrides_on_top(saturated_
     assert "error_threshold: 0.02" in result.stdout
 
 
+@pytest.mark.slow
 def test_a_csv_plan_cut_at_a_line_is_refused(default_plan, tmp_path):
     _, _, folder = default_plan
     lines = (folder / "plan.csv").read_text().splitlines(keepends=True)
@@ -282,6 +290,7 @@ def test_a_csv_plan_cut_at_a_line_is_refused(default_plan, tmp_path):
         LoadPlan(cut)
 
 
+@pytest.mark.slow
 def test_bad_input_to_a_replay_or_a_hybrid_run_stops_before_anything_runs(saturated_plan, tmp_path):
     log = tmp_path / "never.mcap"
     scenario = LoadScenario(overrides=[*SATURATED, "simulation.integrator_accuracy=-1"])
@@ -294,21 +303,23 @@ def test_bad_input_to_a_replay_or_a_hybrid_run_stops_before_anything_runs(satura
     assert not log.exists()
 
 
+@pytest.mark.slow
 def test_a_plan_run_that_stops_keeps_the_earlier_plan(tmp_path):
     out = tmp_path / "arm.plan.mcap"
     out.write_bytes(b"the earlier plan")
     args = ["plan", "--scenario", "arm4r_flower", "--out", str(out), "--overwrite"]
     for override in UNREACHABLE:
         args += ["--set", override]
-    result = _cli(*args)
+    result = cli(*args)
     assert result.returncode == 4, result.stderr
     assert out.read_bytes() == b"the earlier plan"
     partial = tmp_path / "arm.plan.mcap.partial"
     assert f"the offline run's log: {partial}" in result.stderr and partial.stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_an_edited_plan_is_refused(default_plan, tmp_path):
-    """Issue 14, item 9: a plan's file carries a SHA-256 of its samples, checks and scenario."""
+    """A plan's file carries a SHA-256 of its samples, checks and scenario: an edited one is refused."""
     _, _, folder = default_plan
     lines = (folder / "plan.csv").read_text().splitlines(keepends=True)
     samples = [k for k, line in enumerate(lines) if not line.startswith("#")][1:]  # after the column names
@@ -330,11 +341,12 @@ def test_an_edited_plan_is_refused(default_plan, tmp_path):
             LoadPlan(path)
 
 
+@pytest.mark.slow
 def test_an_open_loop_replay_streams_live_to_a_connected_client(saturated_plan, tmp_path):
     from test_live import AssertStreamed, Logged, Serve, _FreePort
 
     port, log = _FreePort(), tmp_path / "open_loop.mcap"
-    command = [sys.executable, "-m", "sm_drake", "run", "--plan", saturated_plan.source, "--open-loop"]
+    command = [*SM_DRAKE, "run", "--plan", saturated_plan.source, "--open-loop"]
     command += ["--foxglove", "--port", str(port), "--realtime", "--out", str(log)]  # the client in time
     _, received, _, returncode, stderr = Serve(command, port)
     assert returncode == 0, stderr

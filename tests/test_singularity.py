@@ -1,17 +1,18 @@
-"""Near-singular configurations: damped least squares keeps the joint speeds bounded (issue 6)."""
+"""Near-singular configurations: damped least squares keeps the joint speeds bounded."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from sm_drake.apps.simulate import simulate
+from sm_drake.load import LoadScenario
 from sm_drake.robot.kinematics import (
     damped_pseudo_inverse_and_projector,
     null_space_projector,
     right_pseudo_inverse,
 )
-from sm_drake.scenario import LoadScenario, ScenarioWarning
+from sm_drake.run.simulate import simulate
+from sm_drake.scenario import ScenarioWarning
 
 # The 4-joint arm reaches 0.85 m from its shoulder; a flower in the plane x = 0.846 m brushes the
 # edge of its workspace at every petal tip (1.9 mm past it, which the run warns of), where the arm is
@@ -47,6 +48,7 @@ def test_at_a_singular_jacobian_the_inverse_stays_bounded():
     np.testing.assert_allclose(J @ N, 0.0, atol=1e-8)
 
 
+@pytest.mark.slow
 def test_a_path_that_passes_near_a_singularity():
     with pytest.warns(ScenarioWarning, match=r"beyond its reach of 0.850 m \(by up to 1.9 mm\)"):
         damped = simulate(LoadScenario("arm4r_flower", overrides=NEAR_SINGULAR))

@@ -110,6 +110,7 @@ class MainLoop:
         return dict(lam=self.lam, p_ref=p_ref, p_star=self.p_star, p_dot_d=p_dot_d, qdot_d=qdot_d)
 
 
+@pytest.mark.slow
 def test_every_tick_is_one_main_loop_pass(short_run):
     S = short_run.signals
     sensors = S["sensor_hold"]
@@ -154,8 +155,8 @@ def test_a_change_of_p_ref_reaches_qdot_d_within_the_same_tick(short_run):
     """Move lambda in the context at t = 1 s and look downstream without any update."""
     from pydrake.systems.analysis import Simulator
 
-    from sm_drake.apps.simulate import MakeTrackingDiagram
-    from sm_drake.scenario import LoadScenario
+    from sm_drake.load import LoadScenario
+    from sm_drake.run.simulate import MakeTrackingDiagram
 
     diagram, handles, _ = MakeTrackingDiagram(LoadScenario())
     simulator = Simulator(diagram)

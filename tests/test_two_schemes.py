@@ -12,14 +12,15 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
-from sm_drake.apps.figures import ReadLog
-from sm_drake.apps.simulate import RunToLambdaEnd
 from sm_drake.diagram import BLOCKS, AddTrackingControl
+from sm_drake.load import LoadScenario
 from sm_drake.log.foxglove_layout import LayoutOf
-from sm_drake.log.mcap_log import ReadSignalLog
+from sm_drake.log.mcap_reader import ReadSignalLog
 from sm_drake.log.tracking_log import AddTrackingLog
 from sm_drake.robot.models import AddModel, ConfigureParser, resolve
-from sm_drake.scenario import LoadScenario, ParseScenario
+from sm_drake.run.simulate import RunToLambdaEnd
+from sm_drake.scenario import ParseScenario
+from sm_drake.studies.figure_log import ReadLog
 
 DURATION = 0.25  # s: 501 ticks, past the first 5 ms samples and the first SAA, PCA and RRS switchings
 SHORT = [f"simulation.duration_max={DURATION}"]
@@ -78,6 +79,7 @@ def test_offline_schemes_take_a_prefix_too():
     builder.Build()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "right",
     [
@@ -130,6 +132,7 @@ RIGHT = [
 ]
 
 
+@pytest.mark.slow
 def test_two_robots_of_one_plant_driven_by_two_schemes_run_each_as_it_runs_alone():
     """Two Pandas in one MultibodyPlant, 1 m apart (contact is not simulated), each painting its own
     flower; the controllers' models stand each where your plant welds it."""
@@ -183,6 +186,7 @@ def test_a_bad_prefix_is_refused_in_one_line_before_anything_is_added(prefix):
         assert "did you mean 'left/'" in str(error.value)
 
 
+@pytest.mark.slow
 def test_each_scheme_logs_to_a_file_of_its_own_that_the_readers_read(tmp_path):
     scenarios = {
         "left/": LoadScenario(overrides=SHORT),
@@ -219,6 +223,7 @@ def test_each_scheme_logs_to_a_file_of_its_own_that_the_readers_read(tmp_path):
     )
 
 
+@pytest.mark.slow
 def test_the_run_loop_runs_a_prefixed_scheme_of_a_diagram_of_two(tmp_path):
     """RunToLambdaEnd (``simulate``'s loop) takes the scheme by its handles, never a system by name."""
     scenario = LoadScenario(overrides=SHORT)

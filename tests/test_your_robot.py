@@ -1,32 +1,25 @@
-"""Your own robot (issue 20, items 2 and 4): anywhere in the world, from a package of your own, checked at
-load, and no PUMA value for a field you did not write."""
+"""Your own robot: anywhere in the world, from a package of your own, checked at load, and no PUMA
+value for a field you did not write."""
 
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
 import warnings
 
 import numpy as np
 import pytest
+from conftest import cli
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
-from sm_drake.apps.simulate import simulate
 from sm_drake.diagram import AddTrackingControl
+from sm_drake.load import LoadScenario
 from sm_drake.robot.models import ConfigureParser, MakePlant, RobotBasePose, models_dir
 from sm_drake.robot.plant import MakeKinematics, MakeRobotModel
-from sm_drake.scenario import (
-    DumpScenario,
-    LoadScenario,
-    ParseScenario,
-    RobotConfig,
-    ScenarioError,
-    ScenarioNote,
-)
+from sm_drake.run.simulate import simulate
+from sm_drake.scenario import DumpScenario, ParseScenario, RobotConfig, ScenarioError, ScenarioNote
 
 # A base pose: the PUMA 0.4 m forward, 0.3 m to the right, on a 0.25 m pedestal.
 SHIFT = [0.4, -0.3, 0.25]
@@ -76,6 +69,7 @@ def test_the_default_base_pose_leaves_the_model_and_the_dump_as_they_were():
     assert ParseScenario(DumpScenario(moved)) == moved
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("offline", [False, True], ids=["online", "offline"])
 def test_a_robot_moved_with_its_task_runs_the_same_run(offline):
     """The PUMA on a pedestal, the path and the constraints moved with it: the origin's run, to rounding
@@ -264,12 +258,7 @@ def test_a_new_robot_must_write_what_no_model_states(tmp_path):
         LoadScenario(str(_WriteScenario(tmp_path / "walls", urdf, more=walls)))
 
 
-def _Cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "sm_drake", *args], capture_output=True, text=True, timeout=120
-    )
-
-
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("drop", "tcp", "message"),
     [
@@ -287,7 +276,7 @@ def test_a_model_that_cannot_run_is_exit_2_in_one_line_at_load(tmp_path, drop, t
     urdf = _WriteMyArm(tmp_path, drop=drop)
     scenario = _WriteScenario(tmp_path / "cell", urdf, tcp=tcp)
     log = tmp_path / "never.mcap"
-    result = _Cli("run", "--scenario", str(scenario), "--out", str(log))
+    result = cli("run", "--scenario", str(scenario), "--out", str(log))
     assert result.returncode == 2, result.stderr
     last = result.stderr.splitlines()[-1]
     assert last.startswith("sm-drake: error: robot.") and message.format(model=urdf) in last, result.stderr

@@ -2,21 +2,18 @@
 
 :func:`MakePlan` runs the scenario with ``simulate(offline=True)``, samples
 {t_k, q_k, qdot_d_k} at the command period T_R, checks it
-(:func:`sm_drake.apps.plan.CheckRun`) and writes the plan file: the offline
-run's whole MCAP log plus a ``/plan`` channel (``sm_drake.apps.plan_file``).
+(:func:`sm_drake.run.checks.CheckRun`) and writes the plan file: the offline
+run's whole MCAP log plus a ``/plan`` channel (:mod:`sm_drake.plan.file`).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from sm_drake.apps.plan import Plan, PlanFromRun
-from sm_drake.apps.plan_file import WritePlanChannel, WritePlanCsv
-from sm_drake.apps.simulate import SimulationResult, simulate
-from sm_drake.log.mcap_log import (
-    CheckLogPath,
-    PartialPath,
-)
+from sm_drake.files import CheckLogPath, PartialPath
+from sm_drake.plan.file import WritePlanChannel, WritePlanCsv
+from sm_drake.plan.plan import Plan, PlanFromRun
+from sm_drake.run.simulate import SimulationResult, simulate
 from sm_drake.scenario import Scenario
 
 
@@ -32,11 +29,11 @@ def MakePlan(
     """Runs ``scenario`` offline and writes the plan to ``out`` (MCAP) and ``csv_path``.
 
     Neither file is touched if either exists and ``overwrite`` is False
-    (:class:`~sm_drake.log.mcap_log.LogExistsError`), nor if the run does not end
+    (:class:`~sm_drake.files.LogExistsError`), nor if the run does not end
     normally: the offline run records to ``out`` + ``.partial``, renamed to
     ``out`` once its plan is written. The plan is written whether or not it
     passes its check; a trapped or non-finite run raises as
-    :func:`~sm_drake.apps.simulate.simulate` does and leaves the partial log (valid
+    :func:`~sm_drake.run.simulate.simulate` does and leaves the partial log (valid
     up to the stop, without ``/plan``) for a look, and any earlier plan as it was.
     ``live``: a :class:`~sm_drake.log.live.LiveView` to stream the offline run to Foxglove.
     """
