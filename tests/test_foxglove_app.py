@@ -48,6 +48,8 @@ MISSING = ", ".join(
     ]
     if not found
 )
+pytestmark = pytest.mark.slow  # runs the command and the app in a browser
+
 if MISSING and not REQUIRED:
     pytest.skip(f"no {MISSING}", allow_module_level=True)
 
