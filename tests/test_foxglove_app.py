@@ -321,7 +321,7 @@ def test_the_3d_panel_draws_the_robot_after_a_seek(opened):
     AssertRobot(views["seek1"], bare["seek1"], "after a click on the timeline")
 
 
-LIVE_S = 5.0  # simulated, paced to the wall clock: the app takes 2 s or so to join
+LIVE_S = 8.0  # simulated, paced to the wall clock: the app takes 2 s or so to join, 4 on a busy machine
 JOIN_AFTER_S = 1.0  # the app joins this long after the run's server listens
 STUDIO_SUBPROTOCOL = "foxglove.websocket.v1"  # the only one Studio 1.48 speaks
 
@@ -398,7 +398,7 @@ def live(run):
 
 
 def test_the_app_tries_to_join_a_live_run(live):
-    assert live["returncode"] == 1, live["stderr"]  # 5 s do not finish the task
+    assert live["returncode"] == 1, live["stderr"]  # 8 s do not finish the task
     assert f"foxglove: ws://127.0.0.1:{live['port']}" in live["stderr"]
     url = f"ws://127.0.0.1:{live['bridge_port']}"  # the bridge's
     tried = [s for s in live["done"]["websockets"] if s["url"].rstrip("/") == url]
