@@ -33,6 +33,7 @@ BACKLOG_BATCHES = 4  # batches a client may fall behind by before the server dro
 # which the SDK sends ahead of the data; a 10 ms batch (the /tf rate) keeps a message within about 10 ms
 # of its tick (measured: median 3 ms, at most 9; 200 ticks: median 22 ms, up to 80).
 LIVE_BATCH_TICKS = 20
+LINGER_S = 0.3  # the server's time to send its last messages once the run ends
 
 
 class LiveViewError(RuntimeError):
@@ -101,6 +102,9 @@ class LiveServer:
         return self
 
     def __exit__(self, *exc) -> bool:
+        # The last batch is in the server's queues as the run ends: stopping at once dropped the
+        # last messages of a busy machine's replay (a client missed 8 of them); a moment lets them go.
+        time.sleep(LINGER_S)
         self.server.stop()
         return False
 
