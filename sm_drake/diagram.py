@@ -468,6 +468,7 @@ def AddTrackingControl(
         scenario.kinematic_controller,
         kinematics,
         p_dot_max=limits.p_dot_max if saturate else None,
+        period=T,
         name=f"{prefix}kinematic_controller",
     )
     redundancy = AddRedundancyResolution(

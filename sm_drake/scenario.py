@@ -298,6 +298,9 @@ class KinematicControllerConfig:
     """Section 7.3 (iii)."""
 
     K_p: float = 20.0  # position gain, 1/s
+    # The tcp p in line 8 between the 5 ms sensor samples: "held" (l(q) at the sample, line 8 as
+    # printed) or "extrapolated" (moved on at the sampled tcp velocity since; docs/choices.md).
+    tcp_between_samples: str = "held"
 
 
 @dataclass

@@ -46,6 +46,7 @@ path_conditioning:                     # (vi), (iv), (x), eqs. (17)-(21), (32)-(
 
 kinematic_controller:                  # (iii)
   K_p: 20.0                            # 1/s
+  tcp_between_samples: held            # the tcp between 5 ms samples: held (line 8 as printed) or extrapolated
 
 redundancy_resolution:                 # (vii), (ii), (iv), (xi), (xii), eqs. (25)-(29), (36)-(39)
   alpha: 20.0                          # rad/s
