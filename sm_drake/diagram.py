@@ -235,7 +235,7 @@ class TrackingHandles:
 
     def qdot_d_command(self):
         """The port the robot receives: the RRS's ``qdot_d_sat`` (qdot_d itself unless
-        ``limits.saturate_commands``), rad/s."""
+        ``limits.saturate_commands`` or ``saturate_qdot_d``), rad/s."""
         return self.redundancy_resolution.GetOutputPort("qdot_d_sat")
 
     def state_port(self):
@@ -475,7 +475,7 @@ def AddTrackingControl(
         builder,
         scenario.redundancy_resolution,
         kinematics,
-        qdot_max=qdot_max if saturate else None,
+        qdot_max=qdot_max if saturate or limits.saturate_qdot_d else None,
         period=T,
         constraints=configuration_constraints,
         name=f"{prefix}redundancy_resolution",
@@ -502,7 +502,8 @@ def AddTrackingControl(
     connect(controller, "e_p", gun.GetInputPort("e_p"))
     connect(controller, "p_dot", gun.GetInputPort("p_dot"))
     # The RRS and the robot get the *_sat commands (equal to the raw ones unless
-    # limits.saturate_commands); the SAA always sees the raw ones, so it still slows lambda.
+    # limits.saturate_commands or saturate_qdot_d); the SAA always sees the raw ones, so it still slows
+    # lambda.
     connect(controller, "p_dot_d_sat", redundancy.GetInputPort("p_dot_d"))
     connect(sensors, "q", redundancy.GetInputPort("q"))
     connect(sensors, "qdot", redundancy.GetInputPort("qdot"))

@@ -115,8 +115,9 @@ class LimitsConfig:
 
     The SAA keeps both (its groups W and J, eqs. (11)-(12)); with
     ``saturate_commands`` the kinematic controller caps p_dot_d and the RRS
-    qdot_d at them; the spray gun's proportional flow is relative to
-    ``p_dot_max``; the run's summary and the figures check both.
+    qdot_d at them, with ``saturate_qdot_d`` the RRS qdot_d alone; the spray
+    gun's proportional flow is relative to ``p_dot_max``; the run's summary
+    and the figures check both.
     """
 
     p_dot_max: float = 0.6  # the tcp's speed limit, m/s
@@ -125,6 +126,10 @@ class LimitsConfig:
     # Section 6's remedy for the initial transient: cap p_dot_d and qdot_d at the
     # limits before the RRS and the joint controller. Off: the paper's figures.
     saturate_commands: bool = False
+    # Section 6's cap on qdot_d alone (scaled within qdot_max, its direction kept) before the joint
+    # controller, so that the chattering of the SAA's joint constraint never reaches the joints
+    # (docs/choices.md). saturate_commands caps qdot_d too.
+    saturate_qdot_d: bool = False
 
 
 @dataclass

@@ -71,3 +71,18 @@ def test_the_tcp_between_samples_is_checked():
         ValidateScenario(LoadScenario(overrides=["kinematic_controller.tcp_between_samples=moving"]))
     with pytest.raises(ValueError, match="held or extrapolated"):
         KinematicController(RobotKinematics.Puma560(), tcp_between_samples="moving")
+
+
+def test_saturate_qdot_d_caps_the_joint_command_alone():
+    """Section 6's cap on qdot_d before the joint controller, without p_dot_d's (saturate_commands)."""
+    from sm_drake.apps.simulate import simulate
+    from sm_drake.scenario import LoadScenario
+
+    run = simulate(LoadScenario(overrides=["limits.saturate_qdot_d=true", "simulation.duration_max=0.3"]))
+    rrs, kc = run.signals["redundancy_resolution"], run.signals["kinematic_controller"]
+    assert np.abs(rrs["qdot_d"]).max() > 1.5  # the initial correction asks for more ...
+    assert np.abs(rrs["qdot_d_sat"]).max() <= 1.0 + 1e-12  # ... the joint controllers get at most 1 rad/s
+    ratio = np.abs(rrs["qdot_d"]).max(axis=1, keepdims=True)
+    np.testing.assert_allclose(rrs["qdot_d_sat"], rrs["qdot_d"] / np.maximum(ratio, 1.0), atol=1e-15)
+    np.testing.assert_array_equal(kc["p_dot_d_sat"], kc["p_dot_d"])  # the tcp's command is not capped
+    assert np.abs(run.qdot).max() <= 1.0 + 1e-6

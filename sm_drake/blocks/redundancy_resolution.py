@@ -367,7 +367,8 @@ def AddRedundancyResolution(
     """Adds the RRS of ``config`` on ``kinematics``, checked, named ``name``.
 
     Args:
-        qdot_max: scale ``qdot_d_sat`` within these joint speeds (``limits.saturate_commands``), rad/s.
+        qdot_max: scale ``qdot_d_sat`` within these joint speeds (``limits.saturate_commands`` or
+            ``saturate_qdot_d``), rad/s.
         constraints: more configuration constraints of your own, after the configuration's.
 
     Raises:

@@ -21,6 +21,7 @@ limits:                                # (v): kept by the SAA, checked by the su
   p_dot_max: 0.6                       # m/s
   qdot_max: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]   # rad/s
   saturate_commands: false             # cap p_dot_d, qdot_d at the limits (Section 6), off in the paper
+  saturate_qdot_d: false               # cap qdot_d alone at qdot_max before the joint controllers (Section 6)
 
 path:                                  # eq. (40)
   centre: [0.7818, -0.1501, 0.0266]    # m
