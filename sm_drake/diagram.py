@@ -469,6 +469,7 @@ def AddTrackingControl(
         kinematics,
         p_dot_max=limits.p_dot_max if saturate else None,
         period=T,
+        sample_period=scenario.joint_controller.period,
         name=f"{prefix}kinematic_controller",
     )
     redundancy = AddRedundancyResolution(
@@ -507,7 +508,10 @@ def AddTrackingControl(
     connect(controller, "p_dot_d_sat", redundancy.GetInputPort("p_dot_d"))
     connect(sensors, "q", redundancy.GetInputPort("q"))
     connect(sensors, "qdot", redundancy.GetInputPort("qdot"))
-    connect(controller, "p_dot_d", speed.GetInputPort("p_dot_d"))
+    if scenario.speed_auto_regulation.tcp_between_samples == "extrapolated":  # the SAA's eq. (11) alone
+        builder.Connect(controller.GetOutputPort("p_dot_d_extrapolated"), speed.GetInputPort("p_dot_d"))
+    else:
+        connect(controller, "p_dot_d", speed.GetInputPort("p_dot_d"))
     connect(redundancy, "qdot_d", speed.GetInputPort("qdot_d"))
     connect(redundancy, "qdot_d_sat", loop.qdot_d_input())
 

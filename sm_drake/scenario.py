@@ -185,6 +185,10 @@ class SpeedAutoRegulationConfig:
     alpha: float = 20.0  # filter cut-off alpha_SA, rad/s
     lambda_dot_d: float = 1.0  # desired motion rate, 1/s
     f_initial: float = 0.0  # f_SA at t = 0, 1
+    # The p_dot_d of eq. (11) between the 5 ms sensor samples: "held", line 8's from the held tcp
+    # (its error grows with the sample's age), or "extrapolated", from the tcp moved on at its
+    # sampled velocity (the same at the sampling tick; docs/choices.md).
+    tcp_between_samples: str = "held"
     # Section 6's chattering safety margins: the SAA holds |p_dot_d| within
     # (1 - p_dot_margin) limits.p_dot_max and each |qdot_d,i| within
     # (1 - qdot_margin) limits.qdot_max,i, so that its chattering stays within
@@ -303,9 +307,6 @@ class KinematicControllerConfig:
     """Section 7.3 (iii)."""
 
     K_p: float = 20.0  # position gain, 1/s
-    # The tcp p in line 8 between the 5 ms sensor samples: "held" (l(q) at the sample, line 8 as
-    # printed) or "extrapolated" (moved on at the sampled tcp velocity since; docs/choices.md).
-    tcp_between_samples: str = "held"
 
 
 @dataclass

@@ -45,6 +45,9 @@ from sm_drake.scenario import (
     SpeedAutoRegulationConfig,
 )
 
+# The p_dot_d the SAA's group W sees between two sensor samples (SpeedAutoRegulationConfig).
+TCP_BETWEEN_SAMPLES = ("extrapolated", "held")
+
 
 class SpeedAutoRegulation(TickSystem):
     """The SAA block.
@@ -137,6 +140,12 @@ def CheckSpeedAutoRegulationConfig(
             f"path.lambda_start to path.lambda_end lasts {MIN_TICKS_PER_PATH} ticks or more at the "
             "desired rate (the SAA needs them)",
         )
+    c.require(
+        f"{where}.tcp_between_samples",
+        config.tcp_between_samples,
+        config.tcp_between_samples in TCP_BETWEEN_SAMPLES,
+        '"extrapolated" or "held"',
+    )
     for name in ("p_dot_margin", "qdot_margin"):
         c.fraction(f"{where}.{name}", getattr(config, name))
     c.require(

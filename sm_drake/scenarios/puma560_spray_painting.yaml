@@ -35,6 +35,7 @@ speed_auto_regulation:                 # (v), eqs. (11)-(15)
   alpha: 20.0                          # rad/s
   lambda_dot_d: 1.0                    # 1/s
   f_initial: 0.0                       # start at rest
+  tcp_between_samples: held            # (11)'s p_dot_d between 5 ms samples: held (line 8) or extrapolated
   p_dot_margin: 0.0                    # Section 6's chattering safety margins, fractions of the limits:
   qdot_margin: 0.2                     #   the SAA holds |qdot_d,i| within 0.8 qdot_max,i (docs/choices.md)
 
@@ -47,7 +48,6 @@ path_conditioning:                     # (vi), (iv), (x), eqs. (17)-(21), (32)-(
 
 kinematic_controller:                  # (iii)
   K_p: 20.0                            # 1/s
-  tcp_between_samples: held            # the tcp between 5 ms samples: held (line 8 as printed) or extrapolated
 
 redundancy_resolution:                 # (vii), (ii), (iv), (xi), (xii), eqs. (25)-(29), (36)-(39)
   alpha: 20.0                          # rad/s
