@@ -128,8 +128,8 @@ class LimitsConfig:
     saturate_commands: bool = False
     # Section 6's cap on qdot_d alone (scaled within qdot_max, its direction kept) before the joint
     # controller, so that the chattering of the SAA's joint constraint never reaches the joints
-    # (docs/choices.md). saturate_commands caps qdot_d too.
-    saturate_qdot_d: bool = False
+    # (docs/choices.md). saturate_commands caps qdot_d too. Off: the paper's Fig. 12c transient.
+    saturate_qdot_d: bool = True
 
 
 @dataclass
@@ -185,16 +185,17 @@ class SpeedAutoRegulationConfig:
     alpha: float = 20.0  # filter cut-off alpha_SA, rad/s
     lambda_dot_d: float = 1.0  # desired motion rate, 1/s
     f_initial: float = 0.0  # f_SA at t = 0, 1
-    # The p_dot_d of eq. (11) between the 5 ms sensor samples: "held", line 8's from the held tcp
-    # (its error grows with the sample's age), or "extrapolated", from the tcp moved on at its
-    # sampled velocity (the same at the sampling tick; docs/choices.md).
-    tcp_between_samples: str = "held"
-    # Section 6's chattering safety margins: the SAA holds |p_dot_d| within
-    # (1 - p_dot_margin) limits.p_dot_max and each |qdot_d,i| within
-    # (1 - qdot_margin) limits.qdot_max,i, so that its chattering stays within
-    # the limits (docs/choices.md).
+    # The p_dot_d of eq. (11) between the 5 ms sensor samples: "extrapolated", from the tcp moved on
+    # at its sampled velocity (the same as line 8's at the sampling tick), or "held", line 8's from
+    # the held tcp, whose error grows with the sample's age (docs/choices.md).
+    tcp_between_samples: str = "extrapolated"
+    # Fixed chattering safety margins (Section 6 asks for margins "depending on the estimated
+    # chattering amplitudes"): the SAA holds |p_dot_d| within (1 - p_dot_margin) limits.p_dot_max
+    # and each |qdot_d,i| within (1 - qdot_margin) limits.qdot_max,i. None by default: the joint
+    # command is capped at its limits instead (limits.saturate_qdot_d); before issue 24 qdot_margin
+    # was 0.2 (docs/choices.md).
     p_dot_margin: float = 0.0  # 1, a fraction of p_dot_max
-    qdot_margin: float = 0.2  # 1, a fraction of each qdot_max,i
+    qdot_margin: float = 0.0  # 1, a fraction of each qdot_max,i
 
 
 @dataclass

@@ -11,9 +11,22 @@ UNREACHABLE = [
     "path_conditioning.constraints.0.z_d=-0.2",
 ]
 
-# The appendix's Main Loop as printed: phi_RR from the sampled qdot, no chattering margin in the SAA
-# (the defaults before issue 11; docs/choices.md). Joint 4 rings at 10-12 Hz above its limit.
-LITERAL = ["redundancy_resolution.phi_velocity=measured", "speed_auto_regulation.qdot_margin=0"]
+# The appendix's Main Loop as printed: phi_RR from the sampled qdot, no chattering margin in the SAA,
+# its eq. (11) on line 8's p_dot_d from the held tcp, the joint command not capped (the defaults before
+# issue 11; docs/choices.md). Joint 4 rings at 10-12 Hz above its limit.
+LITERAL = [
+    "redundancy_resolution.phi_velocity=measured",
+    "speed_auto_regulation.qdot_margin=0",
+    "speed_auto_regulation.tcp_between_samples=held",
+    "limits.saturate_qdot_d=false",
+]
+# The defaults of issue 11 (before issue 24): phi_RR in the kinematic framework, the SAA's fixed
+# chattering margin of 0.2 on the joint speeds, eq. (11) on the held tcp, the joint command not capped.
+ISSUE_11 = [
+    "speed_auto_regulation.qdot_margin=0.2",
+    "speed_auto_regulation.tcp_between_samples=held",
+    "limits.saturate_qdot_d=false",
+]
 
 
 def BreakPathSource(monkeypatch, after: float = 0.05) -> None:

@@ -34,7 +34,8 @@ def _replay(run, basis):
     rng = np.random.default_rng(3)
     for k in ticks:
         q, qdot = S["sensor_hold"]["q"][k], S["sensor_hold"]["qdot"][k]
-        qdot_phi = S["redundancy_resolution"]["qdot_d"][k - 1][:5]  # phi_velocity: commanded (the default)
+        # phi_velocity: commanded (the default): the previous tick's command as sent (capped at the limits)
+        qdot_phi = S["redundancy_resolution"]["qdot_d_sat"][k - 1][:5]
         kinematics.set_state(q, qdot)
         J = kinematics.tcp_jacobian()
         parts = [c.evaluate(kinematics) for c in constraints]

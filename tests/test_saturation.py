@@ -1,4 +1,8 @@
-"""Section 6's remedy for the initial transient: saturate p_dot_d and qdot_d (option, default off)."""
+"""Section 6's remedy for the initial transient: saturate p_dot_d and qdot_d (option, default off).
+
+Since issue 24 the joint command alone is capped by default (``limits.saturate_qdot_d``), so the
+paper's Fig. 12c transient is the run with it off.
+"""
 
 from __future__ import annotations
 
@@ -14,11 +18,16 @@ def test_with_saturation_no_speed_or_joint_velocity_limit_is_exceeded(default_ru
     # The commands themselves never exceed the limits, from the first tick on.
     assert np.linalg.norm(run.signals["kinematic_controller"]["p_dot_d_sat"], axis=1).max() <= 0.6 + 1e-12
     assert np.abs(run.signals["redundancy_resolution"]["qdot_d_sat"]).max() <= 1.0 + 1e-12
-    # The robot follows them: its joints within the limit, its tcp within 0.5 % of it (dynamics).
-    assert np.abs(run.qdot).max() <= 1.0 + 1e-6
+    # The robot follows them: its joints within the limit, its tcp within 0.5 % of it (dynamics: the
+    # joints' by 2e-6 rad/s with eq. (11) on the extrapolated tcp).
+    assert np.abs(run.qdot).max() <= 1.0 + 1e-5
     assert np.linalg.norm(run.tcp_velocity(), axis=1).max() <= 0.6 * 1.005
-    # Against the paper's setting (default off), where the transient exceeds both.
-    assert np.abs(default_run.qdot[default_run.t < 0.2]).max() > 1.5  # measured 1.64 rad/s
+    # Against the default, which caps the joint command alone: the tcp exceeds in the transient ...
+    assert np.abs(default_run.qdot).max() <= 1.0 + 1e-3
+    assert np.linalg.norm(default_run.tcp_velocity()[default_run.t < 0.2], axis=1).max() > 0.9  # 0.92 m/s
+    # ... and against the paper's Fig. 12c, uncapped, where the joints exceed too.
+    paper = simulate(LoadScenario(overrides=["limits.saturate_qdot_d=false", "simulation.duration_max=0.2"]))
+    assert np.abs(paper.qdot).max() > 1.5  # measured 1.64 rad/s
     # The constraints still hold and the initial error is still corrected.
     assert run.configuration_sigma()[run.t > 1.0].max() <= 1e-3
     assert np.linalg.norm(run.signals["kinematic_controller"]["e_p"][run.t > 1.0], axis=1).max() < 0.01

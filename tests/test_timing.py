@@ -36,8 +36,11 @@ class MainLoop:
 
     With the documented choices of docs/choices.md: exact-ZOH filters, the
     amplitude read as |u_SM| k/|k|, the RRS filter kept in joint space and
-    projected, f_SA(0) = 0, phi_RR with the previous tick's qdot_d (the
-    kinematic framework of 5.1), and the SAA's joint-speed margin of 0.2.
+    projected, f_SA(0) = 0, phi_RR with the previous tick's command (the
+    kinematic framework of 5.1), the SAA's eq. (11) on p_dot_d from the tcp
+    extrapolated since the last sample, no fixed chattering margin, and the
+    joint command capped at qdot_max before the joint controller (which the
+    previous tick's command in phi_RR is).
     """
 
     def __init__(self):
@@ -50,6 +53,7 @@ class MainLoop:
         self.g = np.zeros(5)
         self.qdot_d = np.zeros(5)  # the previous tick's command, in phi_RR
         self.a = math.exp(-ALPHA * T)
+        self.k = 0  # the tick, for the time since the last 5 ms sample
 
     def pca(self, p_ref):
         y, z = self.p_star[1], self.p_star[2]
@@ -102,9 +106,12 @@ class MainLoop:
         u = np.zeros(5) if np.linalg.norm(Nk) <= 1e-6 else -5.0 * Nk / np.linalg.norm(Nk)
         self.g = N @ (self.a * self.g) + (1 - self.a) * u
         qdot_d = J_pinv @ p_dot_d + self.g  # line 10
-        self.qdot_d = qdot_d
-        u_w = 0.0 if np.linalg.norm(p_dot_d) - 0.6 >= 0 else 1.0  # SAA, line 11
-        u_j = 0.0 if np.max(np.abs(qdot_d)) - (1 - 0.2) * 1.0 >= 0 else 1.0
+        self.qdot_d = qdot_d / max(1.0, np.max(np.abs(qdot_d)))  # what the robot is sent: within 1 rad/s
+        tau = (self.k % 10) * T  # since the last sample
+        self.k += 1
+        p_dot_d_now = p_dot_d - 20.0 * tau * (J @ qdot[:5])  # the tcp moved on at its sampled velocity
+        u_w = 0.0 if np.linalg.norm(p_dot_d_now) - 0.6 >= 0 else 1.0  # SAA, line 11
+        u_j = 0.0 if np.max(np.abs(qdot_d)) - 1.0 >= 0 else 1.0
         self.f_sa = self.a * self.f_sa + (1 - self.a) * np.array([u_w, u_j])
         self.lam_dot = 1.0 * self.f_sa.prod()
         return dict(lam=self.lam, p_ref=p_ref, p_star=self.p_star, p_dot_d=p_dot_d, qdot_d=qdot_d)
@@ -140,7 +147,7 @@ def test_joint_controller_samples_every_tenth_tick_without_delay(short_run):
     """tau computed at t = 10 m T from that very tick's qdot_d and robot state."""
     S = short_run.signals
     held = S["joint_controller"]["qdot_d"]
-    qdot_d = S["redundancy_resolution"]["qdot_d"]
+    qdot_d = S["redundancy_resolution"]["qdot_d_sat"]  # the RRS's command as sent (capped at the limits)
     # A log at t_k shows the state before the update at t_k: the sample of
     # tick 10 m appears from tick 10 m + 1 to tick 10 m + 10.
     for m in range(50):

@@ -11,10 +11,19 @@ lambda_dot_k is what the path source integrates at the next tick (Main Loop
 line 11 then line 3), so the ``lambda_dot`` port is computed from the state
 alone: it does not feed through, and closes the loop p_ref -> ... -> SAA.
 
+What the constraints see (docs/choices.md): ``p_dot_d`` is, by default, the
+kinematic controller's command from the tcp extrapolated since the last 5 ms
+sample (``p_dot_d_extrapolated``: line 8's own at the sampling tick, without
+the sawtooth the held tcp's growing error adds between samples); ``qdot_d``
+is the RRS's command before any cap, so the joint-speed group slows lambda
+for the command itself while the robot gets it capped at its limits
+(``limits.saturate_qdot_d``). The fixed margins (``p_dot_margin``,
+``qdot_margin``) are 0 by default.
+
 =======================  ====  =====  ======================================================
 port                     size  units  meaning
 =======================  ====  =====  ======================================================
-in  ``p_dot_d``          3     m/s    kinematic controller's output
+in  ``p_dot_d``          3     m/s    kinematic controller's command (extrapolated, above)
 in  ``qdot_d``           nv    rad/s  redundancy resolution's output
 out ``u_w``              1     1      switch (13) of group W (workspace speed, eq. (11))
 out ``f_w``              1     1      its filter output (15)

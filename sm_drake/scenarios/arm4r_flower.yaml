@@ -30,7 +30,7 @@ speed_auto_regulation:
   lambda_dot_d: 1.0
   f_initial: 0.0
   p_dot_margin: 0.0                     # chattering safety margins, fractions of the limits
-  qdot_margin: 0.2
+  qdot_margin: 0.0
 
 path_conditioning:
   alpha: 20.0

@@ -34,7 +34,7 @@ speed_auto_regulation:
   lambda_dot_d: 0.25                    # m/s along the path: lambda is a length (m)
   f_initial: 0.0
   p_dot_margin: 0.0
-  qdot_margin: 0.2
+  qdot_margin: 0.0
 
 path_conditioning:
   alpha: 20.0

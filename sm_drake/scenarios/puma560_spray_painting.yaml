@@ -21,7 +21,7 @@ limits:                                # (v): kept by the SAA, checked by the su
   p_dot_max: 0.6                       # m/s
   qdot_max: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]   # rad/s
   saturate_commands: false             # cap p_dot_d, qdot_d at the limits (Section 6), off in the paper
-  saturate_qdot_d: false               # cap qdot_d alone at qdot_max before the joint controllers (Section 6)
+  saturate_qdot_d: true                # cap qdot_d alone at qdot_max before the joint controllers (Section 6)
 
 path:                                  # eq. (40)
   centre: [0.7818, -0.1501, 0.0266]    # m
@@ -35,9 +35,9 @@ speed_auto_regulation:                 # (v), eqs. (11)-(15)
   alpha: 20.0                          # rad/s
   lambda_dot_d: 1.0                    # 1/s
   f_initial: 0.0                       # start at rest
-  tcp_between_samples: held            # (11)'s p_dot_d between 5 ms samples: held (line 8) or extrapolated
-  p_dot_margin: 0.0                    # Section 6's chattering safety margins, fractions of the limits:
-  qdot_margin: 0.2                     #   the SAA holds |qdot_d,i| within 0.8 qdot_max,i (docs/choices.md)
+  tcp_between_samples: extrapolated    # (11)'s p_dot_d between 5 ms samples: extrapolated, or held (line 8)
+  p_dot_margin: 0.0                    # fixed chattering margins, fractions of the limits: none, the
+  qdot_margin: 0.0                     #   joint command is capped instead (limits.saturate_qdot_d)
 
 path_conditioning:                     # (vi), (iv), (x), eqs. (17)-(21), (32)-(35)
   alpha: 20.0                          # rad/s
