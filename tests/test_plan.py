@@ -36,7 +36,7 @@ def default_plan(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def literal_plan(tmp_path_factory):
-    """The Main Loop as printed (phi_RR from the sampled qdot, no margin): joint 4 rings, the check fails."""
+    """The Main Loop as printed (phi_RR from the sampled qdot, no cap): joint 4 rings, the check fails."""
     folder = tmp_path_factory.mktemp("literal")
     plan, _ = MakePlan(
         LoadScenario(overrides=LITERAL), out=folder / "plan.mcap", csv_path=folder / "plan.csv"
@@ -70,7 +70,7 @@ def test_offline_plan_of_the_default_scenario_passes_without_saturating_the_comm
     assert _check(plan, "workspace").value <= CONSTRAINT_TOLERANCE
     assert _check(plan, "configuration").value <= CONSTRAINT_TOLERANCE
     assert _check(plan, "tcp speed").value <= 0.6 * (1 + SPEED_TOLERANCE)
-    assert _check(plan, "joint speed").value <= 1.0  # measured: 0.978 rad/s, joint 4
+    assert _check(plan, "joint speed").value <= 1.0  # measured: 1 rad/s, joint 4 (the command capped there)
     # One sample per 5 ms up to the end of the task.
     assert np.allclose(np.diff(plan.t), 0.005)
     assert plan.t[-1] <= plan.task_time < plan.t[-1] + 0.005
@@ -103,7 +103,7 @@ def test_saturated_plan_passes_every_check_and_replays_open_loop_with_a_small_de
     replay = ReplayOpenLoop(plan, LoadScenario(overrides=SATURATED), log_path=log)
     comparison = replay.comparison
     assert comparison.samples == len(plan.t)
-    # Measured: 6.5 mm at most (the first 0.2 s, joint 1 at its effort limit), 3.9 mm RMS.
+    # Measured: 6.8 mm at most (t = 6.385 s), 4.1 mm RMS.
     assert comparison.tcp_deviation < 0.010
     assert comparison.tcp_deviation_rms < 0.006
     assert comparison.joint_deviation < 0.02

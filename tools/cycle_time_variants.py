@@ -45,7 +45,8 @@ def Row(result: SimulationResult) -> dict:
     rrs = result.signals["redundancy_resolution"]
     command = np.abs(rrs["qdot_d"][after]) / limits
     sent = np.abs(rrs["qdot_d_sat"][after]) / limits
-    scale = np.where(command.max(axis=1) > 1.0, 1.0 / command.max(axis=1), 1.0)
+    with np.errstate(invalid="ignore", divide="ignore"):  # the cap's factor: 1 where it did not act
+        scale = np.where(command.max(axis=1) > 0, sent.max(axis=1) / command.max(axis=1), 1.0)
     ticks = round(scenario.joint_controller.period / T)
     sampling = (np.flatnonzero(after) % ticks) == 0
     summary = summarize(result)

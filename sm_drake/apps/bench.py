@@ -479,7 +479,7 @@ def Markdown(report: dict) -> str:
             "",
             f"Bound {ct['bound_s']:.3f} s; SAA task time {ct['saa_task_time_s']:.3f} s, "
             f"{ct['ratio']:.3f} of the bound ({ct['ratio_after_start']:.3f} counting from "
-            f"t = {ct['saa_start_s']:.3f} s, when lambda starts to move; target: within 1.05).",
+            f"t = {ct['saa_start_s']:.3f} s, when lambda starts to move; target: within 1.03, issue 24).",
         ]
     lines += [
         "",
