@@ -5,23 +5,45 @@ reference's rate plus a proportional correction (C_p = K_p, 7.3 iii):
 
     p_dot_d = p*_dot_ref + K_p (p*_ref - l(q)).
 
-It keeps no state (C_p = K_p is static), so its output is computed within
-the tick from this tick's p*_ref and the sampled q.
+Its ``signals`` keep no state (C_p = K_p is static): they are computed within
+the tick from this tick's p*_ref and the sampled q, as line 8 prints them.
 
-======================  ====  =====  =================================================
-port                    size  units  meaning
-======================  ====  =====  =================================================
-in  ``p_ref_star``      3     m      modified reference (PCA)
-in  ``p_ref_star_dot``  3     m/s    its rate (PCA)
-in  ``q``               nq    rad    sampled joint positions
-in  ``qdot``            nv    rad/s  sampled joint velocities
-out ``p``               3     m      the tcp l(q) at the sampled q
-out ``e_p``             3     m      tracking error p*_ref - p
-out ``p_dot_d``         3     m/s    desired workspace velocity
-out ``p_dot_d_sat``     3     m/s    the same, its norm capped at p_dot_max (if given)
-out ``p_dot``           3     m/s    the tcp's velocity J(q) qdot at the sampled state
-out ``signals``         15           all of the above, in this order
-======================  ====  =====  =================================================
+Between two 5 ms sensor samples the held l(q) stands still while the robot
+moves on, so p*_ref - l(q) grows by the tcp's speed times the sample's age
+(2.75 mm at 0.55 m/s after 4.5 ms) and p_dot_d carries a sawtooth of K_p
+times that (0.055 m/s, 9 % of the speed limit) that is the age of the
+reading, not a tracking error. The port ``p_dot_d_extrapolated`` is p_dot_d
+with the tcp moved on at its sampled velocity for the time tau since the
+reading came,
+
+    p_dot_d_extrapolated = p*_dot_ref + K_p (p*_ref - l(q_k) - tau J(q_k) qdot_k)
+                         = p_dot_d - K_p tau p_dot,
+
+equal to p_dot_d at the sampling tick (tau = 0), where the joint controller
+samples the command; it is what the SAA's workspace-speed constraint sees by
+default (``speed_auto_regulation.tcp_between_samples``, docs/choices.md).
+Offline the robot is an integrator at the sampled velocity and the
+extrapolation is exact. tau counts the ticks since the last sampling tick
+(the sensors sample every T_R / T ticks from t = 0, as
+:class:`~sm_drake.blocks.sensor_hold.SensorHold` does), from the context's
+time rounded to a whole tick: no state, no update. (With the sensors'
+``latency_ticks = 1`` a reading is one tick older than tau says.)
+
+===========================  ====  =====  =================================================
+port                         size  units  meaning
+===========================  ====  =====  =================================================
+in  ``p_ref_star``           3     m      modified reference (PCA)
+in  ``p_ref_star_dot``       3     m/s    its rate (PCA)
+in  ``q``                    nq    rad    sampled joint positions
+in  ``qdot``                 nv    rad/s  sampled joint velocities
+out ``p``                    3     m      the tcp l(q) at the sampled q
+out ``e_p``                  3     m      tracking error p*_ref - p
+out ``p_dot_d``              3     m/s    desired workspace velocity
+out ``p_dot_d_sat``          3     m/s    the same, its norm capped at p_dot_max (if given)
+out ``p_dot``                3     m/s    the tcp's velocity J(q) qdot at the sampled state
+out ``signals``              15           all of the above, in this order
+out ``p_dot_d_extrapolated`` 3     m/s    p_dot_d - K_p tau p_dot (not in ``signals``)
+===========================  ====  =====  =================================================
 """
 
 from __future__ import annotations
@@ -30,7 +52,13 @@ import numpy as np
 
 from sm_drake.blocks.signals import SignalLayout, TickSystem
 from sm_drake.robot.kinematics import RobotKinematics
-from sm_drake.scenario import Checker, KinematicControllerConfig
+from sm_drake.scenario import (
+    ALGORITHM_PERIOD_S,
+    ROBOT_PERIOD_S,
+    Checker,
+    KinematicControllerConfig,
+    ticks_per_sample,
+)
 
 
 class KinematicController(TickSystem):
@@ -41,10 +69,22 @@ class KinematicController(TickSystem):
         K_p: position gain, 1/s: a scalar or one per coordinate.
         p_dot_max: if given, ``p_dot_d_sat`` is p_dot_d scaled down to this norm, m/s
             (Section 6: saturate p_dot_d before the redundancy resolution).
+        period: the algorithm period T, s.
+        sample_period: the sensors' sampling period T_R, s (a whole multiple of T).
     """
 
-    def __init__(self, kinematics: RobotKinematics, *, K_p=20.0, p_dot_max: float | None = None):
+    def __init__(
+        self,
+        kinematics: RobotKinematics,
+        *,
+        K_p=20.0,
+        p_dot_max: float | None = None,
+        period: float = ALGORITHM_PERIOD_S,
+        sample_period: float = ROBOT_PERIOD_S,
+    ):
         super().__init__()
+        self._period = float(period)
+        self._ticks_per_sample = ticks_per_sample(sample_period, period)
         self._kinematics = kinematics
         self.p_dot_max = p_dot_max
         self.K_p = np.broadcast_to(np.asarray(K_p, dtype=float), (3,)).copy()
@@ -64,6 +104,12 @@ class KinematicController(TickSystem):
             ),
             self._CalcSignals,
         )
+        self.DeclareVectorOutputPort(
+            "p_dot_d_extrapolated",
+            3,
+            self._CalcExtrapolated,
+            prerequisites_of_calc={self.time_ticket(), self.all_input_ports_ticket()},
+        )
 
     def _CalcSignals(self, context, s):
         q = self._q.Eval(context)
@@ -82,6 +128,11 @@ class KinematicController(TickSystem):
         s[9:12] = p_dot_d
         s[12:15] = kinematics.tcp_velocity()
 
+    def _CalcExtrapolated(self, context, output):
+        s = self.signals(context)
+        tau = (round(context.get_time() / self._period) % self._ticks_per_sample) * self._period
+        output.SetFromVector(s[6:9] - self.K_p * (tau * s[12:15]))  # p_dot_d - K_p tau p_dot
+
 
 def CheckKinematicControllerConfig(config: KinematicControllerConfig, where: str = "kinematic_controller"):
     """The controller's gain C_p = K_p (7.3 iii)."""
@@ -94,16 +145,21 @@ def AddKinematicController(
     kinematics: RobotKinematics,
     *,
     p_dot_max: float | None = None,
+    period: float = ALGORITHM_PERIOD_S,
+    sample_period: float = ROBOT_PERIOD_S,
     where: str = "kinematic_controller",
     name: str = "kinematic_controller",
 ) -> KinematicController:
     """Adds the kinematic controller of ``config``, checked, named ``name``.
 
-    ``p_dot_max``: cap ``p_dot_d_sat`` at this speed (``limits.saturate_commands``), m/s.
+    ``p_dot_max``: cap ``p_dot_d_sat`` at this speed (``limits.saturate_commands``), m/s;
+    ``period``, ``sample_period``: the algorithm's T and the sensors' T_R, s.
 
     Raises:
         ScenarioError: a field of ``config`` is wrong; the message names it.
     """
     CheckKinematicControllerConfig(config, where)
-    block = KinematicController(kinematics, K_p=config.K_p, p_dot_max=p_dot_max)
+    block = KinematicController(
+        kinematics, K_p=config.K_p, p_dot_max=p_dot_max, period=period, sample_period=sample_period
+    )
     return builder.AddNamedSystem(name, block)

@@ -102,8 +102,9 @@ class LimitsConfig:
 
     The SAA keeps both (its groups W and J, eqs. (11)-(12)); with
     ``saturate_commands`` the kinematic controller caps p_dot_d and the RRS
-    qdot_d at them; the spray gun's proportional flow is relative to
-    ``p_dot_max``; the run's summary and the figures check both.
+    qdot_d at them, with ``saturate_qdot_d`` the RRS qdot_d alone; the spray
+    gun's proportional flow is relative to ``p_dot_max``; the run's summary
+    and the figures check both.
     """
 
     p_dot_max: float = 0.6  # the tcp's speed limit, m/s
@@ -112,6 +113,10 @@ class LimitsConfig:
     # Section 6's remedy for the initial transient: cap p_dot_d and qdot_d at the
     # limits before the RRS and the joint controller. Off: the paper's figures.
     saturate_commands: bool = False
+    # Section 6's cap on qdot_d alone (scaled within qdot_max, its direction kept) before the joint
+    # controller, so that the chattering of the SAA's joint constraint never reaches the joints
+    # (docs/choices.md). saturate_commands caps qdot_d too. Off: the paper's Fig. 12c transient.
+    saturate_qdot_d: bool = True
 
 
 @dataclass
@@ -167,12 +172,17 @@ class SpeedAutoRegulationConfig:
     alpha: float = 20.0  # filter cut-off alpha_SA, rad/s
     lambda_dot_d: float = 1.0  # desired motion rate, 1/s
     f_initial: float = 0.0  # f_SA at t = 0, 1
-    # Section 6's chattering safety margins: the SAA holds |p_dot_d| within
-    # (1 - p_dot_margin) limits.p_dot_max and each |qdot_d,i| within
-    # (1 - qdot_margin) limits.qdot_max,i, so that its chattering stays within
-    # the limits (docs/choices.md).
+    # The p_dot_d of eq. (11) between the 5 ms sensor samples: "extrapolated", from the tcp moved on
+    # at its sampled velocity (the same as line 8's at the sampling tick), or "held", line 8's from
+    # the held tcp, whose error grows with the sample's age (docs/choices.md).
+    tcp_between_samples: str = "extrapolated"
+    # Fixed chattering safety margins (Section 6 asks for margins "depending on the estimated
+    # chattering amplitudes"): the SAA holds |p_dot_d| within (1 - p_dot_margin) limits.p_dot_max
+    # and each |qdot_d,i| within (1 - qdot_margin) limits.qdot_max,i. None by default: the joint
+    # command is capped at its limits instead (limits.saturate_qdot_d; a fixed qdot_margin
+    # of 0.2 is measured against it in docs/choices.md).
     p_dot_margin: float = 0.0  # 1, a fraction of p_dot_max
-    qdot_margin: float = 0.2  # 1, a fraction of each qdot_max,i
+    qdot_margin: float = 0.0  # 1, a fraction of each qdot_max,i
 
 
 @dataclass
