@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import json
 import re
+import sys
 
 import numpy as np
 import pytest
 from conftest import cli
 
 from sm_drake.load import LoadScenario
+from sm_drake.studies import bench_report, peers
 from sm_drake.studies.baselines import SimulateBaseline
 
 pytestmark = pytest.mark.slow  # every test here starts the command or runs for seconds
@@ -33,6 +35,21 @@ def test_bench_quick_writes_its_report(tmp_path):
     assert re.search(
         r"\| start-up to the first tick: .* \| [\d.]+ s / [\d.]+ s / [\d.]+ s; `sm-drake run`", table
     )
+    if peers.Available():  # the peers extra: the tick against mink, on both robots
+        for row in report["peers"]["robots"].values():
+            assert row["sm"]["mean_us"] > row["sm_floor"]["mean_us"] > 0 and row["mink_alone"]["mean_us"] > 0
+        assert "| panda_wall_painting |" in table and "What bounds it" in table
+    else:
+        assert report["peers"] == {"skipped": peers.SKIPPED} and peers.SKIPPED in table
+
+
+def test_bench_without_the_peers_extra_says_so(monkeypatch):
+    """Without mink the peers rows are one line in the report, and the rest of it stands."""
+    monkeypatch.setitem(sys.modules, "mink", None)  # import mink fails, as where it is not installed
+    assert not peers.Available()
+    section = peers.BenchPeers(quick=True)
+    assert section == {"skipped": peers.SKIPPED}
+    assert bench_report._Peers(section) == ["", peers.SKIPPED]
 
 
 def test_qp_baseline_holds_its_constraints():

@@ -238,7 +238,8 @@ class BaselineResult:
 
 
 def MakeBaselineDiagram(scenario: Scenario, kind: str):
-    """The robot loop of the scenario with ``kind`` ("qp" or "diffik") in place of Fig. 1's chain.
+    """The robot loop of the scenario with ``kind`` ("qp", "diffik" or "mink", the peers extra's
+    :class:`~sm_drake.studies.peers.MinkResolvedRate`) in place of Fig. 1's chain.
 
     lambda runs at lambda_dot_d (no speed auto-regulation).
     """
@@ -267,8 +268,12 @@ def MakeBaselineDiagram(scenario: Scenario, kind: str):
             period=scenario.simulation.algorithm_period,
             K_p=K_p,
         )
+    elif kind == "mink":
+        from sm_drake.studies.peers import MinkResolvedRate  # the optional peers extra
+
+        controller = MinkResolvedRate(kinematics, scenario)
     else:
-        raise ValueError(f"unknown baseline {kind!r}: expected qp or diffik")
+        raise ValueError(f"unknown baseline {kind!r}: expected qp, diffik or mink")
     builder.AddNamedSystem(f"{kind}_resolved_rate", controller)
     rate = builder.AddNamedSystem(
         "lambda_dot_d", ConstantVectorSource([scenario.speed_auto_regulation.lambda_dot_d])

@@ -32,6 +32,7 @@ from sm_drake.robot.kinematics import RobotKinematics
 from sm_drake.run.simulate import MakeTrackingDiagram, RunToLambdaEnd, SimulationResult, simulate
 from sm_drake.scenario import JointSpeedLimits, LimitsConfig, Scenario
 from sm_drake.studies.baselines import MakeBaselineDiagram, QpResolvedRate, SimulateBaseline
+from sm_drake.studies.peers import BenchPeers
 
 PAPER_US = {"speed_auto_regulation": 0.03, "path_conditioning": 0.6, "redundancy_resolution": 0.95}
 
@@ -376,6 +377,7 @@ def RunBenchmarks(quick: bool = False) -> dict:
         "qp": qp_tick,
         "ratio": sm_tick["median_us"] / qp_tick["median_us"],
     }
+    report["peers"] = BenchPeers(quick)  # the tick against mink, in alternating rounds (peers extra)
 
     baseline_scenario = scenario if quick else LoadScenario()
     sm_full = plain if quick else simulate(baseline_scenario)

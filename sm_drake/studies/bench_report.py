@@ -76,6 +76,7 @@ def Markdown(report: dict) -> str:
             f"{row['rrs_violation']:.4f} | {row['joint_speed_violation_rad_s']:.3f} | "
             f"{1e3 * row['tracking_error_max_m']:.1f} / {1e3 * row['tracking_error_rms_m']:.1f} |"
         )
+    lines += _Peers(report.get("peers"))
     ct = report["cycle_time"]
     if ct:
         lines += [
@@ -101,6 +102,48 @@ def Markdown(report: dict) -> str:
             f"{qp['tick_us']:.1f} / {qp['sample_us']:.1f} / {qp['mean_us']:.1f} |"
         )
     return "\n".join(lines) + "\n"
+
+
+def _Peers(peers: dict | None) -> list[str]:
+    """The tick against mink and the QP baseline, and what bounds the scheme's: the same tick with no
+    arithmetic (Drake dispatching the Python blocks)."""
+    if not peers:
+        return []
+    if "skipped" in peers:
+        return ["", peers["skipped"]]
+    lines = [
+        "",
+        f"**The whole tick against the peers** (µs, mean of 9 ticks with held sensors and 1 at a new sample "
+        f"(held / new sample), at t = {peers['at_s']:g} s of each one's run; {peers['rounds']} alternating "
+        f"rounds of {peers['repeat']} ticks; mink {peers.get('mink', '')} with the same planes, cone, joint "
+        f"ranges and speeds as Limits, solver {peers['solver']})",
+        "",
+        "| robot | sliding modes (this project) | the same tick with no arithmetic | QP baseline (OSQP) | "
+        "mink in the robot loop | mink alone (its kinematics and QP) | SM / mink alone | SM / QP |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+
+    def cell(row):
+        return f"{row['mean_us']:.0f} ({row['held_us']:.0f} / {row['new_sample_us']:.0f})"
+
+    for robot, row in peers["robots"].items():
+        lines.append(
+            f"| {robot} | {cell(row['sm'])} | {cell(row['sm_floor'])} | {cell(row['qp'])} | "
+            f"{cell(row['mink'])} | {cell(row['mink_alone'])} | {row['ratio_to_mink_alone']:.2f} | "
+            f"{row['ratio_to_qp']:.2f} |"
+        )
+    lines.append("")
+    bounds = "; ".join(
+        f"{robot}: {row['sm_floor']['mean_us']:.0f} of its {row['sm']['mean_us']:.0f} µs "
+        f"({100 * row['sm_floor']['mean_us'] / row['sm']['mean_us']:.0f} %), already "
+        f"{row['sm_floor']['mean_us'] / row['mink_alone']['mean_us']:.2f} of mink's tick"
+        for robot, row in peers["robots"].items()
+    )
+    lines.append(
+        "Target: the scheme's tick at most 1/3 of mink's. What bounds it: Drake dispatching its Python "
+        f"blocks, the tick with no arithmetic at all, {bounds}."
+    )
+    return lines
 
 
 def WriteReport(report: dict, out_dir: str | Path) -> tuple[Path, Path]:
