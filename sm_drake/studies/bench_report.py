@@ -119,8 +119,9 @@ def _Peers(peers: dict | None) -> list[str]:
         f"ranges and speeds as Limits, solver {peers['solver']})",
         "",
         "| robot | sliding modes (this project) | the same tick with no arithmetic | QP baseline (OSQP) | "
-        "mink in the robot loop | mink alone (its kinematics and QP) | SM / mink alone | SM / QP |",
-        "|---|---|---|---|---|---|---|---|",
+        "mink in the robot loop | mink alone (its kinematics and QP) | of which the QP solver "
+        "| SM / mink alone | SM / QP |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
 
     def cell(row):
@@ -129,7 +130,8 @@ def _Peers(peers: dict | None) -> list[str]:
     for robot, row in peers["robots"].items():
         lines.append(
             f"| {robot} | {cell(row['sm'])} | {cell(row['sm_floor'])} | {cell(row['qp'])} | "
-            f"{cell(row['mink'])} | {cell(row['mink_alone'])} | {row['ratio_to_mink_alone']:.2f} | "
+            f"{cell(row['mink'])} | {cell(row['mink_alone'])} | {row['mink_qp_solve']['held_us']:.0f} | "
+            f"{row['ratio_to_mink_alone']:.2f} | "
             f"{row['ratio_to_qp']:.2f} |"
         )
     lines.append("")

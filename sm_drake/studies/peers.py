@@ -324,6 +324,14 @@ class MinkPeer:
         )
         return v[self._dofs]
 
+    def solver_call(self, p_ref: np.ndarray, p_ref_dot: np.ndarray):
+        """A call of the QP solver alone on the tick's QP as mink builds it (what bounds mink's tick)."""
+        import qpsolvers
+
+        self.task.target = p_ref + p_ref_dot / self.K_p
+        problem = self._mink.build_ik(self.configuration, [self.task], self.dt, DAMPING, self.limits)
+        return lambda: qpsolvers.solve_problem(problem, solver=self.solver, **self._options)
+
     def sigma(self) -> np.ndarray:
         """Every constraint's sigma at the configuration, in the limits' order (not the speed limits)."""
         return np.concatenate([lim.sigma(self.configuration) for lim in self.limits if hasattr(lim, "sigma")])
@@ -433,6 +441,8 @@ def _Contestants(scenario: Scenario, at: float) -> tuple[dict, np.ndarray]:
         peer.solve(sample["p_ref"], sample["p_ref_dot"])
 
     out["mink_alone"] = {"tick": alone, "setup": lambda: None, "new": peer.forget, "slow": []}
+    solve = peer.solver_call(sample["p_ref"], sample["p_ref_dot"])
+    out["mink_qp_solve"] = {"tick": solve, "setup": lambda: None, "new": solve, "slow": []}
     return out
 
 
@@ -512,7 +522,8 @@ def PeerTicks(scenario_names=PEER_SCENARIOS, *, rounds: int = 5, repeat: int = 4
     Each contestant is timed at t = ``at`` s of its own run of each scenario
     (``sm``, ``qp``, ``mink``: the whole controller in its robot loop, as
     ``bench.ControlTick`` times it), and ``mink_alone`` on the scheme's
-    sampled state (its kinematics and QP, no Drake: what a mink user pays).
+    sampled state (its kinematics and QP, no Drake: what a mink user pays),
+    ``mink_qp_solve`` the solver's call alone on that tick's QP.
     A round times every contestant ``repeat`` ticks with the sensors held and
     ``repeat // 9`` at a new sample (kinematics memos dropped), the order
     rotating round by round; the medians are over all rounds, and a tick's
