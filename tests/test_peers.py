@@ -19,10 +19,18 @@ from sm_drake.studies.peers import MinkPeer
 ROBOTS = ("puma560_spray_painting", "panda_wall_painting")
 
 
-@pytest.mark.parametrize("name", ROBOTS)
-def test_mujoco_model_is_drakes(name):
-    """The tcp, the characteristic points and every constraint's sigma agree with Drake's to 1e-9."""
-    scenario = LoadScenario(name)
+@pytest.mark.parametrize(
+    "name, overrides",
+    [
+        (ROBOTS[0], []),
+        (ROBOTS[1], []),
+        (ROBOTS[1], ["robot.base_pose.translation=[0.1, -0.2, 0.05]", "robot.base_pose.rpy=[0.0, 0.0, 0.3]"]),
+    ],
+)
+def test_mujoco_model_is_drakes(name, overrides):
+    """The tcp, the characteristic points and every constraint's sigma agree with Drake's to 1e-9, the
+    robot standing where its scenario places it."""
+    scenario = LoadScenario(name, overrides=overrides)
     peer = MinkPeer(scenario)
     kinematics = MakeKinematics(scenario.robot, peer._drake.plant, peer._drake._instance)
     workspace = WorkspaceConstraints(scenario.path_conditioning)

@@ -28,7 +28,6 @@ rows).
 from __future__ import annotations
 
 import contextlib
-import copy
 import importlib
 import math
 import time
@@ -384,9 +383,10 @@ class MinkResolvedRate(_ResolvedRate):
         s[at["p_dot_d"]] = p_ref_dot + self.K_p * e_p
 
 
-def _Contestants(scenario: Scenario, at: float) -> tuple[dict, np.ndarray]:
-    """The three controllers in their robot loops at t = ``at`` s of their own runs, each as a tick
-    (callable), a new-sample setup and the slow blocks; and the scheme's sampled state for mink alone."""
+def _Contestants(scenario: Scenario, at: float) -> dict:
+    """Each contestant of :func:`PeerTicks` as its tick (a callable), the setups of a held and of a
+    new-sample tick and its 5 ms blocks' updates: the scheme, its floor, the QP and mink in their robot
+    loops at t = ``at`` s of their own runs; mink alone and its solver on the scheme's sampled state."""
     from sm_drake.run.simulate import MakeTrackingDiagram
     from sm_drake.studies.baselines import MakeBaselineDiagram
     from sm_drake.studies.bench import _advance
@@ -542,9 +542,7 @@ def PeerTicks(scenario_names=PEER_SCENARIOS, *, rounds: int = 5, repeat: int = 4
         "robots": {},
     }
     for name in scenario_names:
-        scenario = LoadScenario(name)
-        short = copy.deepcopy(scenario)
-        contestants = _Contestants(short, at)
+        contestants = _Contestants(LoadScenario(name), at)
         kinds = list(contestants)
         samples = {kind: {"held": [], "new": [], "slow": []} for kind in kinds}
         for kind in kinds:  # warm-up
