@@ -44,6 +44,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from sm_drake import kernels
 from sm_drake.blocks.filters import butterworth2_matrices
 from sm_drake.blocks.signals import SignalLayout, TickSystem
 from sm_drake.constraints import (
@@ -122,8 +123,36 @@ class PathConditioning(TickSystem):
         self._DeclareSignals(layout, self._CalcSignals)
         self._at = layout.slices
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._Update)
+        # The compiled tick (sm_drake.kernels) where every constraint is a set of planes, else the numpy
+        # below.
+        self._kernel = kernels.Compiled()
+        self._kernel_params = None
+        if self._kernel is not None:
+            self._kernel_params = kernels.PcaParams(
+                self.constraints,
+                alpha=self.alpha,
+                amplitude=self.amplitude,
+                bound_factor=self.amplitude_bound_factor,
+                period=self.period,
+                K=self.K,
+                A6=self._A6,
+                B6=self._B6,
+            )
+            if self._kernel_params is None:
+                self._kernel = None
 
     def _CalcSignals(self, context, s):
+        if self._kernel is not None:
+            x = context.get_discrete_state(self._state).value()
+            p_ref = self._p_ref.Eval(context)
+            if self._kernel.pca(self._kernel_params, x, p_ref, None, None, s):  # a constraint is active
+                p_ref_dot, p_ref_ddot = self._p_ref_dot.Eval(context), self._p_ref_ddot.Eval(context)
+                self._kernel.pca(self._kernel_params, x, p_ref, p_ref_dot, p_ref_ddot, s)
+            return
+        self._CalcSignalsNumpy(context, s)
+
+    def _CalcSignalsNumpy(self, context, s):
+        """The numpy reference of the compiled tick."""
         # State and the first signals by index: [f, f_dot, p*_{k-1}, p*_dot_{k-1}] and
         # [p*, p*_dot, f_PC, f_PC_dot] (the layout above).
         x = context.get_discrete_state(self._state).value()

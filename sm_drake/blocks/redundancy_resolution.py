@@ -60,6 +60,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from sm_drake import kernels
 from sm_drake.blocks.filters import first_order_factor
 from sm_drake.blocks.signals import SignalLayout, TickSystem
 from sm_drake.constraints import (
@@ -187,6 +188,24 @@ class RedundancyResolution(TickSystem):
         self._by_active = {}  # active set -> what _switching derives from it, for the current sample
         # 1 / (alpha K) - 1 of bound (30), per constraint.
         self._rate_factor = 1.0 / (self.alpha * self.K) - 1.0
+        # The compiled tick (sm_drake.kernels) on the sample's arrays packed in one vector, or None: the
+        # numpy below.
+        self._kernel = kernels.Compiled()
+        self._packed = None
+        self._kernel_params = kernels.RrsParams(
+            n=n,
+            nv=nv,
+            h=h,
+            k=kinematics.k,
+            alpha=self.alpha,
+            amplitude=self.amplitude,
+            bound_factor=self.amplitude_bound_factor,
+            a=self._a,
+            measured=phi_velocity == "measured",
+            qdot_max=self._qdot_max,
+            K=self.K,
+            task=self._task,
+        )
 
     def _at_sample(self, q, qdot):
         """J+, N and the constraints at the sampled (q, qdot): recomputed once per sample."""
@@ -199,6 +218,9 @@ class RedundancyResolution(TickSystem):
         )
         sigma, gradient, curvature = EvaluateAll(self.constraints, kin, self._empty)
         self._sample = (J_pinv, N, sigma, gradient, curvature, kin.point_positions().ravel(), sigma_min)
+        if self._kernel is not None:
+            parts = (J_pinv.ravel(), N.ravel(), sigma, gradient.ravel(), curvature, self._sample[5])
+            self._packed = np.concatenate([*parts, [sigma_min]])
         self._sample_version = kin.version
         self._by_active = {}
         return self._sample
@@ -236,6 +258,10 @@ class RedundancyResolution(TickSystem):
         qdot = self._qdot.Eval(context)
         p_dot_d = self._p_dot_d.Eval(context)
         sample = self._at_sample(q, qdot)
+        if self._kernel is not None:
+            state = context.get_discrete_state(self._state).value()
+            self._kernel.rrs(self._kernel_params, self._packed, state, p_dot_d, qdot, s)
+            return
         J_pinv, N, sigma, _, _, points, sigma_min = sample
         state = context.get_discrete_state(self._state).value()
         n = self._kinematics.n

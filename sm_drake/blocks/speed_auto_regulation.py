@@ -43,6 +43,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from sm_drake import kernels
 from sm_drake.blocks.filters import first_order_factor
 from sm_drake.blocks.signals import SignalLayout, TickSystem
 from sm_drake.constraints import JointSpeed, SpeedConstraint, WorkspaceSpeed
@@ -104,6 +105,15 @@ class SpeedAutoRegulation(TickSystem):
             "lambda_dot", 1, self._CalcLambdaDot, prerequisites_of_calc={self.xd_ticket()}
         )
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._Update)
+        # The compiled tick (sm_drake.kernels) where the groups are W and J kinds, else the numpy below.
+        self._kernel = kernels.Compiled()
+        self._kernel_params = None
+        if self._kernel is not None:
+            self._kernel_params = kernels.SaaParams(
+                self.constraints, a=self._a, lambda_dot_d=self.lambda_dot_d, num_velocities=num_velocities
+            )
+            if self._kernel_params is None:
+                self._kernel = None
 
     def _CalcLambdaDot(self, context, output):
         f = context.get_discrete_state(self._f).value()
@@ -112,6 +122,10 @@ class SpeedAutoRegulation(TickSystem):
     def _CalcSignals(self, context, s):
         p_dot_d = self._p_dot_d.Eval(context)
         qdot_d = self._qdot_d.Eval(context)
+        if self._kernel is not None:
+            f_prev = context.get_discrete_state(self._f).value()
+            self._kernel.saa(self._kernel_params, p_dot_d, qdot_d, f_prev, s)
+            return
         f_prev = context.get_discrete_state(self._f).value().tolist()
         scale = self.lambda_dot_d
         for g, constraint in enumerate(self.constraints):

@@ -51,6 +51,7 @@ from pydrake.multibody.tree import (
     ModelInstanceIndex,
 )
 
+from sm_drake import kernels
 from sm_drake.robot.models import (
     PUMA560_CHARACTERISTIC_FRAMES,
     PUMA560_TASK_JOINTS,
@@ -176,6 +177,18 @@ class RobotKinematics:
             for body, members in groups.items()
         ]
 
+        # The compiled kinematics of the joint tree (tcp, tool, then the characteristic frames), or
+        # None: Drake's, one call per quantity (the reference the compiled one is tested against).
+        self._kernel = kernels.Compiled()
+        self._kernel_params = None
+        if self._kernel is not None:
+            self._kernel_params = kernels.KinematicsParams(
+                plant, instance, [self._tcp, self._tool, *frames], plant_columns
+            )
+            if self._kernel_params is None:
+                self._kernel = None
+        self._q = np.zeros(self._nq)
+
     @classmethod
     def Puma560(cls, source: str = PUMA560_URL, **overrides) -> RobotKinematics:
         """Kinematics of the paper's PUMA-560 with spray gun (Section 7).
@@ -236,6 +249,7 @@ class RobotKinematics:
         self._plant.SetPositions(self._context, self._instance, q)
         self._v_task[self._columns] = v[self._columns]
         self._plant.SetVelocities(self._context, self._instance, self._v_task)
+        self._q = q.copy()
         self._cache.clear()
         self._key = key
         self.version += 1
@@ -274,6 +288,20 @@ class RobotKinematics:
                 radius = math.inf
         return np.array(points[0]), radius
 
+    def _compiled(self, key: str):
+        """``key``'s quantity from one call of the compiled kinematics, which caches every quantity."""
+        if "compiled" not in self._cache:
+            f, n = 2 + self.k, self.n
+            out = np.empty(kernels.KinematicsOut(f, n))
+            self._kernel.kinematics(self._kernel_params, self._q, self._v_task, out)
+            out.flags.writeable = False
+            p, R, Jv, Jw, a, alpha = kernels.SplitKinematics(out, f, n)
+            self._cache.update(
+                p=p[0], J=Jv[0], P=p[2:], Jp=Jv[2:], Ab=a[2:], a=_read_only(R[1] @ self._tool_axis_T),
+                Jw=Jw[1], alpha_tool=alpha[1], compiled=out,
+            )
+        return self._cache[key]
+
     def forget(self) -> None:
         """Drops the memo: the next ``set_state`` computes everything again (for benchmarks)."""
         self._key = None
@@ -289,6 +317,8 @@ class RobotKinematics:
     def tcp_position(self) -> np.ndarray:
         """p = l(q): the tracked point in world, (3,), m."""
         p = self._cache.get("p")
+        if p is None and self._kernel is not None:
+            return self._compiled("p")
         if p is None:
             p = self._cache["p"] = _read_only(self._tcp.CalcPoseInWorld(self._context).translation())
         return p
@@ -303,6 +333,8 @@ class RobotKinematics:
     def tcp_jacobian(self) -> np.ndarray:
         """J(q) = dp/dq over the task joints, (3, n), m/rad."""
         J = self._cache.get("J")
+        if J is None and self._kernel is not None:
+            return self._compiled("J")
         if J is None:
             J = self._plant.CalcJacobianTranslationalVelocity(
                 self._context,
@@ -318,6 +350,8 @@ class RobotKinematics:
     def point_positions(self) -> np.ndarray:
         """Characteristic points p_1..p_k in world, (k, 3), m."""
         P = self._cache.get("P")
+        if P is None and self._kernel is not None:
+            return self._compiled("P")
         if P is None:
             P = np.empty((self.k, 3))
             for group in self._groups:
@@ -332,6 +366,8 @@ class RobotKinematics:
         A point fixed to link j has zero columns for the joints after j.
         """
         Jp = self._cache.get("Jp")
+        if Jp is None and self._kernel is not None:
+            return self._compiled("Jp")
         if Jp is None:
             Jp = np.empty((self.k, 3, self.n))
             for group in self._groups:
@@ -355,6 +391,8 @@ class RobotKinematics:
         of eq. (31).
         """
         A = self._cache.get("Ab")
+        if A is None and self._kernel is not None:
+            return self._compiled("Ab")
         if A is None:
             A = np.empty((self.k, 3))
             for group in self._groups:
@@ -373,6 +411,8 @@ class RobotKinematics:
     def tool_axis(self) -> np.ndarray:
         """The unit tool axis a in world, (3,)."""
         a = self._cache.get("a")
+        if a is None and self._kernel is not None:
+            return self._compiled("a")
         if a is None:
             a = self._tool.CalcRotationMatrixInWorld(self._context).matrix() @ self._tool_axis_T
             self._cache["a"] = a = _read_only(a)
@@ -417,13 +457,16 @@ class RobotKinematics:
         if s < 1e-12:
             return 0.0
         omega = self._tool_angular_jacobian() @ self.task_velocities()
-        alpha = (
-            self._plant.CalcBiasSpatialAcceleration(
-                self._context, JacobianWrtVariable.kV, self._tool, np.zeros(3), self._world, self._world
+        if self._kernel is not None:
+            alpha = self._compiled("alpha_tool")
+        else:
+            alpha = (
+                self._plant.CalcBiasSpatialAcceleration(
+                    self._context, JacobianWrtVariable.kV, self._tool, np.zeros(3), self._world, self._world
+                )
+                .rotational()
+                .copy()
             )
-            .rotational()
-            .copy()
-        )
         a_dot = _cross(omega, a)
         a_ddot = _cross(alpha, a) + _cross(omega, a_dot)
         c_dot = float(n_W @ a_dot)
@@ -432,6 +475,8 @@ class RobotKinematics:
 
     def _tool_angular_jacobian(self) -> np.ndarray:
         J_w = self._cache.get("Jw")
+        if J_w is None and self._kernel is not None:
+            return self._compiled("Jw")
         if J_w is None:
             J_w = self._plant.CalcJacobianAngularVelocity(
                 self._context, JacobianWrtVariable.kV, self._tool, self._world, self._world

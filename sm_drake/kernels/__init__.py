@@ -1,0 +1,193 @@
+"""Compiled kernels of the blocks' arithmetic, and how the blocks choose them.
+
+``_kernels`` (C, built by pip at install: ``hatch_build.py``) holds one tick of
+the SAA, the PCA and the RRS with the sensors held, and the kinematics of a
+robot's joint tree at a new sensor sample (positions, point Jacobians, bias
+accelerations). Each block is still a Drake ``LeafSystem``: its ``_CalcSignals``
+reads its ports and calls its kernel with the constants packed here at
+construction. The numpy code of each block (and Drake's kinematics) is the
+reference the tests hold every kernel against, and stays selectable:
+
+    SM_DRAKE_KERNELS=numpy sm-drake run     # the numpy reference (and Drake's kinematics)
+    SM_DRAKE_KERNELS=compiled sm-drake run  # the compiled kernels, an error if they are not built
+
+Unset, the compiled kernels are used when the extension is built, the numpy
+reference otherwise (a checkout on ``PYTHONPATH`` without ``pip install``).
+The choice is read when a block is made. The kernels are compiled without
+fast-math and without fused multiply-adds and add in the numpy code's order;
+numpy's BLAS products may round differently, so the two runs agree to the
+last bits, not bit for bit (BENCHMARKS.md gives the measured differences).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+
+import numpy as np
+
+try:
+    from sm_drake.kernels import _kernels
+except ImportError:  # not built: a checkout used without pip install
+    _kernels = None
+
+ENVIRONMENT = "SM_DRAKE_KERNELS"
+CHOICES = ("compiled", "numpy")
+
+
+def Selected() -> str:
+    """``"compiled"`` or ``"numpy"``: what the blocks made now will use (``SM_DRAKE_KERNELS``).
+
+    Raises:
+        ValueError: the variable names neither, or asks for the compiled kernels that are not built.
+    """
+    choice = os.environ.get(ENVIRONMENT, "").strip().lower()
+    if choice == "":
+        return "compiled" if _kernels is not None else "numpy"
+    if choice not in CHOICES:
+        raise ValueError(f"{ENVIRONMENT} must be compiled or numpy, got {choice!r}")
+    if choice == "compiled" and _kernels is None:
+        raise ValueError(
+            f"{ENVIRONMENT}=compiled but the compiled kernels are not built: pip install -e . (or make)"
+        )
+    return choice
+
+
+def Compiled():
+    """The compiled kernels' module if the blocks made now should use it, else None."""
+    return _kernels if Selected() == "compiled" else None
+
+
+def SaaParams(constraints: Sequence, *, a: float, lambda_dot_d: float, num_velocities: int):
+    """The SAA kernel's constants, or None if a group is neither a WorkspaceSpeed nor a JointSpeed."""
+    from sm_drake.constraints import JointSpeed, WorkspaceSpeed
+
+    params = [a, lambda_dot_d, len(constraints), num_velocities]
+    for c in constraints:
+        if type(c) is WorkspaceSpeed:
+            params += [0.0, c._bound]
+        elif type(c) is JointSpeed and len(c._bound) == num_velocities and num_velocities > 0:
+            params += [1.0, *c._bound]
+        else:
+            return None
+    return np.array(params, dtype=float)
+
+
+def PcaParams(constraints: Sequence, *, alpha, amplitude, bound_factor, period, K, A6, B6):
+    """The PCA kernel's constants, or None unless every constraint is a WorkspacePlanes (64 at most)."""
+    from sm_drake.constraints import WorkspacePlanes
+
+    if not all(type(c) is WorkspacePlanes for c in constraints):
+        return None
+    normals = np.concatenate([c.normals for c in constraints]) if constraints else np.zeros((0, 3))
+    offsets = np.concatenate([c.offsets for c in constraints]) if constraints else np.zeros(0)
+    if len(offsets) > 64:
+        return None
+    head = [alpha, amplitude, bound_factor, period, len(offsets)]
+    return np.concatenate([head, normals.ravel(), offsets, K, np.ravel(A6), np.ravel(B6)]).astype(float)
+
+
+def RrsParams(*, n, nv, h, k, alpha, amplitude, bound_factor, a, measured, qdot_max, K, task):
+    """The RRS kernel's constants (task: the task joints' indices in the velocity vector)."""
+    task = np.arange(nv)[task]
+    saturate = qdot_max is not None
+    head = [n, nv, h, 3 * k, alpha, amplitude, bound_factor, a, float(measured), float(saturate)]
+    rate = 1.0 / (alpha * K) - 1.0
+    limits = qdot_max if saturate else np.ones(nv)
+    return np.concatenate([head, K, rate, task, limits]).astype(float)
+
+
+# -------------------------------------------------------------------------------------- kinematics
+
+_TYPES = {"weld": 0, "revolute": 1, "prismatic": 2}
+
+
+def _pose(X) -> list[float]:
+    return [*X.rotation().matrix().ravel(), *X.translation()]
+
+
+def KinematicsParams(plant, instance, frames: Sequence, plant_columns: Sequence[int]):
+    """The kinematics kernel's constants for ``frames`` of ``plant`` (a finalized MultibodyPlant).
+
+    The tree is the joints from the world to the frames' bodies, read from the
+    plant; ``plant_columns`` are the task joints' velocity indices in the
+    plant's v, the columns of every Jacobian. None if a joint on the way is
+    not revolute, prismatic or welded, or belongs to another model instance.
+    """
+    world = plant.world_body().index()
+    instance_q = plant.GetPositionsFromArray(instance, np.arange(plant.num_positions()))
+    instance_v = plant.GetVelocitiesFromArray(instance, np.arange(plant.num_velocities()))
+    joint_of_child = {}
+    for index in plant.GetJointIndices():
+        joint = plant.get_joint(index)
+        joint_of_child[joint.child_body().index()] = joint
+    order: list = []  # bodies, parents first
+
+    def add(body_index):
+        if body_index == world or body_index in order:
+            return
+        joint = joint_of_child.get(body_index)
+        if joint is None:
+            raise LookupError
+        add(joint.parent_body().index())
+        order.append(body_index)
+
+    try:
+        for frame in frames:
+            add(frame.body().index())
+    except LookupError:  # a body without a joint: not a tree from the world
+        return None
+    columns = {int(c): i for i, c in enumerate(plant_columns)}
+    params = [len(order), len(frames), len(plant_columns)]
+    for body_index in order:
+        joint = joint_of_child[body_index]
+        kind = _TYPES.get(joint.type_name())
+        if kind is None:
+            return None
+        parent = joint.parent_body().index()
+        X_PF = joint.frame_on_parent().GetFixedPoseInBodyFrame()
+        X_MC = joint.frame_on_child().GetFixedPoseInBodyFrame().inverse()
+        axis, q_index, v_index, column = np.zeros(3), -1, -1, -1
+        if kind == 0:
+            X_PF = X_PF.multiply(joint.X_FM())
+        else:
+            if joint.model_instance() != instance:
+                return None
+            axis = joint.revolute_axis() if kind == 1 else joint.translation_axis()
+            q_index = int(np.flatnonzero(instance_q == joint.position_start())[0])
+            v_index = int(np.flatnonzero(instance_v == joint.velocity_start())[0])
+            column = columns.get(joint.velocity_start(), -1)
+        params += [-1 if parent == world else order.index(parent), kind, q_index, v_index, column]
+        params += [*_pose(X_PF)[:9], *_pose(X_PF)[9:], *axis, *_pose(X_MC), 0.0, 0.0, 0.0]
+    for frame in frames:
+        params += [order.index(frame.body().index()), *_pose(frame.GetFixedPoseInBodyFrame())]
+    return np.array(params, dtype=float)
+
+
+def KinematicsOut(num_frames: int, n: int) -> int:
+    """The size of the kinematics kernel's output for ``num_frames`` frames and n task joints."""
+    return num_frames * (18 + 6 * n)
+
+
+def SplitKinematics(out: np.ndarray, num_frames: int, n: int) -> tuple[np.ndarray, ...]:
+    """Views of the kinematics kernel's output: p (f, 3), R (f, 3, 3), Jv (f, 3, n), Jw (f, 3, n),
+    bias translational (f, 3) and angular (f, 3) accelerations, f = ``num_frames``."""
+    f = num_frames
+    sizes = [3 * f, 9 * f, 3 * n * f, 3 * n * f, 3 * f, 3 * f]
+    shapes = [(f, 3), (f, 3, 3), (f, 3, n), (f, 3, n), (f, 3), (f, 3)]
+    ends = np.cumsum(sizes)
+    return tuple(out[e - s : e].reshape(shape) for s, e, shape in zip(sizes, ends, shapes, strict=True))
+
+
+__all__ = [
+    "CHOICES",
+    "ENVIRONMENT",
+    "Compiled",
+    "KinematicsOut",
+    "KinematicsParams",
+    "PcaParams",
+    "RrsParams",
+    "SaaParams",
+    "Selected",
+    "SplitKinematics",
+]

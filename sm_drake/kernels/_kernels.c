@@ -1,0 +1,574 @@
+/* The compiled kernels of the sliding-mode blocks: one tick of the SAA, the PCA and the RRS, and the
+ * kinematics of a robot's joint tree at one configuration.
+ *
+ * Each kernel reads float64 buffers (numpy arrays, C-contiguous) and writes its results into an output
+ * buffer the caller owns; the constants of a block come packed in one ``params`` array
+ * (sm_drake/kernels/__init__.py packs them and holds the numpy reference of each kernel). Built without
+ * fast-math and with -ffp-contract=off (hatch_build.py): every operation rounds as written, in the order
+ * the numpy reference writes it; only numpy's BLAS products and reductions may add in another order.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <string.h>
+
+#define MAX_H 256  /* constraints per block */
+#define MAX_N 32   /* task joints */
+#define MAX_BODIES 64
+#define MAX_FRAMES 32
+
+/* ---------------------------------------------------------------- buffers */
+
+typedef struct {
+    Py_buffer view[8];
+    int count;
+} Buffers;
+
+static void release(Buffers *b) {
+    for (int i = 0; i < b->count; i++) PyBuffer_Release(&b->view[i]);
+    b->count = 0;
+}
+
+/* A float64 C-contiguous buffer of at least ``size`` doubles; NULL with a ValueError otherwise. */
+static double *doubles(Buffers *b, PyObject *obj, Py_ssize_t size, int writable, const char *what) {
+    Py_buffer *view = &b->view[b->count];
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, view, flags) < 0) return NULL;
+    b->count++;
+    if (view->itemsize != 8 || !view->format || strcmp(view->format, "d") != 0) {
+        PyErr_Format(PyExc_ValueError, "%s: need float64 values", what);
+        return NULL;
+    }
+    if (view->len / 8 < size) {
+        PyErr_Format(PyExc_ValueError, "%s: need %zd values, got %zd", what, size, view->len / 8);
+        return NULL;
+    }
+    return (double *)view->buf;
+}
+
+static int count(double x, int limit, const char *what) {
+    if (!(x >= 0 && x <= limit) || x != (double)(int)x) {
+        PyErr_Format(PyExc_ValueError, "%s out of range", what);
+        return -1;
+    }
+    return (int)x;
+}
+
+/* ---------------------------------------------------------------- shared laws */
+
+/* max with numpy's NaN propagation */
+static double nan_max(double m, double x) { return (x > m || isnan(x)) ? x : m; }
+
+/* The smallest eigenvalue of a symmetric m x m matrix M (row-major; destroyed): the closed forms of
+ * constraints.min_eigenvalue up to 2 x 2, cyclic Jacobi rotations above. */
+static double min_eigenvalue(double *M, int m) {
+    if (m == 1) return M[0];
+    if (m == 2) {
+        double a = M[0], b = M[1], d = M[3];
+        return 0.5 * (a + d) - sqrt(0.25 * ((a - d) * (a - d)) + b * b);
+    }
+    for (int sweep = 0; sweep < 60; sweep++) {
+        double off = 0.0, diag = 0.0;
+        for (int i = 0; i < m; i++) {
+            diag += M[i * m + i] * M[i * m + i];
+            for (int j = i + 1; j < m; j++) off += M[i * m + j] * M[i * m + j];
+        }
+        if (off <= 1e-34 * diag || off == 0.0) break;
+        for (int p = 0; p < m; p++) {
+            for (int q = p + 1; q < m; q++) {
+                double apq = M[p * m + q];
+                if (apq == 0.0) continue;
+                double theta = (M[q * m + q] - M[p * m + p]) / (2.0 * apq);
+                double t = (theta >= 0 ? 1.0 : -1.0) / (fabs(theta) + sqrt(theta * theta + 1.0));
+                double c = 1.0 / sqrt(t * t + 1.0), s = t * c;
+                for (int k = 0; k < m; k++) {
+                    double akp = M[k * m + p], akq = M[k * m + q];
+                    M[k * m + p] = c * akp - s * akq;
+                    M[k * m + q] = s * akp + c * akq;
+                }
+                for (int k = 0; k < m; k++) {
+                    double apk = M[p * m + k], aqk = M[q * m + k];
+                    M[p * m + k] = c * apk - s * aqk;
+                    M[q * m + k] = s * apk + c * aqk;
+                }
+            }
+        }
+    }
+    double least = M[0];
+    for (int i = 1; i < m; i++) least = M[i * m + i] < least ? M[i * m + i] : least;
+    return least;
+}
+
+/* constraints.SlidingBound */
+static double sliding_bound(const double *D, int m, double eig_min) {
+    if (eig_min <= 1e-12) return INFINITY;
+    double total = 0.0;
+    for (int i = 0; i < m; i++) total += D[i] > 0.0 ? D[i] : (isnan(D[i]) ? D[i] : 0.0);
+    return total / eig_min;
+}
+
+/* constraints.SwitchingDirection: u = -A k / |k|, returns u+ = A / |k| (u = 0, 0 below the threshold) */
+static double switching_direction(const double *k, int n, double amplitude, double *u) {
+    double kk = 0.0;
+    for (int i = 0; i < n; i++) kk += k[i] * k[i];
+    double k_norm = sqrt(kk);
+    if (k_norm <= 1e-6) {
+        for (int i = 0; i < n; i++) u[i] = 0.0;
+        return 0.0;
+    }
+    double scale = -amplitude / k_norm;
+    for (int i = 0; i < n; i++) u[i] = scale * k[i];
+    return amplitude / k_norm;
+}
+
+/* constraints.FollowBound, in place */
+static double follow_bound(double *u, int n, double u_plus, double bound, double factor) {
+    if (factor <= 0.0 || u_plus <= 0.0) return u_plus;
+    double target = factor * bound < u_plus ? factor * bound : u_plus;
+    double scale = target / u_plus;
+    for (int i = 0; i < n; i++) u[i] = scale * u[i];
+    return target;
+}
+
+/* ---------------------------------------------------------------- SAA */
+
+/* saa(params, p_dot_d, qdot_d, f_prev, s): one tick of the speed auto-regulation.
+ * params: [a, lambda_dot_d, groups, nv, then per group: kind (0: |p_dot_d| - bound, 1: |qdot_d,i| -
+ * bound_i), its bounds (1 or nv)]. */
+static PyObject *saa(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 5) return PyErr_Format(PyExc_TypeError, "saa takes 5 arguments");
+    Buffers b = {.count = 0};
+    double *params = doubles(&b, args[0], 4, 0, "saa params");
+    if (!params) goto fail;
+    int groups = count(params[2], MAX_H, "saa groups"), nv = count(params[3], MAX_H, "saa nv");
+    if (groups < 0 || nv < 0) goto fail;
+    double *p = doubles(&b, args[1], 3, 0, "p_dot_d"), *qd = doubles(&b, args[2], nv, 0, "qdot_d");
+    double *f_prev = doubles(&b, args[3], groups, 0, "f_prev");
+    double *s = doubles(&b, args[4], 3 * groups + 1, 1, "signals");
+    if (!p || !qd || !f_prev || !s) goto fail;
+    Py_ssize_t params_size = b.view[0].len / 8;
+    double a = params[0], scale = params[1];
+    const double *at = params + 4;
+    for (int g = 0; g < groups; g++) {
+        if (at + 1 > params + params_size) goto short_params;
+        double sigma;
+        if (at[0] == 0.0) {
+            if (at + 2 > params + params_size) goto short_params;
+            sigma = sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]) - at[1];
+            at += 2;
+        } else {
+            if (at + 1 + nv > params + params_size || nv == 0) goto short_params;
+            sigma = fabs(qd[0]) - at[1];
+            for (int i = 1; i < nv; i++) sigma = nan_max(sigma, fabs(qd[i]) - at[1 + i]);
+            at += 1 + nv;
+        }
+        double u = sigma >= 0.0 ? 0.0 : 1.0;
+        double f = a * f_prev[g] + (1.0 - a) * u;
+        s[3 * g] = u;
+        s[3 * g + 1] = f;
+        s[3 * g + 2] = sigma;
+        scale *= f;
+    }
+    s[3 * groups] = scale;
+    release(&b);
+    Py_RETURN_NONE;
+short_params:
+    PyErr_SetString(PyExc_ValueError, "saa params too short");
+fail:
+    release(&b);
+    return NULL;
+}
+
+/* ---------------------------------------------------------------- PCA */
+
+/* The lower bound (22) over the active planes (their Hessians are zero). */
+static double pca_bound(const double *normals, const double *K, const int *active, int m, double alpha,
+                        const double *p_ref, const double *p_ref_dot, const double *p_ref_ddot,
+                        const double *p_star, const double *p_star_dot) {
+    double D[MAX_H], M[MAX_H * MAX_H > 4096 ? 4096 : MAX_H * MAX_H];
+    double r2 = sqrt(2.0) / alpha, a2 = alpha * alpha, x[3];
+    for (int c = 0; c < 3; c++) x[c] = (p_ref[c] + r2 * p_ref_dot[c]) + p_ref_ddot[c] / a2;
+    for (int i = 0; i < m; i++) {
+        const double *n = normals + 3 * active[i];
+        double gx = n[0] * x[0] + n[1] * x[1] + n[2] * x[2];
+        double gp = n[0] * p_star[0] + n[1] * p_star[1] + n[2] * p_star[2];
+        double gv = n[0] * p_star_dot[0] + n[1] * p_star_dot[1] + n[2] * p_star_dot[2];
+        D[i] = ((gx + 0.0 / a2) - gp) - (r2 - 1.0 / (a2 * K[active[i]])) * gv;
+    }
+    for (int i = 0; i < m; i++)
+        for (int j = 0; j < m; j++) {
+            const double *u = normals + 3 * active[i], *v = normals + 3 * active[j];
+            M[i * m + j] = u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
+        }
+    return sliding_bound(D, m, min_eigenvalue(M, m));
+}
+
+/* pca(params, x, p_ref, p_ref_dot, p_ref_ddot, s) -> 0, or 1 when a constraint is active and p_ref_dot,
+ * p_ref_ddot were None (call again with them). params: [alpha, amplitude, bound_factor, period, h,
+ * normals (h x 3), offsets (h), K (h), A6 (6 x 6), B6 (6 x 3)]. x: [f, f_dot, p*_{k-1}, p*dot_{k-1}]. */
+static PyObject *pca(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 6) return PyErr_Format(PyExc_TypeError, "pca takes 6 arguments");
+    Buffers b = {.count = 0};
+    double *params = doubles(&b, args[0], 5, 0, "pca params");
+    if (!params) goto fail;
+    int h = count(params[4], 64, "pca constraints");
+    if (h < 0) goto fail;
+    if (!doubles(&b, args[0], 5 + 5 * h + 54, 0, "pca params")) goto fail;
+    double *x = doubles(&b, args[1], 12, 0, "pca state"), *p_ref = doubles(&b, args[2], 3, 0, "p_ref");
+    double *s = doubles(&b, args[5], 15 + 3 * h + 2, 1, "signals");
+    if (!x || !p_ref || !s) goto fail;
+    double alpha = params[0], amplitude = params[1], factor = params[2], period = params[3];
+    const double *normals = params + 5, *offsets = normals + 3 * h, *K = offsets + h, *A6 = K + h,
+                 *B6 = A6 + 36;
+    const double *p_prev = x + 6, *pd_prev = x + 9;
+    double *sigma = s + 15, *phi = sigma + h, *act = phi + h;
+    int active[64], m = 0;
+    double k[3] = {0.0, 0.0, 0.0}, u[3] = {0.0, 0.0, 0.0}, u_plus = 0.0, bound = 0.0;
+    for (int i = 0; i < h; i++) {
+        const double *n = normals + 3 * i;
+        sigma[i] = (n[0] * p_prev[0] + n[1] * p_prev[1] + n[2] * p_prev[2]) - offsets[i];
+        phi[i] = sigma[i] + K[i] * (n[0] * pd_prev[0] + n[1] * pd_prev[1] + n[2] * pd_prev[2]);
+        if (phi[i] >= 0.0) {
+            active[m++] = i;
+            for (int c = 0; c < 3; c++) k[c] += n[c];
+        }
+        act[i] = phi[i] >= 0.0 ? 1.0 : 0.0;
+    }
+    double *p_ref_dot = NULL, *p_ref_ddot = NULL;
+    if (m > 0) {
+        if (args[3] == Py_None || args[4] == Py_None) {
+            release(&b);
+            return PyLong_FromLong(1);
+        }
+        p_ref_dot = doubles(&b, args[3], 3, 0, "p_ref_dot");
+        p_ref_ddot = doubles(&b, args[4], 3, 0, "p_ref_ddot");
+        if (!p_ref_dot || !p_ref_ddot) goto fail;
+        u_plus = switching_direction(k, 3, amplitude, u);
+        if (factor != 0.0) {
+            double seen =
+                pca_bound(normals, K, active, m, alpha, p_ref, p_ref_dot, p_ref_ddot, p_prev, pd_prev);
+            u_plus = follow_bound(u, 3, u_plus, seen, factor);
+        }
+    }
+    double *filtered = s + 6;
+    for (int r = 0; r < 6; r++) {
+        double acc = 0.0;
+        for (int c = 0; c < 6; c++) acc += A6[6 * r + c] * x[c];
+        filtered[r] = acc;
+    }
+    if (m > 0)
+        for (int r = 0; r < 6; r++) filtered[r] += (B6[3 * r] * u[0] + B6[3 * r + 1] * u[1]) + B6[3 * r + 2] * u[2];
+    for (int c = 0; c < 3; c++) {
+        s[c] = p_ref[c] + filtered[c];
+        s[3 + c] = (s[c] - p_prev[c]) / period;
+    }
+    if (m > 0)
+        bound = pca_bound(normals, K, active, m, alpha, p_ref, p_ref_dot, p_ref_ddot, s, s + 3);
+    for (int c = 0; c < 3; c++) s[12 + c] = u[c];
+    s[15 + 3 * h] = u_plus;
+    s[16 + 3 * h] = bound;
+    release(&b);
+    return PyLong_FromLong(0);
+fail:
+    release(&b);
+    return NULL;
+}
+
+/* ---------------------------------------------------------------- RRS */
+
+/* rrs(params, sample, state, p_dot_d, qdot, s): one tick of the redundancy resolution at a sample.
+ * params: [n, nv, h, k3, alpha, amplitude, bound_factor, a, measured, saturate, K (h), rate_factor (h),
+ * task (n, velocity indices), qdot_max (nv)]. sample: [J+ (n x 3), N (n x n), sigma (h), gradient
+ * (h x n), curvature (h), points (k3), sigma_min]. state: [g (n), qdot_d over the task joints (n)]. */
+static PyObject *rrs(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 6) return PyErr_Format(PyExc_TypeError, "rrs takes 6 arguments");
+    Buffers b = {.count = 0};
+    double *params = doubles(&b, args[0], 10, 0, "rrs params");
+    if (!params) goto fail;
+    int n = count(params[0], MAX_N, "rrs n"), nv = count(params[1], MAX_H, "rrs nv");
+    int h = count(params[2], MAX_H, "rrs h"), k3 = count(params[3], 3 * MAX_FRAMES, "rrs k3");
+    if (n < 0 || nv < 0 || h < 0 || k3 < 0) goto fail;
+    if (!doubles(&b, args[0], 10 + 2 * h + n + nv, 0, "rrs params")) goto fail;
+    double *sample = doubles(&b, args[1], 3 * n + n * n + h * (2 + n) + k3 + 1, 0, "rrs sample");
+    double *state = doubles(&b, args[2], 2 * n, 0, "rrs state");
+    double *p_dot_d = doubles(&b, args[3], 3, 0, "p_dot_d"), *qdot = doubles(&b, args[4], nv, 0, "qdot");
+    double *s = doubles(&b, args[5], 2 * nv + 3 * h + 2 * n + 3 + k3, 1, "signals");
+    if (!sample || !state || !p_dot_d || !qdot || !s) goto fail;
+    double alpha = params[4], amplitude = params[5], factor = params[6], a = params[7];
+    int measured = params[8] != 0.0, saturate = params[9] != 0.0;
+    const double *K = params + 10, *rate_factor = K + h, *task_d = rate_factor + h, *qdot_max = task_d + n;
+    int task[MAX_N];
+    for (int j = 0; j < n; j++) {
+        task[j] = count(task_d[j], nv - 1, "rrs task index");
+        if (task[j] < 0) goto fail;
+    }
+    const double *J_pinv = sample, *N = J_pinv + 3 * n, *sigma = N + n * n, *gradient = sigma + h,
+                 *curvature = gradient + h * n, *points = curvature + h, sigma_min = points[k3];
+    const double *g_prev = state;
+    double velocity[MAX_N];
+    for (int j = 0; j < n; j++) velocity[j] = measured ? qdot[task[j]] : state[n + j];
+    double *qdot_d = s, *sig = s + nv, *phi = sig + h, *act = phi + h, *u = act + h, *g = u + n;
+    double sigma_dot[MAX_H], ksum[MAX_N] = {0.0}, Nk[MAX_N], base[MAX_N], u_plus = 0.0, bound = 0.0;
+    int active[MAX_H], m = 0;
+    for (int i = 0; i < h; i++) {
+        const double *row = gradient + i * n;
+        double acc = 0.0;
+        for (int j = 0; j < n; j++) acc += row[j] * velocity[j];
+        sigma_dot[i] = acc;
+        phi[i] = sigma[i] + K[i] * acc;
+        sig[i] = sigma[i];
+        act[i] = phi[i] >= 0.0 ? 1.0 : 0.0;
+        if (phi[i] >= 0.0) {
+            active[m++] = i;
+            for (int j = 0; j < n; j++) ksum[j] += row[j];
+        }
+    }
+    for (int r = 0; r < n; r++) {
+        double acc = 0.0;
+        for (int c = 0; c < 3; c++) acc += J_pinv[3 * r + c] * p_dot_d[c];
+        base[r] = acc;
+    }
+    for (int j = 0; j < n; j++) u[j] = 0.0;
+    if (m > 0) {
+        if (m > 64) {
+            PyErr_SetString(PyExc_ValueError, "rrs: more than 64 active constraints");
+            goto fail;
+        }
+        for (int r = 0; r < n; r++) {
+            double acc = 0.0;
+            for (int c = 0; c < n; c++) acc += N[r * n + c] * ksum[c];
+            Nk[r] = acc;
+        }
+        u_plus = switching_direction(Nk, n, amplitude, u);
+        /* G N G^T, as (G N) G^T */
+        static double GN[64 * MAX_N], M[64 * 64], D[64];
+        for (int i = 0; i < m; i++) {
+            const double *row = gradient + active[i] * n;
+            for (int c = 0; c < n; c++) {
+                double acc = 0.0;
+                for (int r = 0; r < n; r++) acc += row[r] * N[r * n + c];
+                GN[i * n + c] = acc;
+            }
+        }
+        for (int i = 0; i < m; i++)
+            for (int j = 0; j < m; j++) {
+                const double *row = gradient + active[j] * n;
+                double acc = 0.0;
+                for (int c = 0; c < n; c++) acc += GN[i * n + c] * row[c];
+                M[i * m + j] = acc;
+            }
+        double eig_min = min_eigenvalue(M, m);
+        for (int i = 0; i < m; i++) {
+            int c = active[i];
+            const double *row = gradient + c * n;
+            double gb = 0.0;
+            for (int j = 0; j < n; j++) gb += row[j] * base[j];
+            D[i] = (rate_factor[c] * sigma_dot[c] + curvature[c] / alpha) + gb;
+        }
+        bound = sliding_bound(D, m, eig_min);
+    }
+    u_plus = follow_bound(u, n, u_plus, bound, factor);
+    double ag[MAX_N];
+    for (int j = 0; j < n; j++) ag[j] = a * g_prev[j];
+    for (int r = 0; r < n; r++) {
+        double acc = 0.0;
+        for (int c = 0; c < n; c++) acc += N[r * n + c] * ag[c];
+        g[r] = acc + (1.0 - a) * u[r];
+    }
+    for (int i = 0; i < nv; i++) qdot_d[i] = 0.0;
+    for (int j = 0; j < n; j++) qdot_d[task[j]] = base[j] + g[j];
+    double *tail = g + n;
+    tail[0] = u_plus;
+    tail[1] = bound;
+    for (int i = 0; i < k3; i++) tail[2 + i] = points[i];
+    tail[2 + k3] = sigma_min;
+    double *sat = tail + 3 + k3, ratio = 1.0;
+    if (saturate && nv > 0) {
+        ratio = fabs(qdot_d[0]) / qdot_max[0];
+        for (int i = 1; i < nv; i++) ratio = nan_max(ratio, fabs(qdot_d[i]) / qdot_max[i]);
+    }
+    for (int i = 0; i < nv; i++) sat[i] = ratio > 1.0 ? qdot_d[i] / ratio : qdot_d[i];
+    release(&b);
+    Py_RETURN_NONE;
+fail:
+    release(&b);
+    return NULL;
+}
+
+/* ---------------------------------------------------------------- kinematics */
+
+static void matmul3(const double *A, const double *B, double *C) { /* C = A B, 3 x 3 row-major */
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) C[3 * i + j] = (A[3 * i] * B[j] + A[3 * i + 1] * B[3 + j]) + A[3 * i + 2] * B[6 + j];
+}
+
+static void matvec3(const double *A, const double *x, double *y) { /* y = A x */
+    for (int i = 0; i < 3; i++) y[i] = (A[3 * i] * x[0] + A[3 * i + 1] * x[1]) + A[3 * i + 2] * x[2];
+}
+
+static void cross(const double *x, const double *y, double *z) {
+    z[0] = x[1] * y[2] - x[2] * y[1];
+    z[1] = x[2] * y[0] - x[0] * y[2];
+    z[2] = x[0] * y[1] - x[1] * y[0];
+}
+
+#define BODY_PARAMS 35
+#define FRAME_PARAMS 13
+
+/* kinematics(params, q, v, out): positions, rotations, Jacobians over the task joints and bias
+ * accelerations of frames fixed to a tree of revolute, prismatic and welded joints.
+ * params: [bodies, frames, n, then per body (parents first): parent (-1: world), type (0 weld, 1
+ * revolute, 2 prismatic), q index, v index, task column (-1: none), R_PF (9, row-major), p_PF (3),
+ * axis in F (3), R_MC (9), p_MC (3), reserved (3); then per frame: body, R_BF (9), p_BF (3)].
+ * out, per quantity for every frame: p_WF (3), R_WF (9), Jv (3 x n), Jw (3 x n), bias translational
+ * acceleration (3), bias angular acceleration (3). */
+static PyObject *kinematics(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 4) return PyErr_Format(PyExc_TypeError, "kinematics takes 4 arguments");
+    Buffers b = {.count = 0};
+    double *params = doubles(&b, args[0], 3, 0, "kinematics params");
+    if (!params) goto fail;
+    int nb = count(params[0], MAX_BODIES, "bodies"), nf = count(params[1], MAX_FRAMES, "frames");
+    int n = count(params[2], MAX_N, "task joints");
+    if (nb < 0 || nf < 0 || n < 0) goto fail;
+    if (!doubles(&b, args[0], 3 + nb * BODY_PARAMS + nf * FRAME_PARAMS, 0, "kinematics params")) goto fail;
+    Py_ssize_t nq = PyObject_Length(args[1]), nvel = PyObject_Length(args[2]);
+    if (nq < 0 || nvel < 0) goto fail;
+    double *q = doubles(&b, args[1], nq, 0, "q"), *v = doubles(&b, args[2], nvel, 0, "v");
+    double *out = doubles(&b, args[3], nf * (18 + 6 * n), 1, "kinematics out");
+    if (!q || !v || !out) goto fail;
+    static double R_WB[MAX_BODIES][9], p_WB[MAX_BODIES][3], w[MAX_BODIES][3], o[MAX_BODIES][3];
+    static double omega_P[MAX_BODIES][3], omega_B[MAX_BODIES][3], v_o[MAX_BODIES][3], qd[MAX_BODIES];
+    static int parent[MAX_BODIES], type[MAX_BODIES], column[MAX_BODIES];
+    const double *body = params + 3;
+    for (int i = 0; i < nb; i++, body += BODY_PARAMS) {
+        int P = (int)body[0];
+        if (!(P >= -1 && P < i)) {
+            PyErr_SetString(PyExc_ValueError, "kinematics: a body's parent must come before it");
+            goto fail;
+        }
+        parent[i] = P;
+        type[i] = (int)body[1];
+        int qi = (int)body[2], vi = (int)body[3];
+        column[i] = (int)body[4];
+        if (type[i] != 0 && (qi < 0 || qi >= nq || vi < 0 || vi >= nvel || column[i] >= n)) {
+            PyErr_SetString(PyExc_ValueError, "kinematics: a joint's index is out of range");
+            goto fail;
+        }
+        static const double I[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}, zero[3] = {0, 0, 0};
+        const double *R_WP = P < 0 ? I : R_WB[P], *p_WP = P < 0 ? zero : p_WB[P];
+        const double *R_PF = body + 5, *p_PF = body + 14, *axis = body + 17, *R_MC = body + 20,
+                     *p_MC = body + 29;
+        double R_WF[9], R_FM[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}, p_FM[3] = {0, 0, 0}, R_WM[9], p_WM[3], t[3];
+        matmul3(R_WP, R_PF, R_WF);
+        matvec3(R_WP, p_PF, t);
+        for (int c = 0; c < 3; c++) o[i][c] = p_WP[c] + t[c];
+        matvec3(R_WF, axis, w[i]);
+        qd[i] = 0.0;
+        if (type[i] == 1 || type[i] == 2) qd[i] = column[i] >= 0 ? v[vi] : 0.0;
+        if (type[i] == 1) {
+            double th = q[qi], c = cos(th), s = sin(th), C = 1.0 - c, x = axis[0], y = axis[1], z = axis[2];
+            double R[9] = {c + x * x * C,     x * y * C - z * s, x * z * C + y * s,
+                           y * x * C + z * s, c + y * y * C,     y * z * C - x * s,
+                           z * x * C - y * s, z * y * C + x * s, c + z * z * C};
+            memcpy(R_FM, R, sizeof R);
+        } else if (type[i] == 2) {
+            for (int c = 0; c < 3; c++) p_FM[c] = axis[c] * q[qi];
+        }
+        matmul3(R_WF, R_FM, R_WM);
+        matvec3(R_WF, p_FM, t);
+        for (int c = 0; c < 3; c++) p_WM[c] = o[i][c] + t[c];
+        matmul3(R_WM, R_MC, R_WB[i]);
+        matvec3(R_WM, p_MC, t);
+        for (int c = 0; c < 3; c++) p_WB[i][c] = p_WM[c] + t[c];
+        for (int c = 0; c < 3; c++) {
+            omega_P[i][c] = P < 0 ? 0.0 : omega_B[P][c];
+            omega_B[i][c] = omega_P[i][c] + (type[i] == 1 ? w[i][c] * qd[i] : 0.0);
+        }
+        /* the velocity of o_i, a point fixed to the parent */
+        for (int c = 0; c < 3; c++) v_o[i][c] = 0.0;
+        for (int j = P; j >= 0; j = parent[j]) {
+            if (qd[j] == 0.0) continue;
+            double col[3], r[3];
+            if (type[j] == 1) {
+                for (int c = 0; c < 3; c++) r[c] = o[i][c] - o[j][c];
+                cross(w[j], r, col);
+            } else {
+                memcpy(col, w[j], sizeof col);
+            }
+            for (int c = 0; c < 3; c++) v_o[i][c] += col[c] * qd[j];
+        }
+    }
+    double *P_out = out, *R_out = P_out + 3 * nf, *Jv_out = R_out + 9 * nf, *Jw_out = Jv_out + 3 * n * nf,
+           *a_out = Jw_out + 3 * n * nf, *al_out = a_out + 3 * nf;
+    memset(Jv_out, 0, sizeof(double) * 6 * n * nf);
+    const double *frame = params + 3 + nb * BODY_PARAMS;
+    for (int f = 0; f < nf; f++, frame += FRAME_PARAMS) {
+        int B = (int)frame[0];
+        if (!(B >= 0 && B < nb)) {
+            PyErr_SetString(PyExc_ValueError, "kinematics: a frame's body is out of range");
+            goto fail;
+        }
+        double *p = P_out + 3 * f, *R = R_out + 9 * f, *Jv = Jv_out + 3 * n * f, *Jw = Jw_out + 3 * n * f;
+        double *acc = a_out + 3 * f, *alpha = al_out + 3 * f, t[3], vp[3] = {0, 0, 0};
+        matmul3(R_WB[B], frame + 1, R);
+        matvec3(R_WB[B], frame + 10, t);
+        for (int c = 0; c < 3; c++) p[c] = p_WB[B][c] + t[c];
+        /* columns, and the point's velocity */
+        for (int j = B; j >= 0; j = parent[j]) {
+            if (type[j] == 0) continue;
+            double col[3], r[3];
+            if (type[j] == 1) {
+                for (int c = 0; c < 3; c++) r[c] = p[c] - o[j][c];
+                cross(w[j], r, col);
+            } else {
+                memcpy(col, w[j], sizeof col);
+            }
+            int k = column[j];
+            if (k >= 0)
+                for (int c = 0; c < 3; c++) {
+                    Jv[c * n + k] = col[c];
+                    Jw[c * n + k] = type[j] == 1 ? w[j][c] : 0.0;
+                }
+            for (int c = 0; c < 3; c++) vp[c] += col[c] * qd[j];
+        }
+        /* bias accelerations: the sum over joints of qd_j d/dt(column_j) */
+        for (int c = 0; c < 3; c++) acc[c] = alpha[c] = 0.0;
+        for (int j = B; j >= 0; j = parent[j]) {
+            if (type[j] == 0 || qd[j] == 0.0) continue;
+            double w_dot[3], r[3], x1[3], x2[3], dv[3];
+            cross(omega_P[j], w[j], w_dot);
+            if (type[j] == 1) {
+                for (int c = 0; c < 3; c++) {
+                    r[c] = p[c] - o[j][c];
+                    dv[c] = vp[c] - v_o[j][c];
+                }
+                cross(w_dot, r, x1);
+                cross(w[j], dv, x2);
+                for (int c = 0; c < 3; c++) {
+                    acc[c] += (x1[c] + x2[c]) * qd[j];
+                    alpha[c] += w_dot[c] * qd[j];
+                }
+            } else {
+                for (int c = 0; c < 3; c++) acc[c] += w_dot[c] * qd[j];
+            }
+        }
+    }
+    release(&b);
+    Py_RETURN_NONE;
+fail:
+    release(&b);
+    return NULL;
+}
+
+static PyMethodDef methods[] = {
+    {"saa", (PyCFunction)(void (*)(void))saa, METH_FASTCALL, "One tick of the speed auto-regulation."},
+    {"pca", (PyCFunction)(void (*)(void))pca, METH_FASTCALL, "One tick of the path conditioning."},
+    {"rrs", (PyCFunction)(void (*)(void))rrs, METH_FASTCALL, "One tick of the redundancy resolution."},
+    {"kinematics", (PyCFunction)(void (*)(void))kinematics, METH_FASTCALL,
+     "Positions, Jacobians and bias accelerations of frames on a joint tree."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_kernels", "The compiled kernels.", -1, methods};
+
+PyMODINIT_FUNC PyInit__kernels(void) { return PyModule_Create(&module); }
