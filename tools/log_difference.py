@@ -38,7 +38,8 @@ def main(a: str, b: str) -> int:
             largest = float(d.max()) if d.size else float("inf")
             relative = float((d / np.maximum(scale, 1e-300)).max()) if d.size else float("inf")
             worst = max(worst, largest)
-            print(f"{topic}.{name}: {int((~same).sum())} values differ, largest {largest:.3g} (relative {relative:.3g})")
+            differ = int((~same).sum())
+            print(f"{topic}.{name}: {differ} values differ, largest {largest:.3g} (relative {relative:.3g})")
     print(f"largest absolute difference: {worst:.3g}")
     return 0
 

@@ -206,6 +206,14 @@ class RedundancyResolution(TickSystem):
             K=self.K,
             task=self._task,
         )
+        self._sample_params = (
+            None
+            if self._kernel is None
+            else kernels.RrsSampleParams(
+                kinematics, self.constraints, threshold=self.singular_threshold, max_damping=self.max_damping
+            )
+        )
+        self._sample_size = kernels.RrsSampleSize(n, h, kinematics.k)
 
     def _at_sample(self, q, qdot):
         """J+, N and the constraints at the sampled (q, qdot): recomputed once per sample."""
@@ -213,6 +221,15 @@ class RedundancyResolution(TickSystem):
         kin.set_state(q, qdot)  # nothing to do for a held sample
         if kin.version == self._sample_version:
             return self._sample
+        if self._sample_params is not None:
+            packed = np.empty(self._sample_size)
+            if not self._kernel.rrs_sample(
+                self._sample_params, kin._compiled("compiled"), kin._q, kin._v_task, packed
+            ):
+                self._sample = self._packed = packed
+                self._sample_version = kin.version
+                return self._sample
+            # J is rank-deficient: the numpy reference below takes the sample.
         J_pinv, N, sigma_min = damped_pseudo_inverse_and_projector(
             kin.tcp_jacobian(), self.singular_threshold, self.max_damping
         )

@@ -97,6 +97,39 @@ def RrsParams(*, n, nv, h, k, alpha, amplitude, bound_factor, a, measured, qdot_
     return np.concatenate([head, K, rate, task, limits]).astype(float)
 
 
+def RrsSampleParams(kinematics, constraints: Sequence, *, threshold: float, max_damping: float):
+    """The constants of the RRS's new-sample kernel (J+, N and the constraints from the compiled
+    kinematics), or None: the kinematics is Drake's, or a constraint is not PointPlanes, JointLimits
+    or ToolCone."""
+    from sm_drake.constraints import JointLimits, PointPlanes, ToolCone
+
+    if kinematics._kernel is None:
+        return None
+    n = kinematics.n
+    h = sum(len(c.names) for c in constraints)
+    q_task = np.arange(kinematics.num_positions)[kinematics._position_columns]
+    v_task = np.arange(kinematics.num_velocities)[kinematics._columns]
+    params = [n, kinematics.k, h, len(constraints), threshold, max_damping, *q_task, *v_task]
+    for c in constraints:
+        if type(c) is PointPlanes:
+            if np.any(c.points >= kinematics.k):
+                return None
+            params += [0, len(c.offsets), len(c.points), *c.normals.ravel(), *c.offsets, *c.points]
+        elif type(c) is JointLimits and len(c.q_mid) == n:
+            params += [1, *c.q_mid, *c.half_range]
+        elif type(c) is ToolCone:
+            params += [2, c.beta_max, *c.canvas_normal.n_W, *kinematics._tool_axis_T]
+        else:
+            return None
+    return np.array(params, dtype=float)
+
+
+def RrsSampleSize(n: int, h: int, k: int) -> int:
+    """The size of the RRS kernel's sample: J+ (n x 3), N (n x n), sigma, gradient, curvature, the k
+    points, sigma_min."""
+    return 3 * n + n * n + h * (2 + n) + 3 * k + 1
+
+
 # -------------------------------------------------------------------------------------- kinematics
 
 _TYPES = {"weld": 0, "revolute": 1, "prismatic": 2}
@@ -169,14 +202,17 @@ def KinematicsOut(num_frames: int, n: int) -> int:
     return num_frames * (18 + 6 * n)
 
 
-def SplitKinematics(out: np.ndarray, num_frames: int, n: int) -> tuple[np.ndarray, ...]:
-    """Views of the kinematics kernel's output: p (f, 3), R (f, 3, 3), Jv (f, 3, n), Jw (f, 3, n),
-    bias translational (f, 3) and angular (f, 3) accelerations, f = ``num_frames``."""
+def KinematicsViews(num_frames: int, n: int) -> list[tuple[slice, tuple[int, ...]]]:
+    """(slice, shape) of each part of the kinematics kernel's output: p (f, 3), R (f, 3, 3), Jv (f, 3, n),
+    Jw (f, 3, n), bias translational (f, 3) and angular (f, 3) accelerations, f = ``num_frames``."""
     f = num_frames
-    sizes = [3 * f, 9 * f, 3 * n * f, 3 * n * f, 3 * f, 3 * f]
     shapes = [(f, 3), (f, 3, 3), (f, 3, n), (f, 3, n), (f, 3), (f, 3)]
-    ends = np.cumsum(sizes)
-    return tuple(out[e - s : e].reshape(shape) for s, e, shape in zip(sizes, ends, shapes, strict=True))
+    views, start = [], 0
+    for shape in shapes:
+        size = int(np.prod(shape))
+        views.append((slice(start, start + size), shape))
+        start += size
+    return views
 
 
 __all__ = [
@@ -185,9 +221,11 @@ __all__ = [
     "Compiled",
     "KinematicsOut",
     "KinematicsParams",
+    "KinematicsViews",
     "PcaParams",
     "RrsParams",
+    "RrsSampleParams",
+    "RrsSampleSize",
     "SaaParams",
     "Selected",
-    "SplitKinematics",
 ]

@@ -560,10 +560,208 @@ fail:
     return NULL;
 }
 
+
+/* ---------------------------------------------------------------- RRS at a new sample */
+
+/* Eigen-decomposition of a symmetric 3 x 3 matrix A (destroyed) by cyclic Jacobi: eigenvalues on A's
+ * diagonal, eigenvectors in the columns of V. */
+static void jacobi3(double *A, double *V) {
+    static const double I[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+    memcpy(V, I, sizeof I);
+    for (int sweep = 0; sweep < 50; sweep++) {
+        double off = A[1] * A[1] + A[2] * A[2] + A[5] * A[5];
+        double diag = A[0] * A[0] + A[4] * A[4] + A[8] * A[8];
+        if (off == 0.0 || off <= 1e-36 * diag) break;
+        for (int p = 0; p < 2; p++)
+            for (int q = p + 1; q < 3; q++) {
+                double apq = A[3 * p + q];
+                if (apq == 0.0) continue;
+                double theta = (A[3 * q + q] - A[3 * p + p]) / (2.0 * apq);
+                double t = (theta >= 0 ? 1.0 : -1.0) / (fabs(theta) + sqrt(theta * theta + 1.0));
+                double c = 1.0 / sqrt(t * t + 1.0), s = t * c;
+                for (int k = 0; k < 3; k++) {
+                    double akp = A[3 * k + p], akq = A[3 * k + q];
+                    A[3 * k + p] = c * akp - s * akq;
+                    A[3 * k + q] = s * akp + c * akq;
+                }
+                for (int k = 0; k < 3; k++) {
+                    double apk = A[3 * p + k], aqk = A[3 * q + k];
+                    A[3 * p + k] = c * apk - s * aqk;
+                    A[3 * q + k] = s * apk + c * aqk;
+                }
+                for (int k = 0; k < 3; k++) {
+                    double vkp = V[3 * k + p], vkq = V[3 * k + q];
+                    V[3 * k + p] = c * vkp - s * vkq;
+                    V[3 * k + q] = s * vkp + c * vkq;
+                }
+            }
+    }
+}
+
+/* rrs_sample(params, kinematics_out, q, v, sample) -> 0, or 1 where J is rank-deficient (the numpy
+ * reference then computes the sample). What the RRS derives from a new sensor sample: J+ damped near
+ * singular configurations and the projector N (from J J^T = U S^2 U^T: J+ = J^T U (S^2 + l^2)^-1 U^T,
+ * N = I - J^T U S^-2 U^T J), and every constraint's sigma, gradient and qdot^T H qdot, written as the
+ * rrs kernel's sample. params: [n, k, h, groups, threshold, max_damping, task q indices (n), task v
+ * indices (n), then per group: 0 (planes): planes, points, normals (3 each), offsets, point indices;
+ * 1 (joint ranges): q_mid (n), half ranges (n); 2 (tool cone): beta_max, canvas normal (3), tool axis in
+ * the tool frame (3)]. */
+static PyObject *rrs_sample(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 5) return PyErr_Format(PyExc_TypeError, "rrs_sample takes 5 arguments");
+    Buffers b = {.count = 0};
+    double *params = doubles(&b, args[0], 6, 0, "rrs_sample params");
+    if (!params) goto fail;
+    int n = count(params[0], MAX_N, "rrs_sample n"), k = count(params[1], MAX_FRAMES - 2, "points");
+    int h = count(params[2], MAX_H, "rrs_sample h"), groups = count(params[3], MAX_H, "groups");
+    if (n < 0 || k < 0 || h < 0 || groups < 0) goto fail;
+    Py_ssize_t params_size = b.view[0].len / 8;
+    if (params_size < 6 + 2 * n) goto short_params;
+    int nf = k + 2;
+    double *kin = doubles(&b, args[1], nf * (18 + 6 * n), 0, "kinematics out");
+    Py_ssize_t nq = PyObject_Length(args[2]), nv = PyObject_Length(args[3]);
+    if (nq < 0 || nv < 0) goto fail;
+    double *q = doubles(&b, args[2], nq, 0, "q"), *v = doubles(&b, args[3], nv, 0, "v");
+    double *out = doubles(&b, args[4], 3 * n + n * n + h * (2 + n) + 3 * k + 1, 1, "rrs sample");
+    if (!kin || !q || !v || !out) goto fail;
+    double threshold = params[4], max_damping = params[5];
+    double qt[MAX_N], vt[MAX_N];
+    for (int j = 0; j < n; j++) {
+        int qi = (int)params[6 + j], vi = (int)params[6 + n + j];
+        if (qi < 0 || qi >= nq || vi < 0 || vi >= nv) goto short_params;
+        qt[j] = q[qi];
+        vt[j] = v[vi];
+    }
+    const double *P = kin, *R = P + 3 * nf, *Jv = R + 9 * nf, *Jw = Jv + 3 * n * nf, *acc = Jw + 3 * n * nf,
+                 *alpha_tool = acc + 3 * nf + 3;
+    const double *J = Jv; /* the tcp's, 3 x n */
+    double *J_pinv = out, *N = J_pinv + 3 * n, *sigma = N + n * n, *gradient = sigma + h,
+           *curvature = gradient + h * n, *points = curvature + h;
+    /* J+ and N */
+    double A[9], U[9];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            double x = 0.0;
+            for (int c = 0; c < n; c++) x += J[i * n + c] * J[j * n + c];
+            A[3 * i + j] = x;
+        }
+    jacobi3(A, U);
+    double lambda[3] = {A[0], A[4], A[8]}, lambda_max = lambda[0], lambda_min = lambda[0];
+    for (int i = 1; i < 3; i++) {
+        lambda_max = lambda[i] > lambda_max ? lambda[i] : lambda_max;
+        lambda_min = lambda[i] < lambda_min ? lambda[i] : lambda_min;
+    }
+    if (!(lambda_min > 1e-20 * lambda_max && lambda_max > 0) || n < 3) {
+        release(&b);
+        return PyLong_FromLong(1);
+    }
+    double sigma_min = sqrt(lambda_min);
+    double damping2 = sigma_min >= threshold
+                          ? 0.0
+                          : (1.0 - (sigma_min / threshold) * (sigma_min / threshold)) * (max_damping * max_damping);
+    double JtU[MAX_N * 3]; /* J^T U, n x 3 */
+    for (int r = 0; r < n; r++)
+        for (int c = 0; c < 3; c++) {
+            double x = 0.0;
+            for (int i = 0; i < 3; i++) x += J[i * n + r] * U[3 * i + c];
+            JtU[3 * r + c] = x;
+        }
+    for (int r = 0; r < n; r++)
+        for (int c = 0; c < 3; c++) {
+            double x = 0.0;
+            for (int i = 0; i < 3; i++) x += JtU[3 * r + i] * U[3 * c + i] / (lambda[i] + damping2);
+            J_pinv[3 * r + c] = x;
+        }
+    for (int r = 0; r < n; r++)
+        for (int c = 0; c < n; c++) {
+            double x = 0.0;
+            for (int i = 0; i < 3; i++) x += JtU[3 * r + i] * JtU[3 * c + i] / lambda[i];
+            N[r * n + c] = (r == c ? 1.0 : 0.0) - x;
+        }
+    /* the constraints */
+    const double *at = params + 6 + 2 * n, *end = params + params_size;
+    int row = 0;
+    for (int g = 0; g < groups; g++) {
+        if (at >= end) goto short_params;
+        int kind = (int)at[0];
+        if (kind == 0) {
+            if (at + 3 > end) goto short_params;
+            int planes = (int)at[1], m = (int)at[2];
+            const double *normals = at + 3, *offsets = normals + 3 * planes, *index = offsets + planes;
+            if (planes < 0 || m < 0 || index + m > end || row + planes * m > h) goto short_params;
+            for (int j = 0; j < planes; j++)
+                for (int i = 0; i < m; i++, row++) {
+                    int pi = (int)index[i];
+                    if (pi < 0 || pi >= k) goto short_params;
+                    const double *nj = normals + 3 * j, *p = P + 3 * (2 + pi), *Jp = Jv + 3 * n * (2 + pi),
+                                 *ap = acc + 3 * (2 + pi);
+                    sigma[row] = (nj[0] * p[0] + nj[1] * p[1] + nj[2] * p[2]) - offsets[j];
+                    for (int c = 0; c < n; c++)
+                        gradient[row * n + c] = (nj[0] * Jp[c] + nj[1] * Jp[n + c]) + nj[2] * Jp[2 * n + c];
+                    curvature[row] = (nj[0] * ap[0] + nj[1] * ap[1]) + nj[2] * ap[2];
+                }
+            at = index + m;
+        } else if (kind == 1) {
+            const double *q_mid = at + 1, *half = q_mid + n;
+            if (half + n > end || row + n > h) goto short_params;
+            for (int i = 0; i < n; i++, row++) {
+                double x = (qt[i] - q_mid[i]) / half[i];
+                sigma[row] = fabs(x) - 1.0;
+                double sign = x > 0 ? 1.0 : (x < 0 ? -1.0 : (isnan(x) ? x : 0.0));
+                for (int c = 0; c < n; c++) gradient[row * n + c] = c == i ? sign / half[i] : 0.0;
+                curvature[row] = 0.0;
+            }
+            at = half + n;
+        } else if (kind == 2) {
+            if (at + 8 > end || row + 1 > h) goto short_params;
+            double beta_max = at[1];
+            const double *nW = at + 2, *axis = at + 5, *Rt = R + 9, *Jt = Jw + 3 * n;
+            double a[3], w[3], omega[3] = {0, 0, 0};
+            matvec3(Rt, axis, a);
+            cross(a, nW, w); /* a x n */
+            double sw = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+            double c = (a[0] * nW[0] + a[1] * nW[1]) + a[2] * nW[2];
+            sigma[row] = atan2(sw, c) - beta_max;
+            for (int j = 0; j < n; j++)
+                gradient[row * n + j] =
+                    sw < 1e-12 ? 0.0 : -(((w[0] / sw) * Jt[j] + (w[1] / sw) * Jt[n + j]) + (w[2] / sw) * Jt[2 * n + j]);
+            double s = sqrt(1.0 - c * c > 0.0 ? 1.0 - c * c : 0.0);
+            if (s < 1e-12) {
+                curvature[row] = 0.0;
+            } else {
+                for (int i = 0; i < 3; i++)
+                    for (int j = 0; j < n; j++) omega[i] += Jt[i * n + j] * vt[j];
+                double a_dot[3], x1[3], x2[3];
+                cross(omega, a, a_dot);
+                cross(alpha_tool, a, x1);
+                cross(omega, a_dot, x2);
+                double c_dot = (nW[0] * a_dot[0] + nW[1] * a_dot[1]) + nW[2] * a_dot[2];
+                double c_ddot = (nW[0] * (x1[0] + x2[0]) + nW[1] * (x1[1] + x2[1])) + nW[2] * (x1[2] + x2[2]);
+                curvature[row] = -c_ddot / s - c * (c_dot * c_dot) / (s * s * s);
+            }
+            row++;
+            at += 8;
+        } else {
+            goto short_params;
+        }
+    }
+    if (row != h) goto short_params;
+    for (int i = 0; i < 3 * k; i++) points[i] = P[6 + i];
+    points[3 * k] = sigma_min;
+    release(&b);
+    return PyLong_FromLong(0);
+short_params:
+    PyErr_SetString(PyExc_ValueError, "rrs_sample params do not match its buffers");
+fail:
+    release(&b);
+    return NULL;
+}
+
 static PyMethodDef methods[] = {
     {"saa", (PyCFunction)(void (*)(void))saa, METH_FASTCALL, "One tick of the speed auto-regulation."},
     {"pca", (PyCFunction)(void (*)(void))pca, METH_FASTCALL, "One tick of the path conditioning."},
     {"rrs", (PyCFunction)(void (*)(void))rrs, METH_FASTCALL, "One tick of the redundancy resolution."},
+    {"rrs_sample", (PyCFunction)(void (*)(void))rrs_sample, METH_FASTCALL,
+     "What the redundancy resolution derives from a new sensor sample."},
     {"kinematics", (PyCFunction)(void (*)(void))kinematics, METH_FASTCALL,
      "Positions, Jacobians and bias accelerations of frames on a joint tree."},
     {NULL, NULL, 0, NULL},

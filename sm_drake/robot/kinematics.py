@@ -187,7 +187,9 @@ class RobotKinematics:
             )
             if self._kernel_params is None:
                 self._kernel = None
-        self._q = np.zeros(self._nq)
+            self._kernel_views = kernels.KinematicsViews(2 + self.k, self.n)
+        self._q = plant.GetPositions(self._context, instance)
+        self._stale = False
 
     @classmethod
     def Puma560(cls, source: str = PUMA560_URL, **overrides) -> RobotKinematics:
@@ -246,13 +248,21 @@ class RobotKinematics:
         key = q.tobytes() + v.tobytes()  # an exact comparison, far cheaper than np.array_equal
         if key == self._key:
             return
-        self._plant.SetPositions(self._context, self._instance, q)
         self._v_task[self._columns] = v[self._columns]
-        self._plant.SetVelocities(self._context, self._instance, self._v_task)
         self._q = q.copy()
+        self._stale = True  # the plant's context, set when a Drake call needs it
+        if self._kernel is None:
+            self._sync()
         self._cache.clear()
         self._key = key
         self.version += 1
+
+    def _sync(self) -> None:
+        """Sets the plant's context to the state last set (the compiled kinematics does not need it)."""
+        if self._stale:
+            self._plant.SetPositions(self._context, self._instance, self._q)
+            self._plant.SetVelocities(self._context, self._instance, self._v_task)
+            self._stale = False
 
     def reach(self) -> tuple[np.ndarray, float]:
         """(o, r): the tracked point is never farther than r (m) from o, the first moving joint's origin
@@ -277,6 +287,7 @@ class RobotKinematics:
                 chain.append(joint)
             body = joint.parent_body().index()
         chain.reverse()
+        self._sync()
         points = [joint.frame_on_child().CalcPoseInWorld(self._context).translation() for joint in chain]
         points.append(self.tcp_position())
         radius = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
@@ -295,10 +306,17 @@ class RobotKinematics:
             out = np.empty(kernels.KinematicsOut(f, n))
             self._kernel.kinematics(self._kernel_params, self._q, self._v_task, out)
             out.flags.writeable = False
-            p, R, Jv, Jw, a, alpha = kernels.SplitKinematics(out, f, n)
+            p, R, Jv, Jw, a, alpha = [out[part].reshape(shape) for part, shape in self._kernel_views]
             self._cache.update(
-                p=p[0], J=Jv[0], P=p[2:], Jp=Jv[2:], Ab=a[2:], a=_read_only(R[1] @ self._tool_axis_T),
-                Jw=Jw[1], alpha_tool=alpha[1], compiled=out,
+                p=p[0],
+                J=Jv[0],
+                P=p[2:],
+                Jp=Jv[2:],
+                Ab=a[2:],
+                a=_read_only(R[1] @ self._tool_axis_T),
+                Jw=Jw[1],
+                alpha_tool=alpha[1],
+                compiled=out,
             )
         return self._cache[key]
 
@@ -308,11 +326,11 @@ class RobotKinematics:
 
     def task_positions(self) -> np.ndarray:
         """q over the task joints, (n,), rad."""
-        return self._plant.GetPositions(self._context, self._instance)[self._position_columns]
+        return self._q[self._position_columns]
 
     def task_velocities(self) -> np.ndarray:
         """qdot over the task joints, (n,), rad/s (as given to ``set_state``)."""
-        return self._plant.GetVelocities(self._context, self._instance)[self._columns]
+        return self._v_task[self._columns]
 
     def tcp_position(self) -> np.ndarray:
         """p = l(q): the tracked point in world, (3,), m."""

@@ -24,7 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from sm_drake import __version__
+from sm_drake.blocks.path_conditioning import PathConditioning
 from sm_drake.blocks.redundancy_resolution import RedundancyResolution
+from sm_drake.blocks.speed_auto_regulation import SpeedAutoRegulation
 from sm_drake.constraints import JointLimits, PointPlanes, ToolCone, WorkspacePlanes
 from sm_drake.load import LoadScenario
 from sm_drake.plan.offline import MakePlan
@@ -100,6 +102,9 @@ def AlgorithmCosts(scenario: Scenario, repeat: int) -> dict:
             ),
             "paper_us": PAPER_US[name],
         }
+        kernel = _KernelCall(block, context, s)
+        if kernel is not None:
+            row["kernel"] = _times(kernel, repeat)
         if name == "redundancy_resolution":
 
             def forget(block=block):
@@ -108,8 +113,33 @@ def AlgorithmCosts(scenario: Scenario, repeat: int) -> dict:
             row["new_sample"] = _times(
                 lambda block=block, c=context, s=s: block._CalcSignals(c, s), repeat, setup=forget
             )
+            if kernel is not None:
+                q, qdot = (block.get_input_port(i).Eval(context) for i in (1, 2))
+
+                def new_sample(block=block, q=q, qdot=qdot, kernel=kernel):
+                    block._at_sample(q, qdot)
+                    kernel()
+
+                row["kernel_new_sample"] = _times(new_sample, repeat, setup=forget)
+        row["kernels"] = "compiled" if kernel is not None else "numpy"
         out[name] = row
     return out
+
+
+def _KernelCall(block, context, s):
+    """The block's compiled kernel alone on the inputs and state it reads (ports evaluated once), or None
+    where the block runs its numpy reference."""
+    k, params = block._kernel, getattr(block, "_kernel_params", None)
+    if k is None:
+        return None
+    inputs = [block.get_input_port(i).Eval(context) for i in range(block.num_input_ports())]
+    x = context.get_discrete_state(0).value()
+    if isinstance(block, SpeedAutoRegulation):
+        return lambda: k.saa(params, inputs[0], inputs[1], x, s)
+    if isinstance(block, PathConditioning):
+        return lambda: k.pca(params, x, *inputs, s)
+    block._CalcSignals(context, s)  # the sample's packed arrays
+    return lambda: k.rrs(params, block._packed, x, inputs[0], inputs[2], s)
 
 
 def ControlTick(context, tick_blocks, slow_blocks, output_port, repeat: int) -> dict:
