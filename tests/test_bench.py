@@ -24,6 +24,7 @@ def test_bench_quick_writes_its_report(tmp_path):
     for row in report["algorithms"].values():
         assert 0 < row["function"]["median_us"] <= row["function"]["p99_us"]
         assert row["update"]["median_us"] > 0
+        assert row["kernels"] == "compiled" and 0 < row["kernel"]["median_us"] < row["function"]["median_us"]
     assert report["run"]["ticks"] == 3001 and report["run"]["real_time_factor_no_log"] > 0
     assert report["control_tick"]["sm"]["median_us"] > 0 and report["control_tick"]["qp"]["median_us"] > 0
     assert set(report["baselines"]) == {"sm", "qp", "diffik"}

@@ -80,6 +80,10 @@ def AlgorithmCosts(scenario: Scenario, repeat: int) -> dict:
     dispatches it (state invalidated first, so it recomputes). For the RRS,
     ``function`` is a tick with the sensors held (9 ticks in 10) and
     ``new_sample`` one that recomputes J+, N and the constraints (1 in 10).
+    ``kernel``: the block's compiled kernel alone, on the inputs its ports
+    gave (``kernel_new_sample``: the RRS's sample kernels, the kinematics
+    included, then its tick); ``kernels``: "compiled" or "numpy" (the numpy
+    reference, ``SM_DRAKE_KERNELS=numpy``, has no kernel row).
     """
     diagram, handles, _ = MakeTrackingDiagram(scenario)
     run_context = _advance(diagram, handles, scenario, 1.5)

@@ -22,15 +22,21 @@ def Markdown(report: dict) -> str:
         "",
         "**Per iteration, at t = 1.5 s of the paper's run (constraints acting)**",
         "",
-        "| algorithm | the tick's computation | LeafSystem update in the diagram | paper (compiled C-MEX) |",
-        "|---|---|---|---|",
+        "| algorithm | the kernel | the tick's computation | LeafSystem update in the diagram "
+        "| paper (compiled C-MEX) |",
+        "|---|---|---|---|---|",
     ]
     for name, row in a.items():
         function = f"{row['function']['median_us']:.1f} ({row['function']['p99_us']:.1f})"
         if "new_sample" in row:
             function += f"; at a new 5 ms sample {row['new_sample']['median_us']:.1f}"
+        kernel = row.get("kernels", "numpy")
+        if "kernel" in row:
+            kernel = f"{row['kernel']['median_us']:.2f} ({row['kernel']['p99_us']:.2f})"
+            if "kernel_new_sample" in row:
+                kernel += f"; at a new 5 ms sample {row['kernel_new_sample']['median_us']:.1f}"
         update = f"{row['update']['median_us']:.1f} ({row['update']['p99_us']:.1f})"
-        lines.append(f"| {name} | {function} | {update} | {row['paper_us']} |")
+        lines.append(f"| {name} | {kernel} | {function} | {update} | {row['paper_us']} |")
     lines += [
         "",
         "**The whole run** (the default scenario, all blocks at 0.5 ms, the continuous plant)",
