@@ -198,3 +198,33 @@ def test_a_kernel_refuses_wrong_buffers():
         module.saa(params, np.zeros(3), np.zeros(0), np.zeros(0), np.zeros(0))
     with pytest.raises(TypeError):
         module.saa(params, np.zeros(3))
+
+
+def test_more_active_constraints_than_the_rrs_kernel_takes_fall_back_to_numpy(monkeypatch):
+    from sm_drake.blocks.redundancy_resolution import RedundancyResolution
+    from sm_drake.constraints import PointPlanes
+    from sm_drake.robot.kinematics import RobotKinematics
+
+    rng = np.random.default_rng(3)
+    normals = rng.normal(size=(50, 3))
+    q = np.array(LoadScenario().robot.q0)
+
+    def build():
+        kinematics = RobotKinematics.Puma560()
+        kinematics.set_positions(q)
+        P = kinematics.point_positions()
+        # 50 planes x 6 points = 300 constraints, about half of them violated (active).
+        offsets = np.median(normals @ P.T, axis=1)
+        block = RedundancyResolution(
+            kinematics, [PointPlanes([f"w{i}" for i in range(50)], normals, offsets, range(6), 0.1)]
+        )
+        context = block.CreateDefaultContext()
+        for port, value in (("p_dot_d", [0.1, -0.2, 0.05]), ("q", q), ("qdot", np.full(6, 0.2))):
+            block.GetInputPort(port).FixValue(context, value)
+        return block, context
+
+    blocks, contexts = zip(*(_made(monkeypatch, choice, build) for choice in kernels.CHOICES), strict=True)
+    assert blocks[0]._kernel is not None
+    compiled, reference = _ticks(blocks, contexts)
+    assert compiled[blocks[0].signal_layout.slices["active"]].sum() > 128
+    _same(compiled, reference, "300 plane constraints")

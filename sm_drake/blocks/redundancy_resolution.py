@@ -190,7 +190,7 @@ class RedundancyResolution(TickSystem):
         self._rate_factor = 1.0 / (self.alpha * self.K) - 1.0
         # The compiled tick (sm_drake.kernels) on the sample's arrays packed in one vector, or None: the
         # numpy below.
-        self._kernel = kernels.Compiled()
+        self._kernel = kernels.Compiled() if h <= kernels.MAX_CONSTRAINTS else None
         self._packed = None
         self._kernel_params = kernels.RrsParams(
             n=n,
@@ -277,8 +277,12 @@ class RedundancyResolution(TickSystem):
         sample = self._at_sample(q, qdot)
         if self._kernel is not None:
             state = context.get_discrete_state(self._state).value()
-            self._kernel.rrs(self._kernel_params, self._packed, state, p_dot_d, qdot, s)
-            return
+            if not self._kernel.rrs(self._kernel_params, self._packed, state, p_dot_d, qdot, s):
+                return
+            # More constraints active than the kernel takes: the numpy reference takes the tick.
+            if sample is self._packed:
+                n, h, k = self._kinematics.n, len(self.names), self._kinematics.k
+                sample = self._sample = kernels.UnpackRrsSample(self._packed, n, h, k)
         J_pinv, N, sigma, _, _, points, sigma_min = sample
         state = context.get_discrete_state(self._state).value()
         n = self._kinematics.n

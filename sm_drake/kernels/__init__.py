@@ -62,6 +62,8 @@ def SaaParams(constraints: Sequence, *, a: float, lambda_dot_d: float, num_veloc
     """The SAA kernel's constants, or None if a group is neither a WorkspaceSpeed nor a JointSpeed."""
     from sm_drake.constraints import JointSpeed, WorkspaceSpeed
 
+    if len(constraints) > MAX_CONSTRAINTS or num_velocities > MAX_CONSTRAINTS:
+        return None
     params = [a, lambda_dot_d, len(constraints), num_velocities]
     for c in constraints:
         if type(c) is WorkspaceSpeed:
@@ -81,10 +83,33 @@ def PcaParams(constraints: Sequence, *, alpha, amplitude, bound_factor, period, 
         return None
     normals = np.concatenate([c.normals for c in constraints]) if constraints else np.zeros((0, 3))
     offsets = np.concatenate([c.offsets for c in constraints]) if constraints else np.zeros(0)
-    if len(offsets) > 64:
+    if len(offsets) > 64:  # the kernel's own limit
         return None
     head = [alpha, amplitude, bound_factor, period, len(offsets)]
     return np.concatenate([head, normals.ravel(), offsets, K, np.ravel(A6), np.ravel(B6)]).astype(float)
+
+
+MAX_CONSTRAINTS = 4096  # per block, in the compiled kernels (more: the numpy reference)
+
+
+def UnpackRrsSample(packed: np.ndarray, n: int, h: int, k: int) -> tuple:
+    """The RRS kernel's sample as the numpy reference's: (J+, N, sigma, gradient, curvature, points,
+    sigma_min)."""
+    sizes = [3 * n, n * n, h, h * n, h, 3 * k]
+    parts, start = [], 0
+    for size in sizes:
+        parts.append(packed[start : start + size])
+        start += size
+    J_pinv, N, sigma, gradient, curvature, points = parts
+    return (
+        J_pinv.reshape(n, 3),
+        N.reshape(n, n),
+        sigma,
+        gradient.reshape(h, n),
+        curvature,
+        points,
+        packed[start],
+    )
 
 
 def RrsParams(*, n, nv, h, k, alpha, amplitude, bound_factor, a, measured, qdot_max, K, task):
@@ -103,7 +128,7 @@ def RrsSampleParams(kinematics, constraints: Sequence, *, threshold: float, max_
     or ToolCone."""
     from sm_drake.constraints import JointLimits, PointPlanes, ToolCone
 
-    if kinematics._kernel is None:
+    if kinematics._kernel is None or sum(len(c.names) for c in constraints) > MAX_CONSTRAINTS:
         return None
     n = kinematics.n
     h = sum(len(c.names) for c in constraints)
@@ -218,6 +243,7 @@ def KinematicsViews(num_frames: int, n: int) -> list[tuple[slice, tuple[int, ...
 __all__ = [
     "CHOICES",
     "ENVIRONMENT",
+    "MAX_CONSTRAINTS",
     "Compiled",
     "KinematicsOut",
     "KinematicsParams",
@@ -228,4 +254,5 @@ __all__ = [
     "RrsSampleSize",
     "SaaParams",
     "Selected",
+    "UnpackRrsSample",
 ]

@@ -12,7 +12,8 @@
 #include <math.h>
 #include <string.h>
 
-#define MAX_H 256  /* constraints per block */
+#define MAX_H 4096 /* constraints per block */
+#define MAX_ACTIVE 128 /* active constraints of the RRS, above which rrs hands the tick back */
 #define MAX_N 32   /* task joints */
 #define MAX_BODIES 64
 #define MAX_FRAMES 32
@@ -185,7 +186,7 @@ fail:
 static double pca_bound(const double *normals, const double *K, const int *active, int m, double alpha,
                         const double *p_ref, const double *p_ref_dot, const double *p_ref_ddot,
                         const double *p_star, const double *p_star_dot) {
-    double D[MAX_H], M[MAX_H * MAX_H > 4096 ? 4096 : MAX_H * MAX_H];
+    double D[64], M[64 * 64];
     double r2 = sqrt(2.0) / alpha, a2 = alpha * alpha, x[3];
     for (int c = 0; c < 3; c++) x[c] = (p_ref[c] + r2 * p_ref_dot[c]) + p_ref_ddot[c] / a2;
     for (int i = 0; i < m; i++) {
@@ -276,7 +277,8 @@ fail:
 
 /* ---------------------------------------------------------------- RRS */
 
-/* rrs(params, sample, state, p_dot_d, qdot, s): one tick of the redundancy resolution at a sample.
+/* rrs(params, sample, state, p_dot_d, qdot, s) -> 0, or 1 with more than MAX_ACTIVE constraints active
+ * (the numpy reference then takes the tick): one tick of the redundancy resolution at a sample.
  * params: [n, nv, h, k3, alpha, amplitude, bound_factor, a, measured, saturate, K (h), rate_factor (h),
  * task (n, velocity indices), qdot_max (nv)]. sample: [J+ (n x 3), N (n x n), sigma (h), gradient
  * (h x n), curvature (h), points (k3), sigma_min]. state: [g (n), qdot_d over the task joints (n)]. */
@@ -330,9 +332,9 @@ static PyObject *rrs(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     }
     for (int j = 0; j < n; j++) u[j] = 0.0;
     if (m > 0) {
-        if (m > 64) {
-            PyErr_SetString(PyExc_ValueError, "rrs: more than 64 active constraints");
-            goto fail;
+        if (m > MAX_ACTIVE) { /* the numpy reference takes this tick */
+            release(&b);
+            return PyLong_FromLong(1);
         }
         for (int r = 0; r < n; r++) {
             double acc = 0.0;
@@ -341,7 +343,7 @@ static PyObject *rrs(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
         }
         u_plus = switching_direction(Nk, n, amplitude, u);
         /* G N G^T, as (G N) G^T */
-        static double GN[64 * MAX_N], M[64 * 64], D[64];
+        static double GN[MAX_ACTIVE * MAX_N], M[MAX_ACTIVE * MAX_ACTIVE], D[MAX_ACTIVE];
         for (int i = 0; i < m; i++) {
             const double *row = gradient + active[i] * n;
             for (int c = 0; c < n; c++) {
@@ -389,7 +391,7 @@ static PyObject *rrs(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     }
     for (int i = 0; i < nv; i++) sat[i] = ratio > 1.0 ? qdot_d[i] / ratio : qdot_d[i];
     release(&b);
-    Py_RETURN_NONE;
+    return PyLong_FromLong(0);
 fail:
     release(&b);
     return NULL;
