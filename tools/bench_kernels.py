@@ -19,7 +19,7 @@ from sm_drake import kernels
 from sm_drake.load import LoadScenario
 from sm_drake.studies.bench import AlgorithmCosts
 
-FIGURES = ("kernel", "kernel_new_sample", "function", "new_sample", "update")
+FIGURES = ("kernel", "kernel_new_sample", "reads", "function", "new_sample", "update")
 
 
 def main() -> None:

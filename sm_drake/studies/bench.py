@@ -82,8 +82,10 @@ def AlgorithmCosts(scenario: Scenario, repeat: int) -> dict:
     ``new_sample`` one that recomputes J+, N and the constraints (1 in 10).
     ``kernel``: the block's compiled kernel alone, on the inputs its ports
     gave (``kernel_new_sample``: the RRS's sample kernels, the kinematics
-    included, then its tick); ``kernels``: "compiled" or "numpy" (the numpy
-    reference, ``SM_DRAKE_KERNELS=numpy``, has no kernel row).
+    included, then its tick); ``reads``: what its compiled tick reads from
+    Drake alone (its ports' evaluations and its state), the rest of
+    ``function``; ``kernels``: "compiled" or "numpy" (the numpy reference,
+    ``SM_DRAKE_KERNELS=numpy``, has no kernel row).
     """
     diagram, handles, _ = MakeTrackingDiagram(scenario)
     run_context = _advance(diagram, handles, scenario, 1.5)
@@ -109,6 +111,7 @@ def AlgorithmCosts(scenario: Scenario, repeat: int) -> dict:
         kernel = _KernelCall(block, context, s)
         if kernel is not None:
             row["kernel"] = _times(kernel, repeat)
+            row["reads"] = _times(_Reads(block, context, s), repeat)
         if name == "redundancy_resolution":
 
             def forget(block=block):
@@ -128,6 +131,23 @@ def AlgorithmCosts(scenario: Scenario, repeat: int) -> dict:
         row["kernels"] = "compiled" if kernel is not None else "numpy"
         out[name] = row
     return out
+
+
+def _Reads(block, context, s):
+    """What the block's compiled tick reads from Drake, alone: its input ports' evaluations (the PCA's
+    p_ref rates only where a constraint is active, as its tick) and its state."""
+    ports = [block.get_input_port(i) for i in range(block.num_input_ports())]
+    if isinstance(block, PathConditioning):
+        x, p_ref = context.get_discrete_state(0).value(), ports[0].Eval(context)
+        if not block._kernel.pca(block._kernel_params, x, p_ref, None, None, s):
+            ports = ports[:1]
+
+    def reads(ports=ports, context=context):
+        for port in ports:
+            port.Eval(context)
+        context.get_discrete_state(0).value()
+
+    return reads
 
 
 def _KernelCall(block, context, s):

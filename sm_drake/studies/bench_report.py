@@ -22,12 +22,14 @@ def Markdown(report: dict) -> str:
         "",
         "**Per iteration, at t = 1.5 s of the paper's run (constraints acting)**",
         "",
-        "| algorithm | the kernel | the tick's computation | LeafSystem update in the diagram "
-        "| paper (compiled C-MEX) |",
+        "| algorithm | the kernel | the tick's computation (its ports and state read alone) "
+        "| LeafSystem update in the diagram | paper (compiled C-MEX) |",
         "|---|---|---|---|---|",
     ]
     for name, row in a.items():
         function = f"{row['function']['median_us']:.1f} ({row['function']['p99_us']:.1f})"
+        if "reads" in row:
+            function += f" ({row['reads']['median_us']:.1f})"
         if "new_sample" in row:
             function += f"; at a new 5 ms sample {row['new_sample']['median_us']:.1f}"
         kernel = row.get("kernels", "numpy")
