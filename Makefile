@@ -20,7 +20,8 @@ ifneq ($(shell command -v npm),)
 NODE_DEPS := $(CHECK)/node_modules/.installed $(APP)/node_modules/.installed
 endif
 
-$(STAMP): pyproject.toml
+# The install compiles the kernels (hatch_build.py): a change to their C source installs again.
+$(STAMP): pyproject.toml hatch_build.py sm_drake/kernels/_kernels.c
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
@@ -54,3 +55,4 @@ format: $(STAMP)
 
 clean:
 	rm -rf $(VENV) build dist *.egg-info .pytest_cache .ruff_cache $(CHECK)/node_modules $(APP)/node_modules
+	rm -f sm_drake/kernels/_kernels*.so
