@@ -10,6 +10,7 @@ carries it in ``sm_drake/kernels``.
 
 from __future__ import annotations
 
+import os
 import shlex
 import subprocess
 import sysconfig
@@ -26,8 +27,10 @@ def BuildKernels(root: Path) -> Path:
     target = root / SOURCE.with_name("_kernels" + sysconfig.get_config_var("EXT_SUFFIX"))
     compiler = shlex.split(sysconfig.get_config_var("CC") or "cc")
     include = sysconfig.get_paths()["include"]
-    command = [*compiler, *FLAGS, f"-I{include}", str(root / SOURCE), "-o", str(target), "-lm"]
+    built = target.with_name(target.name + ".part")
+    command = [*compiler, *FLAGS, f"-I{include}", str(root / SOURCE), "-o", str(built), "-lm"]
     subprocess.run(command, check=True)
+    os.replace(built, target)  # a new file: a process that loaded the old one keeps it
     return target
 
 
