@@ -15,6 +15,10 @@ amplitude of 0.15 it can only mean ``-|u_SMp| k/|k|``, see docs/choices.md).
 The lower bound (22)-(23) on u+_PC is computed every tick beside the u+_PC
 the normalised law implies, u+ = A / |k|.
 
+The tick runs as one compiled kernel (``sm_drake.kernels``) where every
+constraint is a set of planes; ``_CalcSignalsNumpy`` is its reference
+(``SM_DRAKE_KERNELS=numpy``).
+
 ======================  ====  =====  ==================================================
 port                    size  units  meaning
 ======================  ====  =====  ==================================================

@@ -28,6 +28,11 @@ in the step); nothing depends on which basis an SVD returns.
 The lower bound (30)-(31) on u+_RR is computed every tick, with J+ where
 (31) prints J^T (docs/choices.md).
 
+The tick runs as one compiled kernel (``sm_drake.kernels``), and so does what
+it derives from a new sensor sample (the kinematics, J+, N and the
+constraints) where the robot's joints and the constraints allow it; the numpy
+code here is their reference (``SM_DRAKE_KERNELS=numpy``).
+
 ====================  ====  ===========  ================================================================
 port                  size  units        meaning
 ====================  ====  ===========  ================================================================

@@ -20,6 +20,10 @@ for the command itself while the robot gets it capped at its limits
 (``limits.saturate_qdot_d``). The fixed margins (``p_dot_margin``,
 ``qdot_margin``) are 0 by default.
 
+The tick runs as one compiled kernel (``sm_drake.kernels``) where the groups
+are W and J kinds; the numpy code of ``_CalcSignals`` is its reference
+(``SM_DRAKE_KERNELS=numpy``).
+
 =======================  ====  =====  ======================================================
 port                     size  units  meaning
 =======================  ====  =====  ======================================================
