@@ -17,9 +17,9 @@ import pytest
 
 from sm_drake import kernels
 from sm_drake.load import LoadScenario
-from sm_drake.robot.models import MakePlant
-from sm_drake.robot.plant import MakeKinematics
+from sm_drake.robot.plant import MakeKinematics, MakeRobotModel
 from sm_drake.run.simulate import MakeTrackingDiagram, RunToLambdaEnd
+from sm_drake.scenario import BasePose
 
 BLOCKS = ("speed_auto_regulation", "path_conditioning", "redundancy_resolution")
 ROBOTS = ("puma560_spray_painting", "arm4r_flower", "panda_wall_painting")
@@ -55,10 +55,14 @@ def _made(monkeypatch, choice, build):
         monkeypatch.delenv(kernels.ENVIRONMENT)
 
 
-@pytest.mark.parametrize("name", ROBOTS)
+@pytest.mark.parametrize("name", [*ROBOTS, "moved"])
 def test_the_compiled_kinematics_is_drake_s(monkeypatch, name):
-    robot = LoadScenario(name).robot
-    plant, instance = MakePlant(robot.model)
+    if name == "moved":  # the PUMA-560 standing elsewhere: its base welded at a turned pose
+        robot = LoadScenario().robot
+        robot.base_pose = BasePose(translation=[0.3, -0.2, 0.5], rpy=[0.4, -0.7, 2.0])
+    else:
+        robot = LoadScenario(name).robot
+    plant, instance = MakeRobotModel(robot)
     compiled = _made(monkeypatch, "compiled", lambda: MakeKinematics(robot, plant, instance))
     drake = _made(monkeypatch, "numpy", lambda: MakeKinematics(robot, plant, instance))
     assert compiled._kernel is not None and drake._kernel is None
