@@ -227,17 +227,27 @@ def KinematicsOut(num_frames: int, n: int) -> int:
     return num_frames * (18 + 6 * n)
 
 
-def KinematicsViews(num_frames: int, n: int) -> list[tuple[slice, tuple[int, ...]]]:
-    """(slice, shape) of each part of the kinematics kernel's output: p (f, 3), R (f, 3, 3), Jv (f, 3, n),
-    Jw (f, 3, n), bias translational (f, 3) and angular (f, 3) accelerations, f = ``num_frames``."""
-    f = num_frames
-    shapes = [(f, 3), (f, 3, 3), (f, 3, n), (f, 3, n), (f, 3), (f, 3)]
-    views, start = [], 0
-    for shape in shapes:
-        size = int(np.prod(shape))
-        views.append((slice(start, start + size), shape))
-        start += size
-    return views
+def KinematicsViews(num_frames: int, n: int) -> dict[str, tuple[slice, tuple[int, ...]]]:
+    """Where RobotKinematics' quantities are in the kinematics kernel's output for the frames tcp, tool,
+    then the k = ``num_frames`` - 2 characteristic points: name -> (slice, shape).
+
+    The output holds, for every frame f in turn, p (3), then R (9), Jv (3 x n), Jw (3 x n), the bias
+    translational (3) and angular (3) accelerations."""
+    f, k = num_frames, num_frames - 2
+    p, R, Jv = 0, 3 * f, 12 * f
+    Jw = Jv + 3 * n * f
+    a = Jw + 3 * n * f
+    alpha = a + 3 * f
+    return {
+        "p": (slice(p, p + 3), (3,)),
+        "P": (slice(p + 6, p + 3 * f), (k, 3)),
+        "a": (slice(R + 9, R + 18), (3, 3)),  # the tool's rotation (its axis is R @ the axis in its frame)
+        "J": (slice(Jv, Jv + 3 * n), (3, n)),
+        "Jp": (slice(Jv + 6 * n, Jv + 3 * n * f), (k, 3, n)),
+        "Jw": (slice(Jw + 3 * n, Jw + 6 * n), (3, n)),
+        "Ab": (slice(a + 6, a + 3 * f), (k, 3)),
+        "alpha_tool": (slice(alpha + 3, alpha + 6), (3,)),
+    }
 
 
 __all__ = [

@@ -188,6 +188,7 @@ class RobotKinematics:
             if self._kernel_params is None:
                 self._kernel = None
             self._kernel_views = kernels.KinematicsViews(2 + self.k, self.n)
+            self._kernel_size = kernels.KinematicsOut(2 + self.k, self.n)
         self._q = plant.GetPositions(self._context, instance)
         self._stale = False
 
@@ -300,25 +301,22 @@ class RobotKinematics:
         return np.array(points[0]), radius
 
     def _compiled(self, key: str):
-        """``key``'s quantity from one call of the compiled kinematics, which caches every quantity."""
-        if "compiled" not in self._cache:
-            f, n = 2 + self.k, self.n
-            out = np.empty(kernels.KinematicsOut(f, n))
+        """``key``'s quantity from the compiled kinematics: one call per state computes them all, and
+        each is a view of its output made when first asked for."""
+        out = self._cache.get("compiled")
+        if out is None:
+            out = np.empty(self._kernel_size)
             self._kernel.kinematics(self._kernel_params, self._q, self._v_task, out)
             out.flags.writeable = False
-            p, R, Jv, Jw, a, alpha = [out[part].reshape(shape) for part, shape in self._kernel_views]
-            self._cache.update(
-                p=p[0],
-                J=Jv[0],
-                P=p[2:],
-                Jp=Jv[2:],
-                Ab=a[2:],
-                a=_read_only(R[1] @ self._tool_axis_T),
-                Jw=Jw[1],
-                alpha_tool=alpha[1],
-                compiled=out,
-            )
-        return self._cache[key]
+            self._cache["compiled"] = out
+        value = self._cache.get(key)
+        if value is None:
+            part, shape = self._kernel_views[key]
+            value = out[part].reshape(shape)
+            if key == "a":  # the tool's rotation, then its axis
+                value = _read_only(value @ self._tool_axis_T)
+            self._cache[key] = value
+        return value
 
     def forget(self) -> None:
         """Drops the memo: the next ``set_state`` computes everything again (for benchmarks)."""
