@@ -324,11 +324,11 @@ class RobotKinematics:
 
     def task_positions(self) -> np.ndarray:
         """q over the task joints, (n,), rad."""
-        return self._q[self._position_columns]
+        return self._q[self._position_columns].copy()
 
     def task_velocities(self) -> np.ndarray:
         """qdot over the task joints, (n,), rad/s (as given to ``set_state``)."""
-        return self._v_task[self._columns]
+        return self._v_task[self._columns].copy()
 
     def tcp_position(self) -> np.ndarray:
         """p = l(q): the tracked point in world, (3,), m."""
