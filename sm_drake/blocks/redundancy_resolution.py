@@ -28,6 +28,11 @@ in the step); nothing depends on which basis an SVD returns.
 The lower bound (30)-(31) on u+_RR is computed every tick, with J+ where
 (31) prints J^T (docs/choices.md).
 
+The tick runs as one compiled kernel (``sm_drake.kernels``), and so does what
+it derives from a new sensor sample (the kinematics, J+, N and the
+constraints) where the robot's joints and the constraints allow it; the numpy
+code here is their reference (``SM_DRAKE_KERNELS=numpy``).
+
 ====================  ====  ===========  ================================================================
 port                  size  units        meaning
 ====================  ====  ===========  ================================================================
@@ -60,6 +65,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from sm_drake import kernels
 from sm_drake.blocks.filters import first_order_factor
 from sm_drake.blocks.signals import SignalLayout, TickSystem
 from sm_drake.constraints import (
@@ -187,6 +193,32 @@ class RedundancyResolution(TickSystem):
         self._by_active = {}  # active set -> what _switching derives from it, for the current sample
         # 1 / (alpha K) - 1 of bound (30), per constraint.
         self._rate_factor = 1.0 / (self.alpha * self.K) - 1.0
+        # The compiled tick (sm_drake.kernels) on the sample's arrays packed in one vector, or None: the
+        # numpy below.
+        self._kernel = kernels.Compiled() if h <= kernels.MAX_CONSTRAINTS else None
+        self._packed = None
+        self._kernel_params = kernels.RrsParams(
+            n=n,
+            nv=nv,
+            h=h,
+            k=kinematics.k,
+            alpha=self.alpha,
+            amplitude=self.amplitude,
+            bound_factor=self.amplitude_bound_factor,
+            a=self._a,
+            measured=phi_velocity == "measured",
+            qdot_max=self._qdot_max,
+            K=self.K,
+            task=self._task,
+        )
+        self._sample_params = (
+            None
+            if self._kernel is None
+            else kernels.RrsSampleParams(
+                kinematics, self.constraints, threshold=self.singular_threshold, max_damping=self.max_damping
+            )
+        )
+        self._sample_size = kernels.RrsSampleSize(n, h, kinematics.k)
 
     def _at_sample(self, q, qdot):
         """J+, N and the constraints at the sampled (q, qdot): recomputed once per sample."""
@@ -194,11 +226,23 @@ class RedundancyResolution(TickSystem):
         kin.set_state(q, qdot)  # nothing to do for a held sample
         if kin.version == self._sample_version:
             return self._sample
+        if self._sample_params is not None:
+            packed = np.empty(self._sample_size)
+            if not self._kernel.rrs_sample(
+                self._sample_params, kin._compiled("compiled"), kin._q, kin._v_task, packed
+            ):
+                self._sample = self._packed = packed
+                self._sample_version = kin.version
+                return self._sample
+            # J is rank-deficient: the numpy reference below takes the sample.
         J_pinv, N, sigma_min = damped_pseudo_inverse_and_projector(
             kin.tcp_jacobian(), self.singular_threshold, self.max_damping
         )
         sigma, gradient, curvature = EvaluateAll(self.constraints, kin, self._empty)
         self._sample = (J_pinv, N, sigma, gradient, curvature, kin.point_positions().ravel(), sigma_min)
+        if self._kernel is not None:
+            parts = (J_pinv.ravel(), N.ravel(), sigma, gradient.ravel(), curvature, self._sample[5])
+            self._packed = np.concatenate([*parts, [sigma_min]])
         self._sample_version = kin.version
         self._by_active = {}
         return self._sample
@@ -236,6 +280,14 @@ class RedundancyResolution(TickSystem):
         qdot = self._qdot.Eval(context)
         p_dot_d = self._p_dot_d.Eval(context)
         sample = self._at_sample(q, qdot)
+        if self._kernel is not None:
+            state = context.get_discrete_state(self._state).value()
+            if not self._kernel.rrs(self._kernel_params, self._packed, state, p_dot_d, qdot, s):
+                return
+            # More constraints active than the kernel takes: the numpy reference takes the tick.
+            if sample is self._packed:
+                n, h, k = self._kinematics.n, len(self.names), self._kinematics.k
+                sample = self._sample = kernels.UnpackRrsSample(self._packed, n, h, k)
         J_pinv, N, sigma, _, _, points, sigma_min = sample
         state = context.get_discrete_state(self._state).value()
         n = self._kinematics.n

@@ -24,7 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from sm_drake import __version__
+from sm_drake.blocks.path_conditioning import PathConditioning
 from sm_drake.blocks.redundancy_resolution import RedundancyResolution
+from sm_drake.blocks.speed_auto_regulation import SpeedAutoRegulation
 from sm_drake.constraints import JointLimits, PointPlanes, ToolCone, WorkspacePlanes
 from sm_drake.load import LoadScenario
 from sm_drake.plan.offline import MakePlan
@@ -79,6 +81,12 @@ def AlgorithmCosts(scenario: Scenario, repeat: int) -> dict:
     dispatches it (state invalidated first, so it recomputes). For the RRS,
     ``function`` is a tick with the sensors held (9 ticks in 10) and
     ``new_sample`` one that recomputes J+, N and the constraints (1 in 10).
+    ``kernel``: the block's compiled kernel alone, on the inputs its ports
+    gave (``kernel_new_sample``: the RRS's sample kernels, the kinematics
+    included, then its tick); ``reads``: what its compiled tick reads from
+    Drake alone (its ports' evaluations and its state), the rest of
+    ``function``; ``kernels``: "compiled" or "numpy" (the numpy reference,
+    ``SM_DRAKE_KERNELS=numpy``, has no kernel row).
     """
     diagram, handles, _ = MakeTrackingDiagram(scenario)
     run_context = _advance(diagram, handles, scenario, 1.5)
@@ -101,6 +109,10 @@ def AlgorithmCosts(scenario: Scenario, repeat: int) -> dict:
             ),
             "paper_us": PAPER_US[name],
         }
+        kernel = _KernelCall(block, context, s)
+        if kernel is not None:
+            row["kernel"] = _times(kernel, repeat)
+            row["reads"] = _times(_Reads(block, context, s), repeat)
         if name == "redundancy_resolution":
 
             def forget(block=block):
@@ -109,8 +121,50 @@ def AlgorithmCosts(scenario: Scenario, repeat: int) -> dict:
             row["new_sample"] = _times(
                 lambda block=block, c=context, s=s: block._CalcSignals(c, s), repeat, setup=forget
             )
+            if kernel is not None:
+                q, qdot = (block.get_input_port(i).Eval(context) for i in (1, 2))
+
+                def new_sample(block=block, q=q, qdot=qdot, kernel=kernel):
+                    block._at_sample(q, qdot)
+                    kernel()
+
+                row["kernel_new_sample"] = _times(new_sample, repeat, setup=forget)
+        row["kernels"] = "compiled" if kernel is not None else "numpy"
         out[name] = row
     return out
+
+
+def _Reads(block, context, s):
+    """What the block's compiled tick reads from Drake, alone: its input ports' evaluations (the PCA's
+    p_ref rates only where a constraint is active, as its tick) and its state."""
+    ports = [block.get_input_port(i) for i in range(block.num_input_ports())]
+    if isinstance(block, PathConditioning):
+        x, p_ref = context.get_discrete_state(0).value(), ports[0].Eval(context)
+        if not block._kernel.pca(block._kernel_params, x, p_ref, None, None, s):
+            ports = ports[:1]
+
+    def reads(ports=ports, context=context):
+        for port in ports:
+            port.Eval(context)
+        context.get_discrete_state(0).value()
+
+    return reads
+
+
+def _KernelCall(block, context, s):
+    """The block's compiled kernel alone on the inputs and state it reads (ports evaluated once), or None
+    where the block runs its numpy reference."""
+    k, params = block._kernel, getattr(block, "_kernel_params", None)
+    if k is None:
+        return None
+    inputs = [block.get_input_port(i).Eval(context) for i in range(block.num_input_ports())]
+    x = context.get_discrete_state(0).value()
+    if isinstance(block, SpeedAutoRegulation):
+        return lambda: k.saa(params, inputs[0], inputs[1], x, s)
+    if isinstance(block, PathConditioning):
+        return lambda: k.pca(params, x, *inputs, s)
+    block._CalcSignals(context, s)  # the sample's packed arrays
+    return lambda: k.rrs(params, block._packed, x, inputs[0], inputs[2], s)
 
 
 def ControlTick(context, tick_blocks, slow_blocks, output_port, repeat: int) -> dict:
