@@ -37,6 +37,7 @@ from typing import Protocol
 import numpy as np
 
 from sm_drake.robot.kinematics import CanvasNormal, RobotKinematics
+from sm_drake.scenario import Checker
 
 
 class WorkspaceConstraint(Protocol):
@@ -130,13 +131,6 @@ def SwitchingDirection(k: np.ndarray, amplitude: float, zero: np.ndarray) -> tup
     return (-amplitude / k_norm) * k, amplitude / k_norm
 
 
-def CheckBoundFactor(factor, where: str) -> float:
-    """``amplitude_bound_factor`` as a float: 0 (the fixed amplitude) or >= 1; ValueError otherwise."""
-    if not (factor == 0 or factor >= 1):
-        raise ValueError(f"{where}: amplitude_bound_factor must be 0 or >= 1, got {factor}")
-    return float(factor)
-
-
 def FollowBound(u: np.ndarray, u_plus: float, bound: float, factor: float) -> tuple[np.ndarray, float]:
     """Section 6's guideline for the amplitude: u+ = factor x its lower bound, at most the fixed one.
 
@@ -184,11 +178,39 @@ def _numbers(value, what: str, shape=None) -> np.ndarray:
         ) from None
 
 
-def _approach(K: float | Sequence[float], h: int, what: str) -> np.ndarray:
-    K = _numbers(K, f"{what}: approach parameters K", (h,))
-    if not np.all(np.isfinite(K)) or np.any(K <= 0):
-        raise ValueError(f"{what}: approach parameters K must be finite and > 0 s, got {K}")
-    return K
+def _approach(c: Checker, K: float | Sequence[float], h: int) -> np.ndarray:
+    """The approach parameters K, s: one for all h constraints or one each, finite and > 0."""
+    if np.ndim(K) == 0:
+        c.positive("K", K, "s")
+    else:
+        c.vector("K", K, h, "s")
+        for i, k in enumerate(np.asarray(K, dtype=float)):
+            c.positive(f"K[{i}]", k, "s")
+    return np.broadcast_to(np.asarray(K, dtype=float), (h,)).copy()
+
+
+def JointSpeedLimitArray(c: Checker, qdot_max, size: int | None = None) -> np.ndarray:
+    """``qdot_max`` as an array: joint speed limits (``size`` of them; any number: None), each
+    finite and > 0 rad/s (the rule of :class:`JointSpeed` and the RRS's ``qdot_max``)."""
+    c.vector("qdot_max", qdot_max, size, "rad/s")
+    speeds = np.asarray(qdot_max, dtype=float)
+    for i, speed in enumerate(speeds):
+        c.positive(f"qdot_max[{i}]", speed, "rad/s")
+    return speeds
+
+
+def _plane(c: Checker, name: str, normal, offset) -> None:
+    """One plane of a scenario: a name of its own (a log field), a normal, an offset."""
+    c.name("name", name)
+    c.vector("normal", normal, 3, "1", nonzero=True)
+    c.number("offset", offset, "m")
+
+
+def _ordered(c: Checker, names: tuple[str, str], upper, lower) -> None:
+    """Two parallel planes, ``upper`` above ``lower`` (m)."""
+    c.number(names[0], upper, "m")
+    c.number(names[1], lower, "m")
+    c.require(names[0], upper, float(upper) > float(lower), f"> {names[1]} = {lower} (the planes ordered)")
 
 
 def _unit_rows(normals, what: str) -> tuple[np.ndarray, np.ndarray]:
@@ -196,9 +218,10 @@ def _unit_rows(normals, what: str) -> tuple[np.ndarray, np.ndarray]:
     normals = np.atleast_2d(_numbers(normals, f"{what}: normals"))
     if normals.ndim != 2 or normals.shape[1] != 3:
         raise ValueError(f"{what}: normals must be 3-vectors, got shape {normals.shape}")
+    c = Checker(what)
+    for i, normal in enumerate(normals):
+        c.vector(f"normals[{i}]", normal, 3, "1", nonzero=True)
     largest = np.abs(normals).max(axis=1)
-    if not np.all(np.isfinite(largest)) or np.any(largest == 0):
-        raise ValueError(f"{what}: normals must be finite and non-zero")
     scaled = normals / largest[:, None]
     norms = largest * np.linalg.norm(scaled, axis=1)
     return scaled / np.linalg.norm(scaled, axis=1)[:, None], norms
@@ -227,20 +250,23 @@ class WorkspacePlanes:
             self.offsets = _numbers(offsets, "WorkspacePlanes: offsets", (h,)) / scale
         if self.normals.shape[0] != h or not np.all(np.isfinite(self.offsets)):
             raise ValueError(f"WorkspacePlanes: need {h} normals and finite offsets")
-        self.K = _approach(K, h, "WorkspacePlanes")
+        self.K = _approach(Checker("WorkspacePlanes"), K, h)
         self._hessian = np.zeros((h, 3, 3))
+
+    @classmethod
+    def Plane(cls, name: str, normal, offset: float, K: float) -> WorkspacePlanes:
+        """One plane n . p <= d, named ``name`` (a scenario's ``!Plane``)."""
+        _plane(Checker("WorkspacePlanes.Plane"), name, normal, offset)
+        return cls([name], [normal], [offset], K)
 
     @classmethod
     def Canvas(cls, y_a: float, y_b: float, z_c: float, z_d: float, K: float) -> WorkspacePlanes:
         """The canvas of Section 7.1.2, eqs. (32)-(35): y in [y_b, y_a], z in [z_d, z_c]."""
-        y_a, y_b, z_c, z_d = (
-            float(_numbers(x, "WorkspacePlanes.Canvas: planes", ())) for x in (y_a, y_b, z_c, z_d)
-        )
-        if not (y_b < y_a and z_d < z_c):
-            raise ValueError(
-                f"canvas planes out of order: need y_b < y_a and z_d < z_c, "
-                f"got y_a={y_a}, y_b={y_b}, z_c={z_c}, z_d={z_d}"
-            )
+        c = Checker("WorkspacePlanes.Canvas")
+        _approach(c, K, 4)
+        _ordered(c, ("y_a", "y_b"), y_a, y_b)
+        _ordered(c, ("z_c", "z_d"), z_c, z_d)
+        y_a, y_b, z_c, z_d = (float(x) for x in (y_a, y_b, z_c, z_d))
         normals = [[0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]]
         return cls(("a", "b", "c", "d"), normals, [y_a, -y_b, z_c, -z_d], K)
 
@@ -249,13 +275,18 @@ class WorkspacePlanes:
         """A canvas of any orientation: the rectangle ``corner + a edge_u + b edge_v`` (a, b in [0, 1],
         m) widened by ``margin`` (m) on every side, as four planes square to it (``<name>_u0``,
         ``<name>_u1`` across edge_u, ``<name>_v0``, ``<name>_v1`` across edge_v)."""
-        c = _numbers(corner, "WorkspacePlanes.Panel: corner", (3,))
-        U = _numbers(edge_u, "WorkspacePlanes.Panel: edge_u", (3,))
-        V = _numbers(edge_v, "WorkspacePlanes.Panel: edge_v", (3,))
+        check = Checker("WorkspacePlanes.Panel")
+        _approach(check, K, 4)
+        check.name("name", name)
+        check.vector("corner", corner, 3, "m")
+        check.vector("edge_u", edge_u, 3, "m", nonzero=True)
+        check.vector("edge_v", edge_v, 3, "m", nonzero=True)
+        check.at_least("margin", margin, 0, "a number >= 0 (m)")
+        c, U, V = (np.asarray(x, dtype=float) for x in (corner, edge_u, edge_v))
         width, height = np.linalg.norm(U), np.linalg.norm(V)
-        if not (width > 0 and height > 0 and abs(U @ V) <= 1e-6 * width * height):
-            raise ValueError("WorkspacePlanes.Panel: need perpendicular non-zero edges (a rectangle)")
-        u, v = U / width, V / height
+        square = abs(U @ V) <= 1e-6 * width * height
+        check.require("edge_v", edge_v, square, "perpendicular to edge_u (a rectangle)")
+        u, v, margin = U / width, V / height, float(margin)
         normals = [-u, u, -v, v]
         offsets = [-u @ c + margin, u @ c + width + margin, -v @ c + margin, v @ c + height + margin]
         names = [f"{name}_{side}" for side in ("u0", "u1", "v0", "v1")]
@@ -298,15 +329,24 @@ class PointPlanes:
                 f"PointPlanes: points must be indices >= 0 of characteristic points, got {points}"
             )
         self.names = tuple(f"p{i + 1}{plane}" for plane in plane_names for i in self.points)
-        self.K = _approach(K, len(self.names), "PointPlanes")
+        self.K = _approach(Checker("PointPlanes"), K, len(self.names))
         self._offsets = np.repeat(self.offsets, len(self.points))
+
+    @classmethod
+    def Plane(cls, name: str, normal, offset: float, points: Sequence[int], K: float) -> PointPlanes:
+        """One plane n . p <= d that the listed points stay behind (a scenario's ``!PointPlane``)."""
+        c = Checker("PointPlanes.Plane")
+        _approach(c, K, 1)
+        _plane(c, name, normal, offset)
+        return cls([name], [normal], [offset], points, K)
 
     @classmethod
     def Walls(cls, y_e: float, y_f: float, points: Sequence[int], K: float) -> PointPlanes:
         """The two vertical planes of Section 7.1.3: y_f <= y_i <= y_e, eqs. (36)-(37)."""
-        y_e, y_f = (float(_numbers(y, "PointPlanes.Walls: y_e and y_f", ())) for y in (y_e, y_f))
-        if not y_f < y_e:
-            raise ValueError(f"wall planes out of order: need y_f < y_e, got y_e={y_e}, y_f={y_f}")
+        c = Checker("PointPlanes.Walls")
+        _approach(c, K, 1)
+        _ordered(c, ("y_e", "y_f"), y_e, y_f)
+        y_e, y_f = float(y_e), float(y_f)
         return cls(("e", "f"), [[0, 1, 0], [0, -1, 0]], [y_e, -y_f], points, K)
 
     def sigma(self, kinematics: RobotKinematics) -> np.ndarray:
@@ -338,15 +378,16 @@ class JointLimits:
     unit = "1"  # of sigma
 
     def __init__(self, q_mid, dq_max, K, names: Sequence[str] | None = None):
-        self.q_mid = _numbers(q_mid, "JointLimits: q_mid")
-        self.half_range = _numbers(dq_max, "JointLimits: dq_max") / 2.0
-        if self.q_mid.shape != self.half_range.shape or self.q_mid.ndim != 1:
-            raise ValueError("JointLimits: q_mid and dq_max must be vectors of one length")
-        if not np.all(np.isfinite(self.q_mid)) or not np.all(self.half_range > 0):
-            raise ValueError("JointLimits: q_mid must be finite and dq_max > 0 rad")
-        n = len(self.q_mid)
+        c = Checker("JointLimits")
+        c.vector("q_mid", q_mid, None, "rad")
+        n = len(q_mid)
+        c.vector("dq_max", dq_max, n, "rad")
+        for j, value in enumerate(np.asarray(dq_max, dtype=float)):
+            c.positive(f"dq_max[{j}]", value, "rad")
+        self.q_mid = np.asarray(q_mid, dtype=float)
+        self.half_range = np.asarray(dq_max, dtype=float) / 2.0
         self.names = tuple(names) if names is not None else tuple(f"q{i + 1}" for i in range(n))
-        self.K = _approach(K, n, "JointLimits")
+        self.K = _approach(c, K, n)
         self._curvature = np.zeros(n)
 
     def normalized(self, q: np.ndarray) -> np.ndarray:
@@ -372,12 +413,13 @@ class ToolCone:
     unit = "rad"  # of sigma
 
     def __init__(self, beta_max: float, K: float, name: str = "or", canvas_normal=(1.0, 0.0, 0.0)):
-        beta_max = _numbers(beta_max, "ToolCone: beta_max", ())
-        if not 0 < beta_max < np.pi:
-            raise ValueError(f"ToolCone: beta_max must be in (0, pi) rad, got {beta_max}")
-        self.beta_max = float(_numbers(beta_max, "ToolCone: beta_max", ()))
+        c = Checker("ToolCone")
+        self.K = _approach(c, K, 1)
+        ok = c.finite(beta_max) and 0 < float(beta_max) < math.pi
+        c.require("beta_max", beta_max, ok, "an angle in (0, pi) (rad)")
+        c.vector("canvas_normal", canvas_normal, 3, "1", nonzero=True)
+        self.beta_max = float(beta_max)
         self.names = (name,)
-        self.K = _approach(K, 1, "ToolCone")
         self.canvas_normal = CanvasNormal(canvas_normal)
 
     def sigma(self, kinematics: RobotKinematics) -> np.ndarray:
@@ -387,13 +429,6 @@ class ToolCone:
         n = self.canvas_normal
         sigma = self.sigma(kinematics)
         return sigma, kinematics.beta_gradient(n)[None, :], np.array([kinematics.beta_curvature(n)])
-
-
-def _margin(margin, where: str) -> float:
-    margin = _numbers(margin, f"{where}: margin", ())
-    if not 0 <= margin < 1:
-        raise ValueError(f"{where}: margin must be a fraction in [0, 1), got {margin}")
-    return float(margin)
 
 
 class WorkspaceSpeed:
@@ -406,11 +441,11 @@ class WorkspaceSpeed:
     unit = "m/s"  # of sigma
 
     def __init__(self, p_dot_max: float, name: str = "W", margin: float = 0.0):
-        p_dot_max = _numbers(p_dot_max, "WorkspaceSpeed: p_dot_max", ())
-        if not (np.isfinite(p_dot_max) and p_dot_max > 0):
-            raise ValueError(f"WorkspaceSpeed: p_dot_max must be finite and > 0 m/s, got {p_dot_max}")
-        self.p_dot_max = float(p_dot_max)  # checked finite above
-        self.margin = _margin(margin, "WorkspaceSpeed")
+        c = Checker("WorkspaceSpeed")
+        c.positive("p_dot_max", p_dot_max, "m/s")
+        c.fraction("margin", margin)
+        self.p_dot_max = float(p_dot_max)
+        self.margin = float(margin)
         self._bound = (1.0 - self.margin) * self.p_dot_max
         self.name = name
         self.names = (name,)
@@ -428,12 +463,10 @@ class JointSpeed:
     unit = "rad/s"  # of sigma
 
     def __init__(self, qdot_max, name: str = "J", margin: float = 0.0):
-        self.qdot_max = _numbers(qdot_max, "JointSpeed: qdot_max")
-        if self.qdot_max.ndim != 1 or not np.all(np.isfinite(self.qdot_max)) or np.any(self.qdot_max <= 0):
-            raise ValueError(
-                f"JointSpeed: qdot_max must be a vector of finite speeds > 0 rad/s, got {qdot_max}"
-            )
-        self.margin = _margin(margin, "JointSpeed")
+        c = Checker("JointSpeed")
+        self.qdot_max = JointSpeedLimitArray(c, qdot_max)
+        c.fraction("margin", margin)
+        self.margin = float(margin)
         self._bound = (1.0 - self.margin) * self.qdot_max
         self.name = name
         self.names = tuple(f"{name}{i + 1}" for i in range(len(self.qdot_max)))

@@ -43,31 +43,15 @@ from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer
 
-from sm_drake.blocks.joint_controller import AddJointController, CheckJointControllerConfig, JointController
-from sm_drake.blocks.kinematic_controller import (
-    AddKinematicController,
-    CheckKinematicControllerConfig,
-    KinematicController,
-)
+from sm_drake.blocks.joint_controller import AddJointController, JointController
+from sm_drake.blocks.kinematic_controller import AddKinematicController, KinematicController
 from sm_drake.blocks.kinematic_robot import AddKinematicRobot, KinematicRobot
-from sm_drake.blocks.path_conditioning import (
-    AddPathConditioning,
-    CheckPathConditioningConfig,
-    PathConditioning,
-)
-from sm_drake.blocks.path_source import AddPathSource, MakePath, PathSource
-from sm_drake.blocks.redundancy_resolution import (
-    AddRedundancyResolution,
-    CheckRedundancyResolutionConfig,
-    RedundancyResolution,
-)
-from sm_drake.blocks.sensor_hold import AddSensorHold, CheckSensorConfig, SensorHold
-from sm_drake.blocks.speed_auto_regulation import (
-    AddSpeedAutoRegulation,
-    CheckSpeedAutoRegulationConfig,
-    SpeedAutoRegulation,
-)
-from sm_drake.blocks.spray_gun import AddSprayGun, CheckSprayGunConfig, SprayGun
+from sm_drake.blocks.path_conditioning import AddPathConditioning, PathConditioning
+from sm_drake.blocks.path_source import AddPathSource, PathSource
+from sm_drake.blocks.redundancy_resolution import AddRedundancyResolution, RedundancyResolution
+from sm_drake.blocks.sensor_hold import AddSensorHold, SensorHold
+from sm_drake.blocks.speed_auto_regulation import AddSpeedAutoRegulation, SpeedAutoRegulation
+from sm_drake.blocks.spray_gun import AddSprayGun, SprayGun
 from sm_drake.naming import CheckPrefix
 from sm_drake.paths import PathSamples
 from sm_drake.robot.kinematics import RobotKinematics
@@ -83,7 +67,6 @@ from sm_drake.robot.plant import (
 )
 from sm_drake.scenario import (
     BasePoseTransform,
-    CheckLimitsConfig,
     CheckName,
     CheckRobotConfig,
     CheckSimulationConfig,
@@ -284,7 +267,6 @@ def AddDrivenRobot(
         scenario.joint_controller,
         control_plant,
         control_robot,
-        algorithm_period=scenario.simulation.algorithm_period,
         perturbation=scenario.perturbation,
         name=f"{prefix}joint_controller",
     )
@@ -341,7 +323,6 @@ def AddRobotLoop(
         raise ValueError("an offline run's robot is Section 6's integrator; it drives no plant of yours")
     if offline:
         CheckRobotConfig(scenario.robot)
-        CheckJointControllerConfig(jc, PerturbationConfig(), algorithm_period=T)
         scene_graph = SceneGraph()  # holds the drawn model's geometry; not in the diagram
         plant = MultibodyPlant(time_step=0.0)
         plant.RegisterAsSourceForSceneGraph(scene_graph)
@@ -571,33 +552,19 @@ def CheckPathInReach(path, kinematics: RobotKinematics, where: str = "path") -> 
 
 
 def ValidateScenario(scenario: Scenario) -> None:
-    """Every rule of every block that needs no robot model, without building anything.
+    """Every rule a run holds ``scenario`` to: a dry build of its diagram.
 
-    The rules are the blocks' own (``Check*Config`` beside each block), the
-    ones :func:`AddTrackingControl` applies; the rules against the model
-    (q0's size, frames, the count of qdot_max) wait for the model.
+    The scheme is added to a builder that is then dropped (:func:`AddTrackingControl`,
+    online: the perturbation's rules too), so validation applies the very rules a
+    run does, in the blocks' constructors and where the scenario's sections
+    are applied, with the robot's model (milliseconds: a model is parsed once).
+    Nothing is simulated or written.
 
     Raises:
         ScenarioError: one line naming the field, its value and what was expected.
+        ModelError: the robot's model cannot be loaded.
+
+    Warns:
+        ScenarioWarning: as a run would (q0 outside the joint limits, a path beyond reach).
     """
-    CheckName(scenario.name)
-    CheckSimulationConfig(scenario.simulation)
-    T = scenario.simulation.algorithm_period
-    CheckJointControllerConfig(scenario.joint_controller, scenario.perturbation, algorithm_period=T)
-    CheckKinematicControllerConfig(scenario.kinematic_controller)
-    path = MakePath(scenario.path)
-    CheckLimitsConfig(scenario.limits)
-    CheckSpeedAutoRegulationConfig(
-        scenario.speed_auto_regulation, period=T, path_span=path.lambda_end - path.lambda_start
-    )
-    CheckPathConditioningConfig(scenario.path_conditioning, period=T)
-    robot = scenario.robot
-    CheckRedundancyResolutionConfig(
-        scenario.redundancy_resolution,
-        period=T,
-        num_points=len(robot.characteristic_frames),
-        num_task_joints=len(robot.task_joints),
-    )
-    CheckRobotConfig(robot)
-    CheckSprayGunConfig(scenario.spray_gun)
-    CheckSensorConfig(scenario.perturbation)
+    AddTrackingControl(DiagramBuilder(), scenario)

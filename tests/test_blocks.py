@@ -157,7 +157,7 @@ def test_speed_constraints_keep_their_chattering_margin():
     workspace = WorkspaceSpeed(0.6, margin=0.1)
     assert workspace.sigma(np.array([0.0, 0.54, 0.0]), np.zeros(2))[0] == pytest.approx(0.0, abs=1e-15)
     for bad in (-0.1, 1.0, float("nan")):
-        with pytest.raises(ValueError, match="margin must be a fraction"):
+        with pytest.raises(ValueError, match=r"^JointSpeed: margin = .*: expected a fraction in \[0, 1\)"):
             JointSpeed([1.0], margin=bad)
 
 
@@ -349,7 +349,7 @@ def test_rrs_amplitude_can_follow_its_lower_bound(poses):
     assert s["u_plus_bound"] == pytest.approx(s0["u_plus_bound"], rel=1e-12)  # the bound does not depend on u
     assert s["u_plus"] == pytest.approx(2.0 * s0["u_plus_bound"], rel=1e-12)
     np.testing.assert_allclose(s["u_rr"], s0["u_rr"] * s["u_plus"] / s0["u_plus"], atol=1e-12)
-    with pytest.raises(ValueError, match="amplitude_bound_factor must be 0 or >= 1"):
+    with pytest.raises(ValueError, match=r"amplitude_bound_factor = 0\.5: expected 0 \(the fixed amplitude"):
         _rrs(*args, amplitude_bound_factor=0.5)
 
 
@@ -507,7 +507,13 @@ def test_path_source_reports_no_motion_once_lambda_has_stopped():
     np.testing.assert_array_equal(s["p_ref_dot"], 0.0)
 
 
-@pytest.mark.parametrize("qdot_max", [np.ones(5), np.array([1.0, 1.0, 0.0, 1.0, 1.0, 1.0])])
-def test_rrs_refuses_joint_speed_limits_it_cannot_use(qdot_max):
-    with pytest.raises(ValueError, match="qdot_max must be 6 finite speeds > 0"):
+@pytest.mark.parametrize(
+    ("qdot_max", "message"),
+    [
+        (np.ones(5), r"qdot_max = \[1\.0, 1\.0, 1\.0, 1\.0, 1\.0\]: expected a list of 6 finite numbers"),
+        (np.array([1.0, 1.0, 0.0, 1.0, 1.0, 1.0]), r"qdot_max\[2\] = 0\.0: expected a finite number > 0"),
+    ],
+)
+def test_rrs_refuses_joint_speed_limits_it_cannot_use(qdot_max, message):
+    with pytest.raises(ValueError, match=f"^RedundancyResolution: {message}"):
         RedundancyResolution(RobotKinematics.Puma560(), [], qdot_max=qdot_max)

@@ -29,7 +29,7 @@ BAD = [
     ("path.lambda_end=0", "path.lambda_end = 0.0: expected > path.lambda_start"),
     ("path.centre=[1, 2]", "path.centre = [1.0, 2.0]: expected a list of 3 finite numbers"),
     ("path.radius=-0.2", "path.radius = -0.2: expected a finite number > 0 (m)"),
-    ("limits.qdot_max=[1, 0, 1]", "qdot_max[1] = 0.0: expected a finite number > 0"),
+    ("limits.qdot_max=[1, 0, 1, 1, 1, 1]", "limits.qdot_max[1] = 0.0: expected a finite number > 0"),
     ("speed_auto_regulation.f_initial=2", "speed_auto_regulation.f_initial = 2.0: expected a number in"),
     ("redundancy_resolution.constraints.0.points=[0, 7]", "points = [0, 7]: expected 1-based indices"),
     ("redundancy_resolution.constraints.1.dq_max=[1, 2]", "dq_max = [1.0, 2.0]: expected a list of 5"),

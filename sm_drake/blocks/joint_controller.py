@@ -26,7 +26,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, MultibodyForces, SpatialInertia
 
 from sm_drake.blocks.signals import SignalLayout, TickSystem
-from sm_drake.scenario import ROBOT_PERIOD_S, Checker, JointControllerConfig, PerturbationConfig
+from sm_drake.scenario import ROBOT_PERIOD_S, Checker, FieldPaths, JointControllerConfig, PerturbationConfig
 
 
 class JointController(TickSystem):
@@ -37,6 +37,7 @@ class JointController(TickSystem):
             from the simulated robot).
         instance: the robot's model instance in ``plant``.
         K_dj: velocity gain, 1/s.
+        gain_error: the controller's gain error, a fraction > -1: it applies K_dj (1 + gain_error).
         period: T_R, s.
         mass_scales: the controller's model error: one factor per body of the
             robot (in the model's order) on its mass and inertia; empty: none.
@@ -48,18 +49,28 @@ class JointController(TickSystem):
         instance: ModelInstanceIndex,
         *,
         K_dj: float = 100.0,
+        gain_error: float = 0.0,
         period: float = ROBOT_PERIOD_S,
         mass_scales=(),
     ):
         super().__init__()
+        check = Checker("JointController")
+        check.positive("K_dj", K_dj, "1/s")
+        ok = check.finite(gain_error) and float(gain_error) > -1
+        check.require("gain_error", gain_error, ok, "a fraction > -1")
+        check.positive("period", period, "s")
+        for i, value in enumerate(mass_scales):
+            check.positive(f"mass_scales[{i}]", value, "1")
         self.plant = plant  # the controller's model (its context refers to it: keep it alive)
         self.instance = instance
         self._context = plant.CreateDefaultContext()
         bodies = plant.GetBodyIndices(instance)
-        if len(mass_scales) not in (0, len(bodies)):
-            raise ValueError(
-                f"JointController: mass_scales needs one factor per body ({len(bodies)}), got {mass_scales}"
-            )
+        check.require(
+            "mass_scales",
+            mass_scales,
+            len(mass_scales) in (0, len(bodies)),
+            f"none, or one factor per body of the robot ({len(bodies)})",
+        )
         # A model error: each body's mass and inertia off by its factor (rotors unchanged).
         for index, scale in zip(bodies, mass_scales, strict=False):
             body = plant.get_body(index)
@@ -69,7 +80,7 @@ class JointController(TickSystem):
                     self._context, SpatialInertia(M.get_mass() * scale, M.get_com(), M.get_unit_inertia())
                 )
         self._forces = MultibodyForces(plant)
-        self.K_dj = float(K_dj)
+        self.K_dj = float(K_dj) * (1.0 + float(gain_error))
         nq, nv = plant.num_positions(instance), plant.num_velocities(instance)
         if (nq, nv) != (plant.num_positions(), plant.num_velocities()):
             raise ValueError("JointController: the model plant must hold only the robot")
@@ -102,42 +113,12 @@ class JointController(TickSystem):
         held[2 * nv :] = tau
 
 
-def CheckJointControllerConfig(
-    config: JointControllerConfig,
-    perturbation: PerturbationConfig,
-    *,
-    algorithm_period: float,
-    num_bodies: int | None = None,
-    where: str = "joint_controller",
-) -> None:
-    """The joint controller's fields, and the model errors of ``perturbation`` it applies."""
-    c = Checker()
-    c.multiple(f"{where}.period", config.period, algorithm_period, "simulation.algorithm_period")
-    c.positive(f"{where}.K_dj", config.K_dj, "1/s")
-    for i, value in enumerate(perturbation.mass_scales):
-        c.positive(f"perturbation.mass_scales[{i}]", value, "1")
-    if num_bodies is not None:
-        c.require(
-            "perturbation.mass_scales",
-            perturbation.mass_scales,
-            len(perturbation.mass_scales) in (0, num_bodies),
-            f"none, or one factor per body of the robot ({num_bodies})",
-        )
-    c.require(
-        "perturbation.gain_error",
-        perturbation.gain_error,
-        c.finite(perturbation.gain_error) and perturbation.gain_error > -1,
-        "a fraction > -1",
-    )
-
-
 def AddJointController(
     builder,
     config: JointControllerConfig,
     plant: MultibodyPlant,
     instance: ModelInstanceIndex,
     *,
-    algorithm_period: float,
     perturbation: PerturbationConfig | None = None,
     where: str = "joint_controller",
     name: str = "joint_controller",
@@ -151,15 +132,13 @@ def AddJointController(
         ScenarioError: a field of ``config`` or ``perturbation`` is wrong; the message names it.
     """
     perturbation = perturbation or PerturbationConfig()
-    num_bodies = len(plant.GetBodyIndices(instance))
-    CheckJointControllerConfig(
-        config, perturbation, algorithm_period=algorithm_period, num_bodies=num_bodies, where=where
-    )
-    block = JointController(
-        plant,
-        instance,
-        K_dj=config.K_dj * (1.0 + perturbation.gain_error),
-        period=config.period,
-        mass_scales=perturbation.mass_scales,
-    )
+    with FieldPaths(where, gain_error="perturbation.gain_error", mass_scales="perturbation.mass_scales"):
+        block = JointController(
+            plant,
+            instance,
+            K_dj=config.K_dj,
+            gain_error=perturbation.gain_error,
+            period=config.period,
+            mass_scales=perturbation.mass_scales,
+        )
     return builder.AddNamedSystem(name, block)

@@ -56,6 +56,7 @@ from sm_drake.scenario import (
     ALGORITHM_PERIOD_S,
     ROBOT_PERIOD_S,
     Checker,
+    FieldPaths,
     KinematicControllerConfig,
     ticks_per_sample,
 )
@@ -83,6 +84,13 @@ class KinematicController(TickSystem):
         sample_period: float = ROBOT_PERIOD_S,
     ):
         super().__init__()
+        check = Checker("KinematicController")
+        if np.ndim(K_p) == 0:
+            check.positive("K_p", K_p, "1/s")
+        else:
+            check.vector("K_p", K_p, 3, "1/s")
+            for i, value in enumerate(np.asarray(K_p, dtype=float)):
+                check.positive(f"K_p[{i}]", value, "1/s")
         self._period = float(period)
         self._ticks_per_sample = ticks_per_sample(sample_period, period)
         self._kinematics = kinematics
@@ -134,11 +142,6 @@ class KinematicController(TickSystem):
         output.SetFromVector(s[6:9] - self.K_p * (tau * s[12:15]))  # p_dot_d - K_p tau p_dot
 
 
-def CheckKinematicControllerConfig(config: KinematicControllerConfig, where: str = "kinematic_controller"):
-    """The controller's gain C_p = K_p (7.3 iii)."""
-    Checker().positive(f"{where}.K_p", config.K_p, "1/s")
-
-
 def AddKinematicController(
     builder,
     config: KinematicControllerConfig,
@@ -158,8 +161,8 @@ def AddKinematicController(
     Raises:
         ScenarioError: a field of ``config`` is wrong; the message names it.
     """
-    CheckKinematicControllerConfig(config, where)
-    block = KinematicController(
-        kinematics, K_p=config.K_p, p_dot_max=p_dot_max, period=period, sample_period=sample_period
-    )
+    with FieldPaths(where):
+        block = KinematicController(
+            kinematics, K_p=config.K_p, p_dot_max=p_dot_max, period=period, sample_period=sample_period
+        )
     return builder.AddNamedSystem(name, block)

@@ -36,7 +36,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 
 from sm_drake.blocks.signals import SignalLayout, TickSystem
-from sm_drake.scenario import ROBOT_PERIOD_S, RobotConfig
+from sm_drake.scenario import ROBOT_PERIOD_S, Checker, FieldPaths, RobotConfig
 
 
 class KinematicRobot(TickSystem):
@@ -60,6 +60,7 @@ class KinematicRobot(TickSystem):
         qdot0=None,
     ):
         super().__init__()
+        Checker("KinematicRobot").positive("period", period, "s")
         nq, nv = plant.num_positions(instance), plant.num_velocities(instance)
         if (nq, nv) != (plant.num_positions(), plant.num_velocities()) or nq != nv:
             raise ValueError("KinematicRobot: the model must hold only the robot, one position per velocity")
@@ -118,9 +119,11 @@ def AddKinematicRobot(
     config: RobotConfig,
     *,
     period: float,
+    where: str = "joint_controller",
     name: str = "kinematic_robot",
 ) -> KinematicRobot:
     """Adds Section 6's integrator robot on ``plant``'s model, starting at ``config``'s q0, qdot0,
-    named ``name``; ``period``: T_R, how often it samples qdot_d, s."""
-    block = KinematicRobot(plant, instance, period=period, q0=config.q0, qdot0=config.qdot0)
+    named ``name``; ``period``: T_R (``<where>.period``), how often it samples qdot_d, s."""
+    with FieldPaths(where):
+        block = KinematicRobot(plant, instance, period=period, q0=config.q0, qdot0=config.qdot0)
     return builder.AddNamedSystem(name, block)

@@ -47,7 +47,6 @@ import numpy as np
 from sm_drake.blocks.filters import butterworth2_matrices
 from sm_drake.blocks.signals import SignalLayout, TickSystem
 from sm_drake.constraints import (
-    CheckBoundFactor,
     EvaluateAll,
     FollowBound,
     SlidingBound,
@@ -56,7 +55,15 @@ from sm_drake.constraints import (
     WorkspacePlanes,
     min_eigenvalue,
 )
-from sm_drake.scenario import ALGORITHM_PERIOD_S, Canvas, Checker, Panel, PathConditioningConfig, Plane
+from sm_drake.scenario import (
+    ALGORITHM_PERIOD_S,
+    Canvas,
+    Checker,
+    FieldPaths,
+    Panel,
+    PathConditioningConfig,
+    Plane,
+)
 
 
 class PathConditioning(TickSystem):
@@ -84,12 +91,16 @@ class PathConditioning(TickSystem):
         period: float = ALGORITHM_PERIOD_S,
     ):
         super().__init__()
+        check = Checker("PathConditioning")
+        check.cut_off("alpha", alpha, period)
+        check.positive("amplitude", amplitude, "m")
+        check.bound_factor("amplitude_bound_factor", amplitude_bound_factor)
         self.constraints = tuple(constraints)
         self.names = tuple(name for c in self.constraints for name in c.names)
         self.K = np.concatenate([c.K for c in self.constraints]) if self.constraints else np.zeros(0)
         self.alpha = float(alpha)
         self.amplitude = float(amplitude)
-        self.amplitude_bound_factor = CheckBoundFactor(amplitude_bound_factor, "PathConditioning")
+        self.amplitude_bound_factor = float(amplitude_bound_factor)
         self.period = float(period)
         self._Ad, self._Bd = butterworth2_matrices(alpha, period)
         # The same filter on [f; f_dot] of all three axes at once: one 6 x 6 and one 6 x 3 product.
@@ -182,49 +193,22 @@ class PathConditioning(TickSystem):
         state[6:12] = s[0:6]  # p*, p*_dot
 
 
-def CheckPathConditioningConfig(
-    config: PathConditioningConfig, *, period: float, where="path_conditioning"
-) -> None:
-    """The PCA's fields and its constraints' (each by its index in the list)."""
-    c = Checker()
-    c.cut_off(f"{where}.alpha", config.alpha, period)
-    c.positive(f"{where}.amplitude", config.amplitude, "m")
-    c.bound_factor(f"{where}.amplitude_bound_factor", config.amplitude_bound_factor)
-    for i, k in enumerate(config.constraints):
-        at = f"{where}.constraints[{i}]"
-        c.positive(f"{at}.K", k.K, "s")
-        if isinstance(k, Canvas):
-            for name in ("y_a", "y_b", "z_c", "z_d"):
-                c.number(f"{at}.{name}", getattr(k, name), "m")
-            c.require(f"{at}.y_a", k.y_a, k.y_a > k.y_b, f"> y_b = {k.y_b} (the planes ordered)")
-            c.require(f"{at}.z_c", k.z_c, k.z_c > k.z_d, f"> z_d = {k.z_d} (the planes ordered)")
-        elif isinstance(k, Panel):
-            c.name(f"{at}.name", k.name)
-            c.vector(f"{at}.corner", k.corner, 3, "m")
-            c.vector(f"{at}.edge_u", k.edge_u, 3, "m", nonzero=True)
-            c.vector(f"{at}.edge_v", k.edge_v, 3, "m", nonzero=True)
-            c.at_least(f"{at}.margin", k.margin, 0, "a number >= 0 (m)")
-            U, V = np.asarray(k.edge_u, dtype=float), np.asarray(k.edge_v, dtype=float)
-            square = abs(U @ V) <= 1e-6 * np.linalg.norm(U) * np.linalg.norm(V)
-            c.require(f"{at}.edge_v", k.edge_v, square, "perpendicular to edge_u (a rectangle)")
-        else:
-            c.name(f"{at}.name", k.name)
-            c.vector(f"{at}.normal", k.normal, 3, "1", nonzero=True)
-            c.number(f"{at}.offset", k.offset, "m")
-
-
-def WorkspaceConstraints(config: PathConditioningConfig) -> list[WorkspaceConstraint]:
-    """The constraint objects of the PCA's configuration, in its order."""
+def WorkspaceConstraints(
+    config: PathConditioningConfig, where: str = "path_conditioning"
+) -> list[WorkspaceConstraint]:
+    """The constraint objects of the PCA's configuration, in its order; a bad value raises
+    ScenarioError naming its field (``<where>.constraints[i].K``)."""
     out = []
-    for c in config.constraints:
-        if isinstance(c, Canvas):
-            out.append(WorkspacePlanes.Canvas(c.y_a, c.y_b, c.z_c, c.z_d, c.K))
-        elif isinstance(c, Plane):
-            out.append(WorkspacePlanes([c.name], [c.normal], [c.offset], c.K))
-        elif isinstance(c, Panel):
-            out.append(WorkspacePlanes.Panel(c.corner, c.edge_u, c.edge_v, c.margin, c.K, c.name))
-        else:  # pragma: no cover - the scenario's types are closed
-            raise TypeError(f"unknown path-conditioning constraint {c!r}")
+    for i, c in enumerate(config.constraints):
+        with FieldPaths(f"{where}.constraints[{i}]"):
+            if isinstance(c, Canvas):
+                out.append(WorkspacePlanes.Canvas(c.y_a, c.y_b, c.z_c, c.z_d, c.K))
+            elif isinstance(c, Plane):
+                out.append(WorkspacePlanes.Plane(c.name, c.normal, c.offset, c.K))
+            elif isinstance(c, Panel):
+                out.append(WorkspacePlanes.Panel(c.corner, c.edge_u, c.edge_v, c.margin, c.K, c.name))
+            else:  # pragma: no cover - the scenario's types are closed
+                raise TypeError(f"unknown path-conditioning constraint {c!r}")
     return out
 
 
@@ -247,13 +231,14 @@ def AddPathConditioning(
     Raises:
         ScenarioError: a field of ``config`` is wrong; the message names it.
     """
-    CheckPathConditioningConfig(config, period=period, where=where)
-    block = PathConditioning(
-        [*WorkspaceConstraints(config), *constraints],
-        alpha=config.alpha,
-        amplitude=config.amplitude,
-        amplitude_bound_factor=config.amplitude_bound_factor,
-        p_ref_initial=p_ref_initial,
-        period=period,
-    )
+    scenario_constraints = WorkspaceConstraints(config, where)
+    with FieldPaths(where):
+        block = PathConditioning(
+            [*scenario_constraints, *constraints],
+            alpha=config.alpha,
+            amplitude=config.amplitude,
+            amplitude_bound_factor=config.amplitude_bound_factor,
+            p_ref_initial=p_ref_initial,
+            period=period,
+        )
     return builder.AddNamedSystem(name, block)

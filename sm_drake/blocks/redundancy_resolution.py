@@ -63,11 +63,11 @@ import numpy as np
 from sm_drake.blocks.filters import first_order_factor
 from sm_drake.blocks.signals import SignalLayout, TickSystem
 from sm_drake.constraints import (
-    CheckBoundFactor,
     ConfigurationConstraint,
     EvaluateAll,
     FollowBound,
     JointLimits,
+    JointSpeedLimitArray,
     PointPlanes,
     SlidingBound,
     SwitchingDirection,
@@ -78,12 +78,16 @@ from sm_drake.robot.kinematics import RobotKinematics, damped_pseudo_inverse_and
 from sm_drake.scenario import (
     ALGORITHM_PERIOD_S,
     Checker,
+    FieldPaths,
     JointRange,
     PointPlane,
     RedundancyResolutionConfig,
     ToolOrientation,
     Walls,
 )
+
+# The joint velocity in phi (25): the previous tick's command, or the sampled one.
+PHI_VELOCITIES = ("commanded", "measured")
 
 
 class RedundancyResolution(TickSystem):
@@ -126,20 +130,19 @@ class RedundancyResolution(TickSystem):
         period: float = ALGORITHM_PERIOD_S,
     ):
         super().__init__()
-        self._qdot_max = None if qdot_max is None else np.asarray(qdot_max, dtype=float)
+        check = Checker("RedundancyResolution")
+        check.cut_off("alpha", alpha, period)
+        check.positive("amplitude", amplitude, "rad/s")
+        check.bound_factor("amplitude_bound_factor", amplitude_bound_factor)
+        check.at_least("singular_threshold", singular_threshold, 0, "a number >= 0 (m/rad)")
+        check.positive("max_damping", max_damping, "m/rad")
+        check.require(
+            "phi_velocity", phi_velocity, phi_velocity in PHI_VELOCITIES, '"commanded" or "measured"'
+        )
         nv = kinematics.num_velocities
-        if self._qdot_max is not None and (
-            self._qdot_max.shape != (nv,) or not np.all(np.isfinite(self._qdot_max) & (self._qdot_max > 0))
-        ):
-            raise ValueError(f"RedundancyResolution: qdot_max must be {nv} finite speeds > 0, got {qdot_max}")
-        if not (singular_threshold >= 0 and max_damping > 0):
-            raise ValueError("RedundancyResolution: need singular_threshold >= 0 and max_damping > 0")
+        self._qdot_max = None if qdot_max is None else JointSpeedLimitArray(check, qdot_max, nv)
         self.singular_threshold = float(singular_threshold)
         self.max_damping = float(max_damping)
-        if phi_velocity not in ("measured", "commanded"):
-            raise ValueError(
-                f"RedundancyResolution: phi_velocity must be measured or commanded, got {phi_velocity!r}"
-            )
         self.phi_velocity = phi_velocity
         self._kinematics = kinematics
         self.constraints = tuple(constraints)
@@ -147,7 +150,7 @@ class RedundancyResolution(TickSystem):
         self.K = np.concatenate([c.K for c in self.constraints]) if self.constraints else np.zeros(0)
         self.alpha = float(alpha)
         self.amplitude = float(amplitude)
-        self.amplitude_bound_factor = CheckBoundFactor(amplitude_bound_factor, "RedundancyResolution")
+        self.amplitude_bound_factor = float(amplitude_bound_factor)
         self._a = first_order_factor(alpha, period)
         n = kinematics.n
         self._zero = np.zeros(n)
@@ -276,80 +279,45 @@ class RedundancyResolution(TickSystem):
         state[n:] = s[self._at["qdot_d_sat"]][self._task]  # what the robot was sent (= qdot_d unsaturated)
 
 
-def CheckRedundancyResolutionConfig(
+def ConfigurationConstraints(
     config: RedundancyResolutionConfig,
     *,
-    period: float,
-    num_points: int,
-    num_task_joints: int,
+    num_points: int | None = None,
+    num_task_joints: int | None = None,
     where: str = "redundancy_resolution",
-) -> None:
-    """The RRS's fields and its constraints' (each by its index in the list).
+) -> list[ConfigurationConstraint]:
+    """The constraint objects of the RRS's configuration, in its order; a bad value raises
+    ScenarioError naming its field (``<where>.constraints[i].K``).
 
-    ``num_points``: the robot's characteristic points (``robot.characteristic_frames``);
-    ``num_task_joints``: its task joints (``robot.task_joints``).
+    ``num_points``: the robot's characteristic points (``robot.characteristic_frames``), which a
+    scenario counts from 1; ``num_task_joints``: its task joints (``robot.task_joints``); None:
+    not checked against a robot (the block does: :func:`AddRedundancyResolution`).
     """
-    c = Checker()
-    c.cut_off(f"{where}.alpha", config.alpha, period)
-    c.positive(f"{where}.amplitude", config.amplitude, "rad/s")
-    c.bound_factor(f"{where}.amplitude_bound_factor", config.amplitude_bound_factor)
-    c.at_least(f"{where}.singular_threshold", config.singular_threshold, 0, "a number >= 0 (m/rad)")
-    c.positive(f"{where}.max_damping", config.max_damping, "m/rad")
-    c.require(
-        f"{where}.phi_velocity",
-        config.phi_velocity,
-        config.phi_velocity in ("commanded", "measured"),
-        '"commanded" or "measured"',
-    )
-    for i, k in enumerate(config.constraints):
-        at = f"{where}.constraints[{i}]"
-        c.positive(f"{at}.K", k.K, "s")
-        if isinstance(k, PointPlane):
-            c.name(f"{at}.name", k.name)
-        if isinstance(k, Walls | PointPlane):
-            c.require(
-                f"{at}.points",
-                k.points,
-                len(k.points) > 0 and all(isinstance(p, int) and 1 <= p <= num_points for p in k.points),
-                f"1-based indices of the {num_points} robot.characteristic_frames",
-            )
-        if isinstance(k, Walls):
-            c.number(f"{at}.y_e", k.y_e, "m")
-            c.number(f"{at}.y_f", k.y_f, "m")
-            c.require(f"{at}.y_e", k.y_e, k.y_e > k.y_f, f"> y_f = {k.y_f} (the planes ordered)")
-        elif isinstance(k, PointPlane):
-            c.vector(f"{at}.normal", k.normal, 3, "1", nonzero=True)
-            c.number(f"{at}.offset", k.offset, "m")
-        elif isinstance(k, JointRange):
-            n = num_task_joints
-            c.vector(f"{at}.q_mid", k.q_mid, n, "rad, one per robot.task_joints")
-            c.vector(f"{at}.dq_max", k.dq_max, n, "rad, one per robot.task_joints")
-            for j, value in enumerate(k.dq_max):
-                c.positive(f"{at}.dq_max[{j}]", value, "rad")
-        elif isinstance(k, ToolOrientation):
-            c.require(
-                f"{at}.beta_max",
-                k.beta_max,
-                c.finite(k.beta_max) and 0 < k.beta_max < math.pi,
-                "an angle in (0, pi) (rad)",
-            )
-            c.vector(f"{at}.canvas_normal", k.canvas_normal, 3, "1", nonzero=True)
-
-
-def ConfigurationConstraints(config: RedundancyResolutionConfig) -> list[ConfigurationConstraint]:
-    """The constraint objects of the RRS's configuration, in its order."""
+    points, counted = (math.inf, "") if num_points is None else (num_points, f"{num_points} ")
+    check = Checker()
     out = []
-    for c in config.constraints:
-        if isinstance(c, Walls):
-            out.append(PointPlanes.Walls(c.y_e, c.y_f, [i - 1 for i in c.points], c.K))
-        elif isinstance(c, PointPlane):
-            out.append(PointPlanes([c.name], [c.normal], [c.offset], [i - 1 for i in c.points], c.K))
-        elif isinstance(c, JointRange):
-            out.append(JointLimits(c.q_mid, c.dq_max, c.K))
-        elif isinstance(c, ToolOrientation):
-            out.append(ToolCone(c.beta_max, c.K, canvas_normal=c.canvas_normal))
-        else:  # pragma: no cover - the scenario's types are closed
-            raise TypeError(f"unknown redundancy-resolution constraint {c!r}")
+    for i, c in enumerate(config.constraints):
+        at = f"{where}.constraints[{i}]"
+        if isinstance(c, Walls | PointPlane):
+            check.require(
+                f"{at}.points",
+                c.points,
+                len(c.points) > 0 and all(isinstance(p, int) and 1 <= p <= points for p in c.points),
+                f"1-based indices of the {counted}robot.characteristic_frames",
+            )
+        if isinstance(c, JointRange) and num_task_joints is not None:
+            check.vector(f"{at}.q_mid", c.q_mid, num_task_joints, "rad, one per robot.task_joints")
+        with FieldPaths(at):
+            if isinstance(c, Walls):
+                out.append(PointPlanes.Walls(c.y_e, c.y_f, [i - 1 for i in c.points], c.K))
+            elif isinstance(c, PointPlane):
+                out.append(PointPlanes.Plane(c.name, c.normal, c.offset, [i - 1 for i in c.points], c.K))
+            elif isinstance(c, JointRange):
+                out.append(JointLimits(c.q_mid, c.dq_max, c.K))
+            elif isinstance(c, ToolOrientation):
+                out.append(ToolCone(c.beta_max, c.K, canvas_normal=c.canvas_normal))
+            else:  # pragma: no cover - the scenario's types are closed
+                raise TypeError(f"unknown redundancy-resolution constraint {c!r}")
     return out
 
 
@@ -374,19 +342,20 @@ def AddRedundancyResolution(
     Raises:
         ScenarioError: a field of ``config`` is wrong; the message names it.
     """
-    CheckRedundancyResolutionConfig(
-        config, period=period, num_points=kinematics.k, num_task_joints=kinematics.n, where=where
+    scenario_constraints = ConfigurationConstraints(
+        config, num_points=kinematics.k, num_task_joints=kinematics.n, where=where
     )
-    block = RedundancyResolution(
-        kinematics,
-        [*ConfigurationConstraints(config), *constraints],
-        alpha=config.alpha,
-        amplitude=config.amplitude,
-        amplitude_bound_factor=config.amplitude_bound_factor,
-        phi_velocity=config.phi_velocity,
-        singular_threshold=config.singular_threshold,
-        max_damping=config.max_damping,
-        qdot_max=qdot_max,
-        period=period,
-    )
+    with FieldPaths(where, qdot_max="limits.qdot_max"):
+        block = RedundancyResolution(
+            kinematics,
+            [*scenario_constraints, *constraints],
+            alpha=config.alpha,
+            amplitude=config.amplitude,
+            amplitude_bound_factor=config.amplitude_bound_factor,
+            phi_velocity=config.phi_velocity,
+            singular_threshold=config.singular_threshold,
+            max_damping=config.max_damping,
+            qdot_max=qdot_max,
+            period=period,
+        )
     return builder.AddNamedSystem(name, block)

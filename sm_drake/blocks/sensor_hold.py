@@ -25,6 +25,7 @@ from sm_drake.scenario import (
     ALGORITHM_PERIOD_S,
     ROBOT_PERIOD_S,
     Checker,
+    FieldPaths,
     JointControllerConfig,
     PerturbationConfig,
     ticks_per_sample,
@@ -55,6 +56,13 @@ class SensorHold(TickSystem):
         seed: int = 0,
     ):
         super().__init__()
+        check = Checker("SensorHold")
+        check.multiple("sample_period", sample_period, period, "the algorithm period")
+        for i in range(2):
+            check.at_least(f"noise_std[{i}]", noise_std[i], 0, "a number >= 0")
+        check.require("latency_ticks", latency_ticks, latency_ticks in (0, 1), "0 or 1")
+        whole = isinstance(seed, int | np.integer) and 0 <= seed < 2**63
+        check.require("seed", seed, whole, "a whole number >= 0")
         self._ticks = ticks_per_sample(sample_period, period)
         self._n = num_positions + num_velocities
         self._std = np.concatenate(
@@ -62,8 +70,6 @@ class SensorHold(TickSystem):
         )
         self._noisy = bool(np.any(self._std > 0))
         self._seed = int(seed)
-        if latency_ticks not in (0, 1):
-            raise ValueError(f"SensorHold: latency_ticks must be 0 or 1, got {latency_ticks}")
         self._latency = latency_ticks
         self._state_in = self.DeclareVectorInputPort("state", self._n)
         # One state vector (one read per tick): [ticks since t = 0, the held sample,
@@ -102,25 +108,6 @@ class SensorHold(TickSystem):
             x[1 + self._n :] = self._state_in.Eval(context)
 
 
-def CheckSensorConfig(perturbation: PerturbationConfig) -> None:
-    """The sensors' errors of ``perturbation``: noise, latency, the noise's seed."""
-    c = Checker()
-    for name in ("sensor_noise_q", "sensor_noise_qdot"):
-        c.at_least(f"perturbation.{name}", getattr(perturbation, name), 0, "a number >= 0")
-    c.require(
-        "perturbation.seed",
-        perturbation.seed,
-        isinstance(perturbation.seed, int) and 0 <= perturbation.seed < 2**63,
-        "a whole number >= 0",
-    )
-    c.require(
-        "perturbation.latency_ticks",
-        perturbation.latency_ticks,
-        perturbation.latency_ticks in (0, 1),
-        "0 or 1",
-    )
-
-
 def AddSensorHold(
     builder,
     config: JointControllerConfig,
@@ -129,6 +116,7 @@ def AddSensorHold(
     num_velocities: int,
     period: float = ALGORITHM_PERIOD_S,
     perturbation: PerturbationConfig | None = None,
+    where: str = "joint_controller",
     name: str = "sensor_hold",
 ) -> SensorHold:
     """Adds the sensors, sampled at the joint controller's period T_R, named ``name``.
@@ -136,17 +124,23 @@ def AddSensorHold(
     ``perturbation``: their noise and latency (default: exact readings).
 
     Raises:
-        ScenarioError: a field of ``perturbation`` is wrong; the message names it.
+        ScenarioError: a field of ``perturbation`` or ``config`` (``<where>.period``, T_R) is wrong;
+            the message names it.
     """
     perturbation = perturbation or PerturbationConfig()
-    CheckSensorConfig(perturbation)
-    block = SensorHold(
-        num_positions,
-        num_velocities,
-        sample_period=config.period,
-        period=period,
-        noise_std=(perturbation.sensor_noise_q, perturbation.sensor_noise_qdot),
-        latency_ticks=perturbation.latency_ticks,
-        seed=perturbation.seed,
-    )
+    fields = {
+        "sample_period": f"{where}.period",
+        "noise_std[0]": "perturbation.sensor_noise_q",
+        "noise_std[1]": "perturbation.sensor_noise_qdot",
+    }
+    with FieldPaths("perturbation", **fields):
+        block = SensorHold(
+            num_positions,
+            num_velocities,
+            sample_period=config.period,
+            period=period,
+            noise_std=(perturbation.sensor_noise_q, perturbation.sensor_noise_qdot),
+            latency_ticks=perturbation.latency_ticks,
+            seed=perturbation.seed,
+        )
     return builder.AddNamedSystem(name, block)

@@ -50,6 +50,7 @@ from sm_drake.scenario import (
     ALGORITHM_PERIOD_S,
     MIN_TICKS_PER_PATH,
     Checker,
+    FieldPaths,
     LimitsConfig,
     SpeedAutoRegulationConfig,
 )
@@ -81,6 +82,11 @@ class SpeedAutoRegulation(TickSystem):
         period: float = ALGORITHM_PERIOD_S,
     ):
         super().__init__()
+        check = Checker("SpeedAutoRegulation")
+        check.cut_off("alpha", alpha, period)
+        check.positive("lambda_dot_d", lambda_dot_d, "1/s")
+        ok = check.finite(f_initial) and 0 <= float(f_initial) <= 1
+        check.require("f_initial", f_initial, ok, "a number in [0, 1]")
         self.constraints = tuple(constraints)
         names = [c.name.lower() for c in self.constraints]
         if len(set(names)) != len(names):
@@ -129,22 +135,17 @@ class SpeedAutoRegulation(TickSystem):
         discrete_state.get_mutable_value(self._f)[:] = s[self._u_index + 1]
 
 
-def CheckSpeedAutoRegulationConfig(
-    config: SpeedAutoRegulationConfig,
-    *,
-    period: float,
-    path_span: float | None = None,
-    where: str = "speed_auto_regulation",
-) -> None:
-    """The SAA's fields; ``path_span`` (lambda_end - lambda_start) bounds lambda_dot_d."""
+def _CheckPathRate(config: SpeedAutoRegulationConfig, period: float, path_span, where: str) -> None:
+    """The scenario's rules on the SAA that no argument of the block holds: the path lasts
+    ``MIN_TICKS_PER_PATH`` ticks at the desired rate (``path_span``: lambda_end - lambda_start), and
+    the p_dot_d the SAA sees between two samples is one it knows."""
     c = Checker()
-    c.cut_off(f"{where}.alpha", config.alpha, period)
-    c.positive(f"{where}.lambda_dot_d", config.lambda_dot_d, "1/s")
-    if path_span is not None and c.finite(path_span) and path_span > 0:
+    lambda_dot_d = config.lambda_dot_d
+    if path_span is not None and c.finite(path_span) and path_span > 0 and c.finite(lambda_dot_d):
         c.require(
             f"{where}.lambda_dot_d",
-            config.lambda_dot_d,
-            config.lambda_dot_d * period <= path_span / MIN_TICKS_PER_PATH,
+            lambda_dot_d,
+            lambda_dot_d * period <= path_span / MIN_TICKS_PER_PATH,
             f"at most {path_span / MIN_TICKS_PER_PATH / period:.4g} 1/s, so that the path from "
             f"path.lambda_start to path.lambda_end lasts {MIN_TICKS_PER_PATH} ticks or more at the "
             "desired rate (the SAA needs them)",
@@ -155,22 +156,18 @@ def CheckSpeedAutoRegulationConfig(
         config.tcp_between_samples in TCP_BETWEEN_SAMPLES,
         '"extrapolated" or "held"',
     )
-    for name in ("p_dot_margin", "qdot_margin"):
-        c.fraction(f"{where}.{name}", getattr(config, name))
-    c.require(
-        f"{where}.f_initial",
-        config.f_initial,
-        c.finite(config.f_initial) and 0 <= config.f_initial <= 1,
-        "a number in [0, 1]",
-    )
 
 
-def SpeedConstraints(config: SpeedAutoRegulationConfig, limits: LimitsConfig, qdot_max) -> list:
-    """The SAA's constraint groups W (the tcp speed, eq. (11)) and J (the joint speeds, eq. (12))."""
-    return [
-        WorkspaceSpeed(limits.p_dot_max, margin=config.p_dot_margin),
-        JointSpeed(qdot_max, margin=config.qdot_margin),
-    ]
+def SpeedConstraints(
+    config: SpeedAutoRegulationConfig, limits: LimitsConfig, qdot_max, where: str = "speed_auto_regulation"
+) -> list:
+    """The SAA's constraint groups W (the tcp speed, eq. (11)) and J (the joint speeds, eq. (12));
+    a bad value raises ScenarioError naming its field (``limits.p_dot_max``, ``<where>.qdot_margin``)."""
+    with FieldPaths("limits", margin=f"{where}.p_dot_margin"):
+        W = WorkspaceSpeed(limits.p_dot_max, margin=config.p_dot_margin)
+    with FieldPaths("limits", margin=f"{where}.qdot_margin"):
+        J = JointSpeed(qdot_max, margin=config.qdot_margin)
+    return [W, J]
 
 
 def AddSpeedAutoRegulation(
@@ -195,13 +192,14 @@ def AddSpeedAutoRegulation(
     Raises:
         ScenarioError: a field of ``config`` is wrong; the message names it.
     """
-    CheckSpeedAutoRegulationConfig(config, period=period, path_span=path_span, where=where)
-    block = SpeedAutoRegulation(
-        [*SpeedConstraints(config, limits, qdot_max), *constraints],
-        num_velocities=len(qdot_max),
-        lambda_dot_d=config.lambda_dot_d,
-        alpha=config.alpha,
-        f_initial=config.f_initial,
-        period=period,
-    )
+    with FieldPaths(where):
+        block = SpeedAutoRegulation(
+            [*SpeedConstraints(config, limits, qdot_max, where), *constraints],
+            num_velocities=len(qdot_max),
+            lambda_dot_d=config.lambda_dot_d,
+            alpha=config.alpha,
+            f_initial=config.f_initial,
+            period=period,
+        )
+    _CheckPathRate(config, period, path_span, where)
     return builder.AddNamedSystem(name, block)

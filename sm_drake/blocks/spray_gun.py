@@ -26,7 +26,7 @@ import math
 from sm_drake.blocks.signals import SignalLayout, TickSystem
 from sm_drake.robot.kinematics import FindFrame
 from sm_drake.robot.models import ModelError
-from sm_drake.scenario import ALGORITHM_PERIOD_S, Checker, ScenarioError, SprayGunConfig
+from sm_drake.scenario import ALGORITHM_PERIOD_S, Checker, FieldPaths, ScenarioError, SprayGunConfig
 
 
 class SprayGun(TickSystem):
@@ -48,6 +48,7 @@ class SprayGun(TickSystem):
         period: float = ALGORITHM_PERIOD_S,
     ):
         super().__init__()
+        Checker("SprayGun").positive("error_threshold", error_threshold, "m")
         self.error_threshold = float(error_threshold)
         self.p_dot_max = float(p_dot_max)
         self.proportional_flow = bool(proportional_flow)
@@ -77,11 +78,6 @@ class SprayGun(TickSystem):
         discrete_state.get_mutable_value(self._state)[:] = s[2:4]
 
 
-def CheckSprayGunConfig(config: SprayGunConfig, where: str = "spray_gun") -> None:
-    """The gun's fields that need no robot model."""
-    Checker().positive(f"{where}.error_threshold", config.error_threshold, "m")
-
-
 def AddSprayGun(
     builder,
     config: SprayGunConfig,
@@ -103,16 +99,16 @@ def AddSprayGun(
     Raises:
         ScenarioError: a field of ``config`` is wrong; the message names it.
     """
-    CheckSprayGunConfig(config, where)
     if plant is not None:
         try:
             FindFrame(plant, instance, config.nozzle_frame)
         except ModelError as error:
             raise ScenarioError(f"{where}.nozzle_frame: {error}") from None
-    block = SprayGun(
-        error_threshold=config.error_threshold,
-        p_dot_max=p_dot_max,
-        proportional_flow=config.proportional_flow,
-        period=period,
-    )
+    with FieldPaths(where, p_dot_max="limits.p_dot_max"):
+        block = SprayGun(
+            error_threshold=config.error_threshold,
+            p_dot_max=p_dot_max,
+            proportional_flow=config.proportional_flow,
+            period=period,
+        )
     return builder.AddNamedSystem(name, block)

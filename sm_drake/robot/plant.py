@@ -49,7 +49,7 @@ def AddRobot(builder, config: RobotConfig, *, where: str = "robot", prefix: str 
         plant, config.model, packages=config.packages, base_pose=BasePoseTransform(config.base_pose)
     )
     plant.Finalize()
-    UseRobot(config, plant, robot, where)
+    _FitRobot(config, plant, robot, where)
     return plant, robot, scene_graph
 
 
@@ -67,6 +67,11 @@ def UseRobot(
     if not plant.is_finalized():
         raise ScenarioError(_NOT_FINALIZED)
     CheckRobotConfig(config, where)
+    _FitRobot(config, plant, robot, where)
+
+
+def _FitRobot(config: RobotConfig, plant: MultibodyPlant, robot: ModelInstanceIndex, where: str) -> None:
+    """:func:`UseRobot` on a checked ``config``: the robot against it, q0 its default positions."""
     actuated, nv = plant.num_actuated_dofs(robot), plant.num_velocities(robot)
     if actuated != nv:
         driven = {plant.get_joint_actuator(i).joint().index() for i in plant.GetJointActuatorIndices(robot)}

@@ -8,7 +8,7 @@ text (``parse``), ``--set`` overrides (``overrides``) and waypoints files
 which for another robot reads its model, is :mod:`sm_drake.load`.
 """
 
-from sm_drake.scenario.checker import MAX_VECTOR, Checker
+from sm_drake.scenario.checker import MAX_VECTOR, ArgumentError, Checker, FieldPaths
 from sm_drake.scenario.config import (
     ALGORITHM_PERIOD_S,
     DEFAULT_SCENARIO,

@@ -1,13 +1,19 @@
 """The ``Checker`` toolkit: the rules a configuration's fields are held to, each in one line.
 
-Every ``Check*Config`` function (beside each block, and in
-:mod:`sm_drake.scenario.rules` for the scenario's own sections) is written with
-it; each rule raises :class:`~sm_drake.scenario.config.ScenarioError` naming the
-field as a scenario names it and what it expects.
+A block checks its arguments in its constructor with ``Checker(owner)``: a bad
+one raises :class:`ArgumentError`, ``PathConditioning: amplitude = -1.0:
+expected a finite number > 0 (m)``. Where a scenario's section is applied to a
+block (``Add<Block>``), :func:`FieldPaths` names the field as the scenario
+does instead: ``path_conditioning.amplitude = -1.0: expected a finite number >
+0 (m)``, the same rule and text. The sections no block owns are checked in
+:mod:`sm_drake.scenario.rules` with ``Checker()``, which names full field
+paths. Every rule raises a :class:`~sm_drake.scenario.config.ScenarioError` in
+one line.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import re
 import reprlib
@@ -32,16 +38,65 @@ _SHORT = reprlib.Repr()
 _SHORT.maxlist, _SHORT.maxstring, _SHORT.maxother = 8, 60, 60
 
 
+class ArgumentError(ScenarioError):
+    """A bad argument of a block or a constraint, ``<owner>: <field> = <value>: expected <...>``.
+
+    ``field`` is the argument's name (with an index, ``qdot_max[1]``), ``rest`` the text after it;
+    :func:`FieldPaths` turns it into the scenario's field.
+    """
+
+    def __init__(self, owner: str, field: str, rest: str):
+        super().__init__(f"{owner}: {field}{rest}")
+        self.owner, self.field, self.rest = owner, field, rest
+
+
+@contextlib.contextmanager
+def FieldPaths(where: str, **fields: str):
+    """Inside, an :class:`ArgumentError` names the scenario's field instead of the argument.
+
+    The argument ``x`` is the field ``<where>.x``, or ``fields["x"]`` where a
+    section names it otherwise (``p_dot_max="limits.p_dot_max"``); an index
+    stays (``qdot_max[1]``: ``limits.qdot_max[1]``), unless ``fields`` names
+    the element itself (``**{"noise_std[0]": "perturbation.sensor_noise_q"}``).
+    The rule's text is the block's own.
+    """
+    try:
+        yield
+    except ArgumentError as error:
+        if error.field in fields:  # an element a section names on its own (noise_std[0])
+            raise ScenarioError(f"{fields[error.field]}{error.rest}") from None
+        name = re.match(r"\w*", error.field).group()
+        path = fields.get(name, f"{where}.{name}")
+        raise ScenarioError(f"{path}{error.field[len(name) :]}{error.rest}") from None
+
+
+def _listed(value):
+    """A tuple or 1-d array as a list and a NumPy number as Python's (as a scenario holds them)."""
+    if isinstance(value, tuple):
+        return list(value)
+    if getattr(value, "ndim", None) in (0, 1) and hasattr(value, "tolist"):
+        return value.tolist()
+    return value
+
+
 class Checker:
     """The rules a configuration's fields are held to; each raises :class:`ScenarioError` in one line.
 
-    ``path`` names the field as a scenario names it (``speed_auto_regulation.alpha``);
-    the ``Check*Config`` functions beside each block take the prefix as ``where``.
+    Without ``owner``, ``path`` names the field as a scenario names it
+    (``simulation.duration_max``). With ``owner`` (a block's or constraint's
+    class), ``path`` is its argument's name and a bad one raises
+    :class:`ArgumentError` (``Add<Block>`` names the field with :func:`FieldPaths`).
     """
+
+    def __init__(self, owner: str | None = None):
+        self.owner = owner
 
     def require(self, path: str, value, ok: bool, expected: str) -> None:
         if not ok:  # a value shown in full would make no one line of a 2-million-element list
-            raise ScenarioError(f"{path} = {_SHORT.repr(value)}: expected {expected}")
+            rest = f" = {_SHORT.repr(_listed(value))}: expected {expected}"
+            if self.owner is not None:
+                raise ArgumentError(self.owner, path, rest)
+            raise ScenarioError(f"{path}{rest}")
 
     def positive(self, path: str, value, unit: str) -> None:
         self.require(path, value, _finite(value) and float(value) > 0, f"a finite number > 0 ({unit})")
@@ -61,6 +116,8 @@ class Checker:
         self.require(path, value, _finite(value) and 0 <= float(value) < 1, expected)
 
     def vector(self, path: str, value, size: int | None, unit: str, nonzero: bool = False) -> None:
+        """A list of ``size`` finite numbers (any size: None); a tuple or a 1-d array will do."""
+        value = _listed(value)
         if isinstance(value, list) and len(value) > MAX_VECTOR:
             self.require(path, value, False, f"at most {MAX_VECTOR} values, not {len(value)}")
         ok = isinstance(value, list) and (size is None or len(value) == size) and len(value) > 0

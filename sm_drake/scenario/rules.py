@@ -109,12 +109,12 @@ def BasePoseTransform(pose: BasePose, where: str = "robot.base_pose") -> RigidTr
 
 
 def CheckLimitsConfig(limits: LimitsConfig, where: str = "limits") -> None:
-    """The speed limits' values (their count against the robot: :func:`JointSpeedLimits`)."""
-    c = Checker()
-    c.positive(f"{where}.p_dot_max", limits.p_dot_max, "m/s")
-    c.vector(f"{where}.qdot_max", limits.qdot_max, None, "rad/s")
-    for i, value in enumerate(limits.qdot_max):
-        c.positive(f"{where}.qdot_max[{i}]", value, "rad/s")
+    """That ``qdot_max`` is a list of numbers (its count against the robot: :func:`JointSpeedLimits`).
+
+    The limits' values (> 0) are the rules of the SAA's constraints, which take them
+    (:class:`sm_drake.constraints.WorkspaceSpeed`, :class:`~sm_drake.constraints.JointSpeed`).
+    """
+    Checker().vector(f"{where}.qdot_max", limits.qdot_max, None, "rad/s")
 
 
 def JointSpeedLimits(limits: LimitsConfig, num_velocities: int, where: str = "limits") -> np.ndarray:
