@@ -9,11 +9,10 @@ systems before building. The diagram it leaves starts where the scenario
 does: a plain ``Simulator(diagram)``, given the run's integration
 (``ApplySimulatorConfig(handles.simulator_config, simulator)``) and, for a
 scenario with qdot0 != 0, ``handles.SetInitialState``, runs exactly what
-:func:`sm_drake.run.simulate.simulate` runs. ``AddRobotLoop`` is the part
-every controller shares (plant, path source, sensors, joint controller); the
-QP baselines of ``sm_drake.studies.baselines`` use it too. With ``offline=True``
-the plant and the joint controller give way to Section 6's integrator robot
-(``sm_drake.blocks.kinematic_robot``): the offline execution that makes a plan.
+:func:`sm_drake.run.simulate.simulate` runs. The robot is added by
+:func:`sm_drake.robot_loop.AddRobot`, the one way to add it: online the plant
+under its joint controller; with ``offline=True`` Section 6's integrator
+robot, the offline execution that makes a plan.
 With ``prefix="left/"`` every system a scheme adds is named ``left/<name>``,
 so several schemes share one builder (``sm_drake.naming``).
 
@@ -36,47 +35,37 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.geometry import SceneGraph
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Demultiplexer
 
-from sm_drake.blocks.joint_controller import AddJointController, JointController
+from sm_drake.blocks.joint_controller import JointController
 from sm_drake.blocks.kinematic_controller import AddKinematicController, KinematicController
-from sm_drake.blocks.kinematic_robot import AddKinematicRobot, KinematicRobot
+from sm_drake.blocks.kinematic_robot import KinematicRobot
 from sm_drake.blocks.path_conditioning import AddPathConditioning, PathConditioning
-from sm_drake.blocks.path_source import AddPathSource, PathSource
+from sm_drake.blocks.path_source import PathSource
 from sm_drake.blocks.redundancy_resolution import AddRedundancyResolution, RedundancyResolution
-from sm_drake.blocks.sensor_hold import AddSensorHold, SensorHold
+from sm_drake.blocks.sensor_hold import SensorHold
 from sm_drake.blocks.speed_auto_regulation import AddSpeedAutoRegulation, SpeedAutoRegulation
 from sm_drake.blocks.spray_gun import AddSprayGun, SprayGun
 from sm_drake.naming import CheckPrefix
 from sm_drake.paths import PathSamples
 from sm_drake.robot.kinematics import RobotKinematics
-from sm_drake.robot.models import AddModel
 from sm_drake.robot.plant import (
-    AddRobot,
-    CheckNamesAgainstModel,
-    CheckStateAgainstModel,
     MakeKinematics,
-    MakeRobotModel,
-    MakeYourRobotModel,
-    UseRobot,
 )
+from sm_drake.robot_loop import AddRobotLoop, RobotLoop
 from sm_drake.scenario import (
-    BasePoseTransform,
     CheckName,
-    CheckRobotConfig,
     CheckSimulationConfig,
     JointSpeedLimits,
-    PerturbationConfig,
     PlantSimulatorConfig,
     Scenario,
     ScenarioError,
     ScenarioWarning,
 )
+from sm_drake.wiring import SignalWiring
 
 BLOCKS = (
     "path_source",
@@ -89,85 +78,6 @@ BLOCKS = (
     "sensor_hold",
     "spray_gun",
 )
-
-
-class SignalWiring:
-    """Connects the blocks' signals through Drake's C++ ``Demultiplexer``, one per block.
-
-    Every block also has a named output port per signal (a slice of its
-    ``signals`` port, computed in Python); inside the scheme the same slices
-    come from a demultiplexer on ``signals`` instead, which costs no Python
-    call per port per tick (measured: docs/performance.md). The values, and
-    when they are computed, are the same.
-    """
-
-    def __init__(self, builder: DiagramBuilder):
-        self._builder = builder
-        self._outputs: dict[int, dict[str, object]] = {}
-
-    def Port(self, block, signal: str):
-        """The output port carrying ``block``'s ``signal``."""
-        key = id(block)
-        if key not in self._outputs:
-            layout = block.signal_layout
-            names = [name for name in layout.names if layout.sizes[name] > 0]
-            demux = self._builder.AddNamedSystem(
-                f"{block.get_name()}_signals", Demultiplexer([layout.sizes[name] for name in names])
-            )
-            self._builder.Connect(block.GetOutputPort("signals"), demux.get_input_port(0))
-            self._outputs[key] = {name: demux.get_output_port(i) for i, name in enumerate(names)}
-        return self._outputs[key][signal]
-
-    def Connect(self, block, signal: str, destination) -> None:
-        self._builder.Connect(self.Port(block, signal), destination)
-
-
-@dataclass
-class RobotLoop:
-    """What every controller of the robot shares: the robot, the path, the sensors.
-
-    Online, the robot is the simulated plant driven by the joint controller;
-    offline (Section 6), it is the integrator ``kinematic_robot`` and ``plant``
-    is a model of the robot that is only drawn (it is not in the diagram).
-    """
-
-    plant: MultibodyPlant
-    robot: ModelInstanceIndex
-    scene_graph: object
-    control_plant: MultibodyPlant
-    control_robot: ModelInstanceIndex
-    path_source: PathSource
-    sensor_hold: SensorHold
-    joint_controller: JointController | None
-    kinematic_robot: KinematicRobot | None = None
-
-    def state_port(self):
-        """The robot's true state [q; qdot]."""
-        if self.kinematic_robot is not None:
-            return self.kinematic_robot.GetOutputPort("state")
-        return self.plant.get_state_output_port(self.robot)
-
-    def body_poses_port(self):
-        """Every body's pose in the world, indexed by BodyIndex of ``plant``."""
-        if self.kinematic_robot is not None:
-            return self.kinematic_robot.GetOutputPort("body_poses")
-        return self.plant.get_body_poses_output_port()
-
-    def qdot_d_input(self):
-        """Where the controller's desired joint velocities go."""
-        if self.kinematic_robot is not None:
-            return self.kinematic_robot.GetInputPort("qdot_d")
-        return self.joint_controller.GetInputPort("qdot_d")
-
-    def SetInitialState(self, root_context, q, qdot) -> None:
-        """Sets the robot's state in the simulator's ``root_context``."""
-        if self.kinematic_robot is not None:
-            robot = self.kinematic_robot
-            robot.SetState(robot.GetMyMutableContextFromRoot(root_context), q, qdot)
-            return
-        plant_context = self.plant.GetMyMutableContextFromRoot(root_context)
-        self.plant.SetPositions(plant_context, self.robot, np.asarray(q, dtype=float))
-        self.plant.SetVelocities(plant_context, self.robot, np.asarray(qdot, dtype=float))
 
 
 @dataclass
@@ -236,132 +146,6 @@ class TrackingHandles:
         self.loop.SetInitialState(root_context, robot.q0, robot.qdot0)
 
 
-def AddDrivenRobot(
-    builder: DiagramBuilder, scenario: Scenario, *, plant=None, robot=None, scene_graph=None, prefix: str = ""
-):
-    """The simulated robot under its 5 ms joint controller, wired both ways.
-
-    The robot is the scenario's, on a plant of its own (:func:`AddRobot`), or
-    ``robot`` of your finalized ``plant`` (:func:`UseRobot`); ``scene_graph``
-    defaults to the builder's system named ``<prefix>scene_graph``, else
-    ``scene_graph``. The joint controller has its own model of the robot
-    (``joints.plant``), off by ``scenario.perturbation``. Left open: its
-    ``qdot_d`` input. ``prefix`` goes before the names of the systems added
-    (:func:`sm_drake.naming.CheckPrefix`).
-    Returns (plant, robot instance, scene_graph, joint_controller).
-    """
-    CheckPrefix(prefix)
-    if (plant is None) != (robot is None):
-        raise ValueError("give both plant and robot (its model instance), or neither")
-    if plant is None:
-        plant, robot, scene_graph = AddRobot(builder, scenario.robot, prefix=prefix)
-        control_plant, control_robot = MakeRobotModel(scenario.robot)
-    else:
-        control_plant, control_robot = MakeYourRobotModel(scenario.robot, plant, robot)  # first: same robot?
-        UseRobot(scenario.robot, plant, robot)
-        for name in dict.fromkeys((f"{prefix}scene_graph", "scene_graph")):
-            if scene_graph is None and builder.HasSubsystemNamed(name):
-                scene_graph = builder.GetSubsystemByName(name)
-    joints = AddJointController(
-        builder,
-        scenario.joint_controller,
-        control_plant,
-        control_robot,
-        perturbation=scenario.perturbation,
-        name=f"{prefix}joint_controller",
-    )
-    builder.Connect(plant.get_state_output_port(robot), joints.GetInputPort("state"))
-    builder.Connect(joints.GetOutputPort("tau"), plant.get_actuation_input_port(robot))
-    return plant, robot, scene_graph, joints
-
-
-def AddRobotLoop(
-    builder: DiagramBuilder,
-    scenario: Scenario,
-    *,
-    offline: bool = False,
-    plant=None,
-    robot=None,
-    scene_graph=None,
-    path=None,
-    prefix: str = "",
-) -> RobotLoop:
-    """Adds the robot, the path source and the 5 ms sensors, wired.
-
-    With ``plant`` and ``robot`` (your finalized MultibodyPlant, already in
-    ``builder``, and the robot's model instance in it, e.g. beside a cell of
-    your own) the scheme drives that robot instead of adding a plant; the
-    controller's own model of it is ``scenario.robot.model`` (with
-    ``robot.packages``) with its base where your plant welds the robot's
-    (:func:`sm_drake.robot.plant.MakeYourRobotModel`): it must be the file your
-    robot was parsed from, and a ``robot.base_pose`` other than the identity
-    must agree with your plant. ``scene_graph``: the plant's SceneGraph, for the
-    scene log and Meshcat (default: the builder's system named
-    ``scene_graph``, as ``AddMultibodyPlantSceneGraph`` names it). ``path``:
-    a path of your own instead of the scenario's (see :func:`AddTrackingControl`).
-
-    Online (the default), the robot is the simulated plant, continuous
-    (time_step = 0), under the 5 ms joint controller; the controller uses its
-    own copy of the robot model for kinematics and inverse dynamics, off by
-    ``scenario.perturbation``. Offline, the robot is the integrator of
-    Section 6 (:class:`KinematicRobot`), the sensors are exact and
-    ``scenario.perturbation`` is ignored: it describes the real robot, which a
-    plan cannot know.
-
-    ``prefix`` goes before the name of every system added
-    (:func:`sm_drake.naming.CheckPrefix`: ``"left/"`` names them
-    ``left/plant``, ``left/path_source``...); the default keeps their names.
-
-    Left open: the path source's ``lambda_dot`` input and
-    ``loop.qdot_d_input()``, for the controller in between. The path source
-    ends the simulation at the tick lambda reaches its end.
-    """
-    CheckPrefix(prefix)
-    T = scenario.simulation.algorithm_period
-    jc, perturbation = scenario.joint_controller, scenario.perturbation
-    if offline and (plant is not None or robot is not None):
-        raise ValueError("an offline run's robot is Section 6's integrator; it drives no plant of yours")
-    if offline:
-        CheckRobotConfig(scenario.robot)
-        scene_graph = SceneGraph()  # holds the drawn model's geometry; not in the diagram
-        plant = MultibodyPlant(time_step=0.0)
-        plant.RegisterAsSourceForSceneGraph(scene_graph)
-        config = scenario.robot
-        robot = AddModel(
-            plant, config.model, packages=config.packages, base_pose=BasePoseTransform(config.base_pose)
-        )
-        plant.Finalize()
-        CheckStateAgainstModel(config, plant, robot)
-        CheckNamesAgainstModel(config, plant, robot)
-        perturbation = PerturbationConfig()
-        joints = None
-        kinematic_robot = AddKinematicRobot(
-            builder, plant, robot, config, period=jc.period, name=f"{prefix}kinematic_robot"
-        )
-        control_plant, control_robot = MakeRobotModel(config)
-    else:
-        plant, robot, scene_graph, joints = AddDrivenRobot(
-            builder, scenario, plant=plant, robot=robot, scene_graph=scene_graph, prefix=prefix
-        )
-        kinematic_robot = None
-        control_plant, control_robot = joints.plant, joints.instance
-    path_source = AddPathSource(builder, scenario.path, period=T, path=path, name=f"{prefix}path_source")
-    sensors = AddSensorHold(
-        builder,
-        jc,
-        num_positions=plant.num_positions(robot),
-        num_velocities=plant.num_velocities(robot),
-        period=T,
-        perturbation=perturbation,
-        name=f"{prefix}sensor_hold",
-    )
-    loop = RobotLoop(
-        plant, robot, scene_graph, control_plant, control_robot, path_source, sensors, joints, kinematic_robot
-    )
-    builder.Connect(loop.state_port(), sensors.GetInputPort("state"))
-    return loop
-
-
 def AddTrackingControl(
     builder: DiagramBuilder,
     scenario: Scenario,
@@ -380,10 +164,10 @@ def AddTrackingControl(
 
     Args:
         offline: the robot is Section 6's integrator instead of the plant and
-            its joint controller (see :func:`AddRobotLoop`).
+            its joint controller (see :func:`sm_drake.robot_loop.AddRobot`).
         plant, robot, scene_graph: your own finalized plant and the robot's
             model instance in it, for the scheme to drive instead of adding a
-            plant of its own (see :func:`AddRobotLoop`).
+            plant of its own (see :func:`sm_drake.robot_loop.AddRobot`).
         path: a path of your own instead of the scenario's ``path`` section: a
             Drake ``Trajectory`` of a 3-vector (``PiecewisePolynomial``,
             ``BsplineTrajectory``; lambda is its time) or any object with the

@@ -218,3 +218,25 @@ def test_your_plant_must_be_finalized_and_given_with_its_robot():
         AddTrackingControl(builder, LoadScenario(), plant=plant, robot=robot)
     with pytest.raises(ValueError, match="give both plant and robot"):
         AddTrackingControl(DiagramBuilder(), LoadScenario(), plant=plant)
+
+
+def test_one_function_adds_the_robot_online_or_as_the_integrator():
+    """AddRobot: the plant under its joint controller, or Section 6's integrator with a drawn model."""
+    from sm_drake.robot_loop import AddRobot
+
+    scenario = LoadScenario()
+    online_builder, offline_builder = DiagramBuilder(), DiagramBuilder()
+    online = AddRobot(online_builder, scenario, prefix="a/")
+    offline = AddRobot(offline_builder, scenario, offline=True, prefix="b/")
+    assert online.kinematic_robot is None and online.joint_controller.get_name() == "a/joint_controller"
+    assert offline.joint_controller is None and offline.kinematic_robot.get_name() == "b/kinematic_robot"
+    names = {system.get_name() for system in online_builder.GetSystems()}
+    assert names == {"a/plant", "a/scene_graph", "a/joint_controller"}
+    assert {system.get_name() for system in offline_builder.GetSystems()} == {"b/kinematic_robot"}
+    for robot in (online, offline):  # both at q0, the same model
+        context = robot.plant.CreateDefaultContext()
+        np.testing.assert_array_equal(robot.plant.GetPositions(context, robot.robot), scenario.robot.q0)
+        assert robot.control_plant.num_velocities() == robot.plant.num_velocities(robot.robot)
+    assert online.qdot_d_input().get_name() == offline.qdot_d_input().get_name() == "qdot_d"
+    with pytest.raises(ValueError, match="drives no plant of yours"):
+        AddRobot(DiagramBuilder(), scenario, offline=True, plant=online.plant, robot=online.robot)

@@ -55,7 +55,7 @@ if MISSING and not REQUIRED:
 
 DURATION_S = 1.0  # simulated; the log's end is this
 SEEK = 0.5  # the timeline clicked at half of it
-ROBOT_PREFIX = "robot/"  # foxglove_scene.RobotEntities: one entity per body
+ROBOT_PREFIX = "robot/"  # foxglove_entities.RobotEntities: one entity per body
 # The robot drawn: it changes at least this share of the 3D panel's canvas (the PUMA-560 changes 10 %
 # of it at the layout's camera; with no robot drawn, nothing changes).
 ROBOT_SHARE = 0.01

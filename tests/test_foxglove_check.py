@@ -80,7 +80,7 @@ def test_a_meshed_robot_scene_is_valid_for_foxglove(tmp_path):
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
     from pydrake.systems.framework import DiagramBuilder
 
-    from sm_drake.log.foxglove_scene import RobotEntities
+    from sm_drake.log.foxglove_entities import RobotEntities
 
     mesh = tmp_path / "tetra.obj"
     mesh.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n")

@@ -327,7 +327,7 @@ def test_a_robot_described_with_meshes_is_drawn_with_its_mesh_files(tmp_path):
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
     from pydrake.systems.framework import DiagramBuilder
 
-    from sm_drake.log.foxglove_scene import RobotEntities
+    from sm_drake.log.foxglove_entities import RobotEntities
 
     cube = tmp_path / "cube.obj"
     corners = [(x, y, z) for x in (0, 1) for y in (0, 1) for z in (0, 1)]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.geometry import Box, Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Rgba
 
-from sm_drake.log.foxglove_scene import PLANE_SIDE_M, PlaneTransform
+from sm_drake.log.foxglove_entities import PLANE_SIDE_M, PlaneTransform
 from sm_drake.paths import PathCentre, PathSamples
 
 

@@ -19,7 +19,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from sm_drake.blocks.plan_player import PlanPlayer
-from sm_drake.diagram import AddDrivenRobot, ValidateScenario
+from sm_drake.diagram import ValidateScenario
 from sm_drake.files import CheckLogPath
 from sm_drake.log.foxglove_scene import AddReplaySceneLogger
 from sm_drake.log.live import ServeLive
@@ -28,6 +28,7 @@ from sm_drake.plan.file import WritePlanChannel
 from sm_drake.plan.plan import Plan, PlanError, TcpPositions
 from sm_drake.plan.requirements import RequireMatchingScenario, RequirePassed
 from sm_drake.robot.plant import MakeKinematics
+from sm_drake.robot_loop import AddRobot
 from sm_drake.run.simulate import RunDiagram, SimulationResult, simulate
 from sm_drake.scenario import DumpScenario, Scenario
 
@@ -220,7 +221,13 @@ def ReplayOpenLoop(
         CheckLogPath(log_path, overwrite=overwrite)
     builder = DiagramBuilder()
     T_R = plan.period
-    plant, robot, scene_graph, joints = AddDrivenRobot(builder, scenario)
+    driven = AddRobot(builder, scenario)
+    plant, robot, scene_graph, joints = (
+        driven.plant,
+        driven.robot,
+        driven.scene_graph,
+        driven.joint_controller,
+    )
     player = builder.AddNamedSystem("plan_player", PlanPlayer(plan.q, plan.qdot_d, period=T_R))
     builder.Connect(player.GetOutputPort("qdot_d"), joints.GetInputPort("qdot_d"))
     state = plant.get_state_output_port(robot)

@@ -1,8 +1,11 @@
 """The simulated robot: a MultibodyPlant of the scenario's model, at its q(0) by default.
 
-``AddRobot(builder, config)`` adds the plant and its SceneGraph to a builder,
-checks q0 and qdot0 against the model and makes q0 the plant's default
-positions, so a context the diagram creates starts there. (MultibodyPlant
+``AddRobotPlant(builder, config)`` adds the plant and its SceneGraph to a
+builder (or, with no builder, makes them outside any diagram: the model an
+offline run only draws), checks q0 and qdot0 against the model and makes q0
+the plant's default positions, so a context the diagram creates starts there.
+The robot a scheme drives, online or Section 6's integrator, is added by
+:func:`sm_drake.robot_loop.AddRobot`, which uses it. (MultibodyPlant
 keeps no default velocities: a nonzero qdot0 is set in the simulator's
 context, :meth:`sm_drake.diagram.TrackingHandles.SetInitialState`.)
 """
@@ -12,6 +15,7 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+from pydrake.geometry import SceneGraph
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
@@ -24,12 +28,14 @@ from sm_drake.scenario import BasePoseTransform, CheckRobotConfig, RobotConfig, 
 _NOT_FINALIZED = "the robot's plant must be finalized before the scheme is added to it"
 
 
-def AddRobot(builder, config: RobotConfig, *, where: str = "robot", prefix: str = ""):
+def AddRobotPlant(builder, config: RobotConfig, *, where: str = "robot", prefix: str = ""):
     """Adds the robot of ``config`` (continuous plant, time_step = 0) with its SceneGraph, named ``plant``.
 
     Every joint must have an actuator (the joint controller drives them all).
     ``prefix`` (:func:`sm_drake.naming.CheckPrefix`) goes before both systems'
-    names: ``left/plant`` and ``left/scene_graph`` for ``"left/"``.
+    names: ``left/plant`` and ``left/scene_graph`` for ``"left/"``. With
+    ``builder`` None the plant and its SceneGraph are in no diagram (a model
+    to draw and to compute with, as an offline run's).
     Returns (plant, robot instance, scene_graph).
 
     Raises:
@@ -42,7 +48,12 @@ def AddRobot(builder, config: RobotConfig, *, where: str = "robot", prefix: str 
     """
     CheckRobotConfig(config, where)  # before the model is parsed: a bad list is said first
     CheckPrefix(prefix)
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    if builder is None:
+        scene_graph = SceneGraph()
+        plant = MultibodyPlant(time_step=0.0)
+        plant.RegisterAsSourceForSceneGraph(scene_graph)
+    else:
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
     plant.set_name(f"{prefix}plant")
     scene_graph.set_name(f"{prefix}scene_graph")
     robot = AddModel(
@@ -56,7 +67,7 @@ def AddRobot(builder, config: RobotConfig, *, where: str = "robot", prefix: str 
 def UseRobot(
     config: RobotConfig, plant: MultibodyPlant, robot: ModelInstanceIndex, where: str = "robot"
 ) -> None:
-    """Makes ``robot`` of a finalized ``plant`` (yours, or :func:`AddRobot`'s) the robot ``config`` describes.
+    """Makes ``robot`` of a finalized ``plant`` (yours, or :func:`AddRobotPlant`'s) the robot of ``config``.
 
     Checks that the joint controller can drive it (an actuator per joint) and
     q0 and qdot0 against it, and makes q0 its default positions.

@@ -38,9 +38,9 @@ from sm_drake.blocks.path_conditioning import WorkspaceConstraints
 from sm_drake.blocks.redundancy_resolution import ConfigurationConstraints
 from sm_drake.blocks.signals import SignalLayout, TickSystem
 from sm_drake.constraints import EvaluateAll, SigmaAlong
-from sm_drake.diagram import AddRobotLoop
 from sm_drake.robot.kinematics import RobotKinematics
 from sm_drake.robot.plant import MakeKinematics
+from sm_drake.robot_loop import AddRobotLoop
 from sm_drake.run.simulate import RunToLambdaEnd
 from sm_drake.scenario import JointSpeedLimits, Scenario
 
