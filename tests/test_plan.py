@@ -15,7 +15,7 @@ from sm_drake.plan.file import LoadPlan
 from sm_drake.plan.offline import MakePlan
 from sm_drake.plan.plan import PlanError
 from sm_drake.plan.requirements import RequireMatchingScenario
-from sm_drake.run.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
+from sm_drake.run.metrics import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
 from sm_drake.scenario import ScenarioError
 
 SATURATED = ["limits.saturate_commands=true"]

@@ -8,8 +8,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from sm_drake.run.metrics import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
 from sm_drake.run.simulate import SimulationResult
-from sm_drake.run.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE, RunSummary, summarize
+from sm_drake.run.summary import RunSummary, summarize
 
 
 @dataclass

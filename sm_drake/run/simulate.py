@@ -34,6 +34,7 @@ from sm_drake.log.live import LiveServer, LiveView, ServeLive
 from sm_drake.log.mcap_log import McapLogger, RunLog
 from sm_drake.log.meshcat import AddMeshcat
 from sm_drake.log.tracking_log import AddTrackingLog, TrackingChannels, TrackingLog
+from sm_drake.run.metrics import TcpVelocity
 from sm_drake.scenario import PlantSimulatorConfig, Scenario
 
 
@@ -105,13 +106,7 @@ class SimulationResult:
         return SigmaAlong(self.handles.redundancy_resolution.constraints, self.handles.kinematics, self.q)
 
     def _tcp_velocity(self) -> np.ndarray:
-        kinematics = self.handles.kinematics
-        task = kinematics.task_velocity_indices
-        out = np.empty((len(self.t), 3))
-        for i, (q, qdot) in enumerate(zip(self.q, self.qdot, strict=True)):
-            kinematics.set_positions(q)
-            out[i] = kinematics.tcp_jacobian() @ qdot[task]
-        return out
+        return TcpVelocity(self.handles.kinematics, self.q, self.qdot)
 
 
 @dataclass
@@ -238,7 +233,7 @@ def simulate(
 def RunToLambdaEnd(diagram, loop, scenario: Scenario, on_chunk=None, diagnose=None, **run):
     """Simulates ``diagram`` from the scenario's q0 until lambda reaches its end or duration_max.
 
-    ``loop`` is the diagram's :class:`~sm_drake.diagram.RobotLoop` (or the
+    ``loop`` is the diagram's :class:`~sm_drake.robot_loop.RobotLoop` (or the
     :class:`~sm_drake.diagram.TrackingHandles`, which hold one);
     ``on_chunk(t, lambda, context)`` is called every 0.1 s of simulated time;
     ``run`` goes on to :func:`RunDiagram` (``log``, ``meshcat``, ``live``).

@@ -2,17 +2,14 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from sm_drake.run.metrics import SPEED_TOLERANCE, AfterTransient, TrackingError
 from sm_drake.run.simulate import SimulationResult
 from sm_drake.scenario import JointSpeedLimits
 
-# What "within the limits" means for a run's results (the tests, the plan check, the figures):
-CONSTRAINT_TOLERANCE = 1e-3  # the chattering band: largest sigma accepted, in its unit (m, 1, rad)
-SPEED_TOLERANCE = 0.05  # a speed may exceed its limit by this fraction
 RINGING_WINDOW = 0.1  # s, the moving average that ringing is measured against
 
 
@@ -170,10 +167,9 @@ def summarize(result: SimulationResult) -> RunSummary:
     scenario = result.scenario
     T = scenario.simulation.algorithm_period
     transient = scenario.simulation.transient
-    after = result.t > transient
-    if not after.any():
-        after = np.ones_like(result.t, dtype=bool)
-    e = np.linalg.norm(result.signals["kinematic_controller"]["e_p"], axis=1)
+    after = AfterTransient(result.t, transient)
+    e_p = result.signals["kinematic_controller"]["e_p"]
+    error_max, error_rms = TrackingError(e_p, after)
     speed = np.linalg.norm(result.tcp_velocity(), axis=1)
     joint_speed = np.abs(result.qdot[after])
     joint_limits = JointSpeedLimits(scenario.limits, joint_speed.shape[1])
@@ -241,9 +237,9 @@ def summarize(result: SimulationResult) -> RunSummary:
         task_time=result.task_time,
         simulated_time=result.simulated_time,
         transient=transient,
-        initial_error=float(e[0]),
-        error_max=float(e[after].max()),
-        error_rms=float(math.sqrt(np.mean(e[after] ** 2))),
+        initial_error=float(np.linalg.norm(e_p[0])),
+        error_max=error_max,
+        error_rms=error_rms,
         speed_max=float(speed[after].max()),
         speed_limit=scenario.limits.p_dot_max,
         joint_speed_max=float(joint_speed[:, joint].max()),

@@ -29,8 +29,9 @@ from sm_drake.constraints import JointLimits, PointPlanes, ToolCone, WorkspacePl
 from sm_drake.load import LoadScenario
 from sm_drake.plan.offline import MakePlan
 from sm_drake.robot.kinematics import RobotKinematics
+from sm_drake.run.metrics import RunMetrics
 from sm_drake.run.simulate import MakeTrackingDiagram, RunToLambdaEnd, SimulationResult, simulate
-from sm_drake.scenario import JointSpeedLimits, LimitsConfig, Scenario
+from sm_drake.scenario import JointSpeedLimits, Scenario
 from sm_drake.studies.baselines import MakeBaselineDiagram, QpResolvedRate, SimulateBaseline
 
 PAPER_US = {"speed_auto_regulation": 0.03, "path_conditioning": 0.6, "redundancy_resolution": 0.95}
@@ -184,42 +185,42 @@ def CycleTimeBound(result: SimulationResult, samples: int = 4000) -> dict:
     }
 
 
-def BaselineRow(result, limits: LimitsConfig) -> dict:
-    """A baseline's figures against the scenario's ``limits`` (each joint against its own)."""
-    qdot_max = JointSpeedLimits(limits, result.qdot.shape[1])
-    after = result.t > 1.0
-    e = np.linalg.norm(result.signals["e_p"], axis=1)
+def BaselineRow(result, scenario: Scenario) -> dict:
+    """A baseline's figures on ``scenario`` (:class:`~sm_drake.run.metrics.RunMetrics`: after its
+    transient, each joint against its own limit), and its solver's."""
+    metrics = RunMetrics.Of(
+        t=result.t,
+        e_p=result.signals["e_p"],
+        workspace_sigma=result.workspace_sigma,
+        configuration_sigma=result.configuration_sigma,
+        qdot=result.qdot,
+        limits=scenario.limits,
+        transient=scenario.simulation.transient,
+        task_time=result.task_time,
+    )
     return {
         "solve_median_us": float(np.median(result.signals["solve_time"]) * 1e6),
         "solve_p99_us": float(np.percentile(result.signals["solve_time"], 99) * 1e6),
-        "task_time_s": result.task_time,
-        "pca_violation_m": float(max(0.0, result.workspace_sigma[after].max(initial=0.0))),
-        "rrs_violation": float(max(0.0, result.configuration_sigma[after].max(initial=0.0))),
-        "joint_speed_violation_rad_s": _SpeedViolation(result.qdot[after], qdot_max),
-        "tracking_error_max_m": float(e[after].max()),
-        "tracking_error_rms_m": float(math.sqrt(np.mean(e[after] ** 2))),
+        **_Row(metrics),
         "failed_solves": int(result.signals["status"].sum()),
     }
 
 
 def SmRow(result: SimulationResult) -> dict:
-    after = result.t > 1.0
-    e = np.linalg.norm(result.signals["kinematic_controller"]["e_p"], axis=1)
-    pca = result.signals["path_conditioning"]["sigma"]
-    qdot_max = JointSpeedLimits(result.scenario.limits, result.qdot.shape[1])
+    """The sliding-mode scheme's figures (:class:`~sm_drake.run.metrics.RunMetrics`)."""
+    return _Row(RunMetrics.OfRun(result))
+
+
+def _Row(metrics: RunMetrics) -> dict:
+    """The figures of one controller's run, as the report names them."""
     return {
-        "task_time_s": result.task_time,
-        "pca_violation_m": float(max(0.0, pca[after].max(initial=0.0))),
-        "rrs_violation": float(max(0.0, result.configuration_sigma()[after].max(initial=0.0))),
-        "joint_speed_violation_rad_s": _SpeedViolation(result.qdot[after], qdot_max),
-        "tracking_error_max_m": float(e[after].max()),
-        "tracking_error_rms_m": float(math.sqrt(np.mean(e[after] ** 2))),
+        "task_time_s": metrics.task_time,
+        "pca_violation_m": metrics.pca_violation,
+        "rrs_violation": metrics.rrs_violation,
+        "joint_speed_violation_rad_s": metrics.joint_speed_violation,
+        "tracking_error_max_m": metrics.error_max,
+        "tracking_error_rms_m": metrics.error_rms,
     }
-
-
-def _SpeedViolation(qdot: np.ndarray, qdot_max: np.ndarray) -> float:
-    """How far the fastest joint, against its own limit, went above it, rad/s (0: never)."""
-    return float(max(0.0, (np.abs(qdot) - qdot_max).max(initial=0.0)))
 
 
 def Growth(counts: list[int], repeat: int) -> dict:
@@ -381,8 +382,8 @@ def RunBenchmarks(quick: bool = False) -> dict:
     sm_full = plain if quick else simulate(baseline_scenario)
     report["baselines"] = {
         "sm": SmRow(sm_full),
-        "qp": BaselineRow(SimulateBaseline(baseline_scenario, "qp"), baseline_scenario.limits),
-        "diffik": BaselineRow(SimulateBaseline(baseline_scenario, "diffik"), baseline_scenario.limits),
+        "qp": BaselineRow(SimulateBaseline(baseline_scenario, "qp"), baseline_scenario),
+        "diffik": BaselineRow(SimulateBaseline(baseline_scenario, "diffik"), baseline_scenario),
     }
     report["cycle_time"] = CycleTimeBound(sm_full) if sm_full.completed else None
     report["growth"] = Growth([10, 100] if quick else [10, 100, 1000], 200 if quick else 1000)

@@ -1,13 +1,22 @@
 """What the paper's text states for each figure (Section 7.4), checked against a log: each check
-returns None when the log shows the result, else what departs from it."""
+returns None when the log shows the result, else what departs from it.
+
+The constraints and speeds are judged as a run's summary and exit 6 judge them
+(:mod:`sm_drake.run.metrics`): the RRS's sigma and the tcp's speed of the true
+robot (the log's /robot, every tick), not the sampled values the blocks saw,
+so a caption cannot say a claim holds while ``sm-drake run`` exits 6.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from sm_drake.run.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
+from sm_drake.blocks.redundancy_resolution import ConfigurationConstraints
+from sm_drake.constraints import SigmaAlong
+from sm_drake.robot.plant import MakeKinematics, MakeRobotModel
+from sm_drake.run.metrics import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE, AfterTransient, TcpVelocity
 from sm_drake.scenario import JointSpeedLimits
-from sm_drake.studies.figure_log import Log, TcpSpeed
+from sm_drake.studies.figure_log import Log
 
 
 def _worst(t: np.ndarray, excess: np.ndarray, names: list[str]) -> str:
@@ -36,10 +45,35 @@ def FourRrsConstraintsAct(log: Log) -> str | None:
     return None if acted >= 4 else f"{acted} C-space constraints act here"
 
 
+def _TrueRobot(log: Log):
+    """(t, q, qdot) of the true robot, its kinematics and its RRS constraints as the scenario makes
+    them (None when the log's RRS ran others too, a library user's own: then the logged sigma)."""
+    derived = log.derived
+    if "robot" not in derived:
+        scenario = log.scenario
+        kinematics = MakeKinematics(scenario.robot, *MakeRobotModel(scenario.robot))
+        constraints = ConfigurationConstraints(scenario.redundancy_resolution)
+        names = [name for c in constraints for name in c.names]
+        same = names == log.constraints["redundancy_resolution"]
+        robot = log.channels["/robot"]
+        derived["robot"] = (
+            log.t["/robot"],
+            robot["q"],
+            robot["qdot"],
+            kinematics,
+            constraints if same else None,
+        )
+    return derived["robot"]
+
+
 def RrsConstraintsHold(log: Log) -> str | None:
-    t = log.t["/redundancy_resolution"]
-    after = t > log.scenario.simulation.transient
-    sigma = log.channels["/redundancy_resolution"]["sigma"][after]
+    t, q, _, kinematics, constraints = _TrueRobot(log)
+    if constraints is None:
+        t, sigma = log.t["/redundancy_resolution"], log.channels["/redundancy_resolution"]["sigma"]
+    else:
+        sigma = SigmaAlong(constraints, kinematics, q)
+    after = AfterTransient(t, log.scenario.simulation.transient)
+    sigma = sigma[after]
     if sigma.size == 0 or sigma.max() <= CONSTRAINT_TOLERANCE:
         return None
     names = log.constraints["redundancy_resolution"]
@@ -59,12 +93,12 @@ def LambdaWaitsThenRuns(log: Log) -> str | None:
 def SpeedsWithinLimitsAfterTheStart(log: Log) -> str | None:
     p_dot_max, transient = log.scenario.limits.p_dot_max, log.scenario.simulation.transient
     found = []
-    t, speed = TcpSpeed(log)
-    after = t > transient
-    if after.any() and speed[after].max() > p_dot_max * (1 + SPEED_TOLERANCE):
-        found.append(f"the tcp speed reaches {speed[after].max():.3f} m/s (limit {p_dot_max:g})")
-    t, qdot = log.t["/robot"], np.abs(log.channels["/robot"]["qdot"])
-    after = t > transient
+    t, q, qdot, kinematics, _ = _TrueRobot(log)
+    after = AfterTransient(t, transient)
+    speed = np.linalg.norm(TcpVelocity(kinematics, q[after], qdot[after]), axis=1)
+    if speed.size and speed.max() > p_dot_max * (1 + SPEED_TOLERANCE):
+        found.append(f"the tcp speed reaches {speed.max():.3f} m/s (limit {p_dot_max:g})")
+    qdot = np.abs(qdot)
     limits = JointSpeedLimits(log.scenario.limits, qdot.shape[1])
     if after.any():
         peak = qdot[after].max(axis=0)

@@ -3,7 +3,7 @@ names, the scenario, and the robot's frames at t = 0 from /tf."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +24,7 @@ class Log:
     scenario: Scenario
     robot_points_t0: dict[str, np.ndarray]  # frame -> world position at t = 0 (from /tf)
     robot_bodies: list[str]  # the robot's bodies in /tf (its frames but the nozzle and the tcp), in order
+    derived: dict = field(default_factory=dict)  # what the claims compute from it, once
 
 
 def ReadLog(path: str | Path) -> Log:

@@ -23,7 +23,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from sm_drake.blocks.path_conditioning import WorkspaceConstraints
-from sm_drake.run.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
+from sm_drake.run.metrics import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
 from sm_drake.scenario import JointRange, JointSpeedLimits, PointPlane, Walls
 from sm_drake.studies.figure_claims import (
     EveryPcaConstraintActs,

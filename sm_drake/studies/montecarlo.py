@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import copy
 import logging
-import math
 import os
 import re
 import signal
@@ -58,6 +57,7 @@ def SampleScenarios(base: Scenario, runs: int, seed: int) -> list[Scenario]:
 
 def RunOne(scenario: Scenario) -> dict:
     """One perturbed run, reduced to what the study reports (runs on a Dask worker)."""
+    from sm_drake.run.metrics import RunMetrics
     from sm_drake.run.simulate import NonFiniteError, TrappedError, simulate
 
     p = scenario.perturbation
@@ -76,18 +76,14 @@ def RunOne(scenario: Scenario) -> dict:
         return {**row, "outcome": "non-finite"}
     except Exception as error:  # one run's failure, reported, not the study's end
         return {**row, "outcome": f"error: {type(error).__name__}: {' '.join(str(error).split())}"}
-    after = result.t > scenario.simulation.transient
-    if not after.any():  # a run shorter than the transient: report all of it
-        after = np.ones_like(result.t, dtype=bool)
-    e = np.linalg.norm(result.signals["kinematic_controller"]["e_p"], axis=1)
-    pca = result.signals["path_conditioning"]["sigma"]
+    metrics = RunMetrics.OfRun(result)
     row.update(
         outcome="completed" if result.completed else "incomplete",
-        task_time=result.task_time,
-        pca_violation=float(max(0.0, pca[after].max(initial=0.0))),
-        rrs_violation=float(max(0.0, result.configuration_sigma()[after].max(initial=0.0))),
-        error_max=float(e[after].max()),
-        error_rms=float(math.sqrt(np.mean(e[after] ** 2))),
+        task_time=metrics.task_time,
+        pca_violation=metrics.pca_violation,
+        rrs_violation=metrics.rrs_violation,
+        error_max=metrics.error_max,
+        error_rms=metrics.error_rms,
         wall_time=result.wall_time,
     )
     return row
