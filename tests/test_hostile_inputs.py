@@ -64,7 +64,12 @@ def _yaml(value) -> str:
     return str(value)
 
 
+# Validation is a dry build: it warns as a run would (a path beyond reach); the errors are the point here.
+NO_WARNINGS = pytest.mark.filterwarnings("ignore::sm_drake.scenario.config.ScenarioWarning")
+
+
 @pytest.mark.slow
+@NO_WARNINGS
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(field=st.sampled_from(SCALAR_FIELDS), value=HOSTILE_SCALARS)
 def test_loader_and_validation_on_hostile_scalars(field, value):
@@ -78,6 +83,7 @@ def test_loader_and_validation_on_hostile_scalars(field, value):
 
 
 @pytest.mark.slow
+@NO_WARNINGS
 @settings(max_examples=200, deadline=None)
 @given(
     field=st.sampled_from(VECTOR_FIELDS),

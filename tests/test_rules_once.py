@@ -101,18 +101,23 @@ RULES = [
 ]  # fmt: skip
 
 
+# Another argument a rule's text names, as each side names it.
+REFERS = {"joint_controller.period=0.0052": {"period": "simulation.algorithm_period"}}
+
+
 @pytest.mark.parametrize(("make", "argument", "override", "field"), RULES, ids=[r[2] for r in RULES])
 def test_a_rule_says_the_same_to_a_library_user_and_to_a_scenario(make, argument, override, field):
     with pytest.raises(ArgumentError) as library:
         make()
-    owner = library.value.owner
-    rest = library.value.rest  # " = <value>: expected <...>"
-    assert str(library.value) == f"{owner}: {argument}{rest}" and "\n" not in rest
-    assert rest.startswith(" = ") and ": expected " in rest
+    owner, refers = library.value.owner, REFERS.get(override, {})
+    rest = library.value.rest  # " = <value>: expected <...>", other arguments as {name}
+    assert set(library.value.refers) == set(refers)
+    assert str(library.value) == f"{owner}: {argument}{rest.format(**{n: n for n in refers})}"
+    assert rest.startswith(" = ") and ": expected " in rest and "\n" not in rest
     assert isinstance(library.value, ValueError)  # a library user may catch it as one
     with pytest.raises(ScenarioError) as scenario:
         ValidateScenario(LoadScenario(overrides=[override]))
-    assert str(scenario.value) == f"{field}{rest}"
+    assert str(scenario.value) == f"{field}{rest.format(**refers)}"
 
 
 def test_validation_is_the_build_so_a_rule_added_to_a_block_is_validated(monkeypatch):

@@ -57,7 +57,7 @@ class SensorHold(TickSystem):
     ):
         super().__init__()
         check = Checker("SensorHold")
-        check.multiple("sample_period", sample_period, period, "the algorithm period")
+        check.multiple("sample_period", sample_period, period, "{period}", refers=("period",))
         for i in range(2):
             check.at_least(f"noise_std[{i}]", noise_std[i], 0, "a number >= 0")
         check.require("latency_ticks", latency_ticks, latency_ticks in (0, 1), "0 or 1")
@@ -130,6 +130,7 @@ def AddSensorHold(
     perturbation = perturbation or PerturbationConfig()
     fields = {
         "sample_period": f"{where}.period",
+        "period": "simulation.algorithm_period",
         "noise_std[0]": "perturbation.sensor_noise_q",
         "noise_std[1]": "perturbation.sensor_noise_qdot",
     }

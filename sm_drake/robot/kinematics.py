@@ -536,7 +536,11 @@ def _rows(rows: list[int]) -> slice | np.ndarray:
 
 def _unit(vector: Sequence[float], name: str) -> np.ndarray:
     v = np.asarray(vector, dtype=float)
-    norm = np.linalg.norm(v) if v.shape == (3,) else 0.0
+    with np.errstate(over="ignore"):
+        norm = np.linalg.norm(v) if v.shape == (3,) else 0.0
+    if norm == np.inf and np.all(np.isfinite(v)):  # finite, but its square overflows: scaled first
+        v = v / np.abs(v).max()
+        norm = np.linalg.norm(v)
     if not np.isfinite(norm) or norm == 0.0:
         raise ValueError(f"{name} must be a finite non-zero 3-vector, got {vector!r}")
     return v / norm

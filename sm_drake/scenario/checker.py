@@ -42,12 +42,13 @@ class ArgumentError(ScenarioError):
     """A bad argument of a block or a constraint, ``<owner>: <field> = <value>: expected <...>``.
 
     ``field`` is the argument's name (with an index, ``qdot_max[1]``), ``rest`` the text after it;
-    :func:`FieldPaths` turns it into the scenario's field.
+    :func:`FieldPaths` turns it into the scenario's field. ``refers``: the other arguments the
+    expectation names (``{period}`` in ``rest``), named as fields by :func:`FieldPaths` too.
     """
 
-    def __init__(self, owner: str, field: str, rest: str):
-        super().__init__(f"{owner}: {field}{rest}")
-        self.owner, self.field, self.rest = owner, field, rest
+    def __init__(self, owner: str, field: str, rest: str, refers: tuple[str, ...] = ()):
+        super().__init__(f"{owner}: {field}{rest.format(**{name: name for name in refers})}")
+        self.owner, self.field, self.rest, self.refers = owner, field, rest, refers
 
 
 @contextlib.contextmanager
@@ -63,11 +64,12 @@ def FieldPaths(where: str, **fields: str):
     try:
         yield
     except ArgumentError as error:
+        rest = error.rest.format(**{name: fields.get(name, f"{where}.{name}") for name in error.refers})
         if error.field in fields:  # an element a section names on its own (noise_std[0])
-            raise ScenarioError(f"{fields[error.field]}{error.rest}") from None
+            raise ScenarioError(f"{fields[error.field]}{rest}") from None
         name = re.match(r"\w*", error.field).group()
         path = fields.get(name, f"{where}.{name}")
-        raise ScenarioError(f"{path}{error.field[len(name) :]}{error.rest}") from None
+        raise ScenarioError(f"{path}{error.field[len(name) :]}{rest}") from None
 
 
 def _listed(value):
@@ -91,12 +93,16 @@ class Checker:
     def __init__(self, owner: str | None = None):
         self.owner = owner
 
-    def require(self, path: str, value, ok: bool, expected: str) -> None:
+    def require(self, path: str, value, ok: bool, expected: str, refers: tuple[str, ...] = ()) -> None:
+        """The rule: ``ok``, else ``<path> = <value>: expected <expected>``. With an owner,
+        ``expected`` may name other arguments as ``{name}`` (listed in ``refers``)."""
         if not ok:  # a value shown in full would make no one line of a 2-million-element list
-            rest = f" = {_SHORT.repr(_listed(value))}: expected {expected}"
-            if self.owner is not None:
-                raise ArgumentError(self.owner, path, rest)
-            raise ScenarioError(f"{path}{rest}")
+            shown = _SHORT.repr(_listed(value))
+            if self.owner is None:
+                raise ScenarioError(f"{path} = {shown}: expected {expected.format(**{n: n for n in refers})}")
+            shown = shown.replace("{", "{{").replace("}", "}}")  # the text is formatted with the names
+            expected = expected if refers else expected.replace("{", "{{").replace("}", "}}")
+            raise ArgumentError(self.owner, path, f" = {shown}: expected {expected}", refers)
 
     def positive(self, path: str, value, unit: str) -> None:
         self.require(path, value, _finite(value) and float(value) > 0, f"a finite number > 0 ({unit})")
@@ -145,10 +151,11 @@ class Checker:
             f"alpha T << pi (at most {0.1 * math.pi / period:.4g} rad/s)",
         )
 
-    def multiple(self, path: str, value, period: float, what: str) -> None:
-        """A whole multiple (>= 1) of ``period``, named ``what`` (:func:`ticks_per_sample`'s rule)."""
+    def multiple(self, path: str, value, period: float, what: str, refers: tuple[str, ...] = ()) -> None:
+        """A whole multiple (>= 1) of ``period``, named ``what`` (:func:`ticks_per_sample`'s rule;
+        ``what`` may be another argument, ``"{period}"`` with ``refers=("period",)``)."""
         self.positive(path, value, "s")
         try:
             ticks_per_sample(float(value), period)
         except (ValueError, OverflowError):
-            self.require(path, value, False, f"a whole multiple of {what} = {period} s")
+            self.require(path, value, False, f"a whole multiple of {what} = {period} s", refers)
