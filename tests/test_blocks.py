@@ -24,8 +24,9 @@ from sm_drake.constraints import (
     WorkspacePlanes,
     WorkspaceSpeed,
 )
-from sm_drake.robot.kinematics import RobotKinematics, right_pseudo_inverse
+from sm_drake.robot.kinematics import RobotKinematics
 from sm_drake.robot.models import MakePlant
+from sm_drake.robot.null_space import right_pseudo_inverse
 from sm_drake.scenario import ticks_per_sample
 
 T = 0.0005

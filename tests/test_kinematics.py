@@ -5,13 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sm_drake.robot.kinematics import (
-    RobotKinematics,
-    null_space_basis,
-    null_space_projector,
-    right_pseudo_inverse,
-)
+from sm_drake.robot.kinematics import RobotKinematics
 from sm_drake.robot.models import MakePlant, ModelError
+from sm_drake.robot.null_space import null_space_basis, null_space_projector, right_pseudo_inverse
 
 STEP = 1e-6  # rad, central differences
 

@@ -14,7 +14,8 @@ import math
 import numpy as np
 
 from sm_drake.blocks.redundancy_resolution import ConfigurationConstraints
-from sm_drake.robot.kinematics import RobotKinematics, null_space_basis, right_pseudo_inverse
+from sm_drake.robot.kinematics import RobotKinematics
+from sm_drake.robot.null_space import null_space_basis, right_pseudo_inverse
 
 A = math.exp(-20.0 * 0.0005)
 AMPLITUDE = 5.0

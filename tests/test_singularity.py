@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sm_drake.load import LoadScenario
-from sm_drake.robot.kinematics import (
+from sm_drake.robot.null_space import (
     damped_pseudo_inverse_and_projector,
     null_space_projector,
     right_pseudo_inverse,

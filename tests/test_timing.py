@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from sm_drake.blocks.filters import butterworth2_matrices
-from sm_drake.robot.kinematics import RobotKinematics, right_pseudo_inverse
+from sm_drake.robot.kinematics import RobotKinematics
+from sm_drake.robot.null_space import right_pseudo_inverse
 
 T = 0.0005
 ALPHA = 20.0

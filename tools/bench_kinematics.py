@@ -16,12 +16,8 @@ import time
 
 import numpy as np
 
-from sm_drake.robot.kinematics import (
-    RobotKinematics,
-    null_space_basis,
-    null_space_projector,
-    right_pseudo_inverse,
-)
+from sm_drake.robot.kinematics import RobotKinematics
+from sm_drake.robot.null_space import null_space_basis, null_space_projector, right_pseudo_inverse
 
 
 def _time(call, setup, repeat: int) -> np.ndarray:

@@ -80,7 +80,8 @@ from sm_drake.constraints import (
     ToolCone,
     min_eigenvalue,
 )
-from sm_drake.robot.kinematics import RobotKinematics, damped_pseudo_inverse_and_projector
+from sm_drake.robot.kinematics import RobotKinematics
+from sm_drake.robot.null_space import damped_pseudo_inverse_and_projector
 from sm_drake.scenario import (
     ALGORITHM_PERIOD_S,
     Checker,
