@@ -14,7 +14,7 @@ from sm_drake.constraints import EvaluateAll
 from sm_drake.load import LoadScenario
 from sm_drake.robot.plant import MakeKinematics
 from sm_drake.studies.baselines import SimulateBaseline
-from sm_drake.studies.peers import MinkPeer
+from sm_drake.studies.mink_peer import MinkPeer
 
 ROBOTS = ("puma560_spray_painting", "panda_wall_painting")
 

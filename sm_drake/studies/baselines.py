@@ -239,7 +239,7 @@ class BaselineResult:
 
 def MakeBaselineDiagram(scenario: Scenario, kind: str):
     """The robot loop of the scenario with ``kind`` ("qp", "diffik" or "mink", the peers extra's
-    :class:`~sm_drake.studies.peers.MinkResolvedRate`) in place of Fig. 1's chain.
+    :class:`~sm_drake.studies.mink_peer.MinkResolvedRate`) in place of Fig. 1's chain.
 
     lambda runs at lambda_dot_d (no speed auto-regulation).
     """
@@ -269,7 +269,7 @@ def MakeBaselineDiagram(scenario: Scenario, kind: str):
             K_p=K_p,
         )
     elif kind == "mink":
-        from sm_drake.studies.peers import MinkResolvedRate  # the optional peers extra
+        from sm_drake.studies.mink_peer import MinkResolvedRate  # the optional peers extra
 
         controller = MinkResolvedRate(kinematics, scenario)
     else:
