@@ -14,6 +14,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
+from sm_drake.constraints import ConfigurationEvaluation
 from sm_drake.diagram import AddTrackingControl
 from sm_drake.load import LoadScenario
 
@@ -43,7 +44,7 @@ class SphereKeepOut:
         # |d|'' at qdd = 0 is u . a + (|v|^2 - (u . v)^2) / |d|; sigma'' is minus it.
         uv = np.einsum("hc,hc->h", u, v)
         curvature = -(np.einsum("hc,hc->h", u, a) + (np.einsum("hc,hc->h", v, v) - uv**2) / distance)
-        return sigma, gradient, curvature
+        return ConfigurationEvaluation(sigma, gradient, curvature)
 
 
 def ClosestApproach(lamp=None) -> tuple[float, float]:

@@ -6,13 +6,17 @@ Each object is a family of h scalar constraints sigma_i <= 0 with their names
 =====================  ===============================  =====================
 algorithm              a constraint provides            types here
 =====================  ===============================  =====================
-PCA, eqs. (16)-(23)    ``evaluate(p)`` -> sigma (h,),   :class:`WorkspacePlanes`
-                       gradient (h, 3), Hessian
-                       (h, 3, 3) at a point p of the
-                       workspace (p*_ref), plus K (h,)
+PCA, eqs. (16)-(23)    ``evaluate(p)`` ->               :class:`WorkspacePlanes`
+                       ``WorkspaceEvaluation``:
+                       sigma (h,), gradient (h, 3),
+                       hessian (h, 3, 3) at a point p
+                       of the workspace (p*_ref);
+                       plus K (h,)
 RRS, eqs. (24)-(31)    ``evaluate(kinematics)`` ->      :class:`PointPlanes`,
-                       sigma (h,), gradient (h, n),     :class:`JointLimits`,
-                       qdot^T H qdot (h,), plus K (h,)  :class:`ToolCone`
+                       ``ConfigurationEvaluation``:     :class:`JointLimits`,
+                       sigma (h,), gradient (h, n),     :class:`ToolCone`
+                       curvature qdot^T H qdot (h,);
+                       plus K (h,)
 SAA, eqs. (10)-(13)    ``sigma(p_dot_d, qdot_d)`` (h,)  :class:`WorkspaceSpeed`,
                                                         :class:`JointSpeed`
 =====================  ===============================  =====================
@@ -32,12 +36,28 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
 from sm_drake.robot.kinematics import CanvasNormal, RobotKinematics
 from sm_drake.scenario import Checker
+
+
+class WorkspaceEvaluation(NamedTuple):
+    """A workspace constraint family at a point p: what the PCA needs of it (eqs. (16)-(23))."""
+
+    sigma: np.ndarray  # (h,), sigma_i(p)
+    gradient: np.ndarray  # (h, 3), d sigma_i / d p
+    hessian: np.ndarray  # (h, 3, 3), d^2 sigma_i / d p^2
+
+
+class ConfigurationEvaluation(NamedTuple):
+    """A configuration constraint family at the robot's state: what the RRS needs of it (eqs. (24)-(31))."""
+
+    sigma: np.ndarray  # (h,), sigma_i(q)
+    gradient: np.ndarray  # (h, n), d sigma_i / d q over the task joints
+    curvature: np.ndarray  # (h,), qdot^T H_i qdot, the second-order term of bound (31)
 
 
 class WorkspaceConstraint(Protocol):
@@ -47,8 +67,8 @@ class WorkspaceConstraint(Protocol):
     K: np.ndarray
     unit: str
 
-    def evaluate(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(sigma (h,), gradient (h, 3), Hessian (h, 3, 3)) at p."""
+    def evaluate(self, p: np.ndarray) -> WorkspaceEvaluation:
+        """sigma (h,), gradient (h, 3) and Hessian (h, 3, 3) at p."""
         ...
 
 
@@ -59,8 +79,8 @@ class ConfigurationConstraint(Protocol):
     K: np.ndarray
     unit: str
 
-    def evaluate(self, kinematics: RobotKinematics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(sigma (h,), gradient (h, n), qdot^T H qdot (h,)) at the kinematics' state."""
+    def evaluate(self, kinematics: RobotKinematics) -> ConfigurationEvaluation:
+        """sigma (h,), gradient (h, n) and qdot^T H qdot (h,) at the kinematics' state."""
         ...
 
     # Optional: ``sigma(kinematics) -> (h,)``, sigma alone, equal to evaluate()[0]; the checks
@@ -79,17 +99,21 @@ class SpeedConstraint(Protocol):
         ...
 
 
-def EvaluateAll(constraints: Sequence, at, empty: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
-    """Stacks ``c.evaluate(at)`` of several constraint families into one set of arrays.
+def EvaluateAll(constraints: Sequence, at, empty):
+    """Stacks ``c.evaluate(at)`` of several constraint families into one evaluation of their kind.
 
-    ``empty`` is the result for no constraints (arrays with zero rows).
+    ``empty`` is the result for no constraints (arrays with zero rows), a
+    :class:`WorkspaceEvaluation` or :class:`ConfigurationEvaluation`; the
+    stacked result is of its type. A constraint of one's own may return a plain
+    3-tuple in the same order.
     """
     if not constraints:
         return empty
     if len(constraints) == 1:
         return constraints[0].evaluate(at)
     parts = [c.evaluate(at) for c in constraints]
-    return tuple(np.concatenate(x) for x in zip(*parts, strict=True))
+    stacked = [np.concatenate(x) for x in zip(*parts, strict=True)]
+    return empty._make(stacked) if hasattr(empty, "_make") else tuple(stacked)
 
 
 def SigmaAlong(
@@ -292,8 +316,8 @@ class WorkspacePlanes:
         names = [f"{name}_{side}" for side in ("u0", "u1", "v0", "v1")]
         return cls(names, normals, offsets, K)
 
-    def evaluate(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self.normals @ p - self.offsets, self.normals, self._hessian
+    def evaluate(self, p: np.ndarray) -> WorkspaceEvaluation:
+        return WorkspaceEvaluation(self.normals @ p - self.offsets, self.normals, self._hessian)
 
 
 class PointPlanes:
@@ -353,14 +377,14 @@ class PointPlanes:
         P = kinematics.point_positions()[self.points]  # (k, 3)
         return (self.normals @ P.T).ravel() - self._offsets
 
-    def evaluate(self, kinematics: RobotKinematics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def evaluate(self, kinematics: RobotKinematics) -> ConfigurationEvaluation:
         Jp = kinematics.point_jacobians()[self.points]  # (k, 3, n)
         A = kinematics.point_bias_accelerations()[self.points]  # (k, 3)
         sigma = self.sigma(kinematics)
         # gradient[j, i] = n_j^T J_i, stacked planes outer, points inner.
         gradient = np.einsum("jc,icn->jin", self.normals, Jp).reshape(-1, Jp.shape[2])
         curvature = (self.normals @ A.T).ravel()
-        return sigma, gradient, curvature
+        return ConfigurationEvaluation(sigma, gradient, curvature)
 
 
 class JointLimits:
@@ -397,10 +421,10 @@ class JointLimits:
     def sigma(self, kinematics: RobotKinematics) -> np.ndarray:
         return np.abs(self.normalized(kinematics.task_positions())) - 1.0
 
-    def evaluate(self, kinematics: RobotKinematics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def evaluate(self, kinematics: RobotKinematics) -> ConfigurationEvaluation:
         q_norm = self.normalized(kinematics.task_positions())
         gradient = np.diag(np.sign(q_norm) / self.half_range)
-        return np.abs(q_norm) - 1.0, gradient, self._curvature
+        return ConfigurationEvaluation(np.abs(q_norm) - 1.0, gradient, self._curvature)
 
 
 class ToolCone:
@@ -425,10 +449,12 @@ class ToolCone:
     def sigma(self, kinematics: RobotKinematics) -> np.ndarray:
         return np.array([kinematics.beta(self.canvas_normal) - self.beta_max])
 
-    def evaluate(self, kinematics: RobotKinematics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def evaluate(self, kinematics: RobotKinematics) -> ConfigurationEvaluation:
         n = self.canvas_normal
         sigma = self.sigma(kinematics)
-        return sigma, kinematics.beta_gradient(n)[None, :], np.array([kinematics.beta_curvature(n)])
+        return ConfigurationEvaluation(
+            sigma, kinematics.beta_gradient(n)[None, :], np.array([kinematics.beta_curvature(n)])
+        )
 
 
 class WorkspaceSpeed:

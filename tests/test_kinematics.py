@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sm_drake.robot.kinematics import RobotKinematics
-from sm_drake.robot.models import MakePlant, ModelError
+from sm_drake.robot.models import LoadNamedPoses, MakePlant, ModelError
 from sm_drake.robot.null_space import null_space_basis, null_space_projector, right_pseudo_inverse
 
 STEP = 1e-6  # rad, central differences
@@ -296,3 +296,37 @@ def test_a_constraints_sigma_alone_is_its_evaluations_first_part():
         kinematics.set_positions(q)
         expected.append(np.concatenate([c.evaluate(kinematics)[0] for c in constraints]))
     assert SigmaAlong(constraints, kinematics, rows).tobytes() == np.array(expected).tobytes()
+
+
+def test_a_constraint_s_evaluation_names_its_parts_and_stacks_as_its_kind():
+    """Workspace evaluations carry a Hessian, configuration ones a curvature: named, not by position."""
+    from sm_drake.constraints import (
+        ConfigurationEvaluation,
+        EvaluateAll,
+        JointLimits,
+        PointPlanes,
+        ToolCone,
+        WorkspaceEvaluation,
+        WorkspacePlanes,
+    )
+
+    kinematics = RobotKinematics.Puma560()
+    kinematics.set_state(LoadNamedPoses()["q0"], np.full(6, 0.1))
+    families = [
+        PointPlanes.Walls(y_e=0.6, y_f=-0.6, points=[3, 4, 5], K=0.03),
+        JointLimits(np.zeros(5), np.full(5, 5.0), 0.03),
+        ToolCone(0.4, 0.03),
+    ]
+    n = kinematics.n
+    empty = ConfigurationEvaluation(np.zeros(0), np.zeros((0, n)), np.zeros(0))
+    stacked = EvaluateAll(families, kinematics, empty)
+    assert isinstance(stacked, ConfigurationEvaluation)
+    h = sum(len(c.names) for c in families)
+    assert (
+        stacked.sigma.shape == (h,) and stacked.gradient.shape == (h, n) and stacked.curvature.shape == (h,)
+    )
+    for c in families:
+        assert isinstance(c.evaluate(kinematics), ConfigurationEvaluation)
+    canvas = WorkspacePlanes.Canvas(0.07, -0.37, 0.177, -0.123, 0.03)
+    p = canvas.evaluate(kinematics.tcp_position())
+    assert isinstance(p, WorkspaceEvaluation) and p.hessian.shape == (4, 3, 3)

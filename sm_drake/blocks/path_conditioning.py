@@ -57,6 +57,7 @@ from sm_drake.constraints import (
     SlidingBound,
     SwitchingDirection,
     WorkspaceConstraint,
+    WorkspaceEvaluation,
     WorkspacePlanes,
     min_eigenvalue,
 )
@@ -111,7 +112,7 @@ class PathConditioning(TickSystem):
         # The same filter on [f; f_dot] of all three axes at once: one 6 x 6 and one 6 x 3 product.
         self._A6 = np.kron(self._Ad, np.eye(3))
         self._B6 = np.kron(self._Bd.reshape(2, 1), np.eye(3))
-        self._empty = (np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3, 3)))
+        self._empty = WorkspaceEvaluation(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3, 3)))
         self._zero = np.zeros(3)
         self._p_ref = self.DeclareVectorInputPort("p_ref", 3)
         self._p_ref_dot = self.DeclareVectorInputPort("p_ref_dot", 3)

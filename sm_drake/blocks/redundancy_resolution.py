@@ -70,6 +70,7 @@ from sm_drake.blocks.filters import first_order_factor
 from sm_drake.blocks.signals import SignalLayout, TickSystem
 from sm_drake.constraints import (
     ConfigurationConstraint,
+    ConfigurationEvaluation,
     EvaluateAll,
     FollowBound,
     JointLimits,
@@ -161,7 +162,7 @@ class RedundancyResolution(TickSystem):
         self._a = first_order_factor(alpha, period)
         n = kinematics.n
         self._zero = np.zeros(n)
-        self._empty = (np.zeros(0), np.zeros((0, n)), np.zeros(0))
+        self._empty = ConfigurationEvaluation(np.zeros(0), np.zeros((0, n)), np.zeros(0))
         nq, nv = kinematics.num_positions, kinematics.num_velocities
         self._task = kinematics.task_velocity_indices
         self._p_dot_d = self.DeclareVectorInputPort("p_dot_d", 3)

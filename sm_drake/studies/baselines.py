@@ -37,7 +37,7 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 from sm_drake.blocks.path_conditioning import WorkspaceConstraints
 from sm_drake.blocks.redundancy_resolution import ConfigurationConstraints
 from sm_drake.blocks.signals import SignalLayout, TickSystem
-from sm_drake.constraints import EvaluateAll, SigmaAlong
+from sm_drake.constraints import ConfigurationEvaluation, EvaluateAll, SigmaAlong, WorkspaceEvaluation
 from sm_drake.robot.kinematics import RobotKinematics
 from sm_drake.robot.plant import MakeKinematics
 from sm_drake.robot_loop import AddRobotLoop
@@ -140,8 +140,8 @@ class QpResolvedRate(_ResolvedRate):
         n = kinematics.n
         self._K_pc = np.concatenate([c.K for c in self.workspace_constraints]) if h_pc else np.zeros(0)
         self._K_rr = np.concatenate([c.K for c in self.configuration_constraints]) if h_rr else np.zeros(0)
-        self._empty_pc = (np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3, 3)))
-        self._empty_rr = (np.zeros(0), np.zeros((0, n)), np.zeros(0))
+        self._empty_pc = WorkspaceEvaluation(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3, 3)))
+        self._empty_rr = ConfigurationEvaluation(np.zeros(0), np.zeros((0, n)), np.zeros(0))
         self._prog = MathematicalProgram()
         self._v = self._prog.NewContinuousVariables(n, "qdot")
         self._cost = self._prog.AddQuadraticCost(np.eye(n), np.zeros(n), self._v)
