@@ -93,20 +93,14 @@ def test_the_default_scenario_succeeds_within_its_limits(mode, tmp_path):
 
 def test_a_file_another_sm_drake_is_writing_is_refused_even_with_overwrite(tmp_path):
     """Of two runs told to write one file, the second is refused: neither leaves it corrupt."""
-    import fcntl
-
     from sm_drake.files import LockOutputs
 
     log = tmp_path / "shared.mcap"
     with LockOutputs(log):  # as a first run holds it
-        lock = tmp_path / ".shared.mcap.lock"
-        with open(lock) as held, pytest.raises(BlockingIOError):  # the lock is really taken
-            fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
         for command in ("run", "plan"):
             result = cli(command, "--out", str(log), "--overwrite", *SHORT)
             _refused(result, f"{log} is being written by another sm-drake")
-        assert not log.exists()
-    assert not lock.exists()  # released and removed
+        assert list(tmp_path.iterdir()) == []  # the lock is kept elsewhere: nothing beside the file
     assert cli("run", "--out", str(log), "--overwrite", *SHORT).returncode == 1  # free again: runs
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -313,8 +314,9 @@ def test_a_plan_run_that_stops_keeps_the_earlier_plan(tmp_path):
     result = cli(*args)
     assert result.returncode == 4, result.stderr
     assert out.read_bytes() == b"the earlier plan"
-    partial = tmp_path / "arm.plan.mcap.partial"
-    assert f"the offline run's log: {partial}" in result.stderr and partial.stat().st_size > 0
+    partial = Path(result.stderr.split("the offline run's log: ")[1].splitlines()[0])
+    assert partial.parent == tmp_path and partial.name.startswith(".arm.plan.mcap.")
+    assert partial.stat().st_size > 0
 
 
 @pytest.mark.slow

@@ -39,7 +39,7 @@ from sm_drake.cli.terminal import (
     StopOnSignal,
     StopRequestedError,
 )
-from sm_drake.files import CheckOutputs, LockOutputs, LogExistsError, OutputError, PartialPath, WriteWhole
+from sm_drake.files import CheckOutputs, LockOutputs, LogExistsError, NewPartial, OutputError, WriteWhole
 from sm_drake.load import LoadScenario, scenario_path
 from sm_drake.log.live import LiveView, LiveViewError
 from sm_drake.log.mcap_log import LogWriteError
@@ -56,11 +56,22 @@ from sm_drake.scenario import DEFAULT_SCENARIO, DumpScenario, ScenarioError, app
 from sm_drake.studies.montecarlo import ClusterError
 
 
-def _ScenarioFile(args) -> list[str]:
-    """The scenario file a command reads, as an input no output may replace (a packaged name: none)."""
+def _InputFiles(args, scenario=None) -> list[str]:
+    """The files a command reads, as inputs no output may be: the scenario file (the packaged
+    default too, when ``--scenario`` is left out and no plan gives the scenario), the plan, and
+    the robot's model file when it is a file."""
+    files = []
     name = getattr(args, "scenario", None)
-    path = scenario_path(name) if name else None
-    return [str(path)] if path is not None and path.is_file() else []
+    if name is None and not getattr(args, "plan", None):
+        name = DEFAULT_SCENARIO
+    if name is not None:
+        files.append(scenario_path(name))
+    if getattr(args, "plan", None):
+        files.append(Path(args.plan))
+    model = getattr(getattr(scenario, "robot", None), "model", None)
+    if isinstance(model, str) and "://" not in model:
+        files.append(Path(model))
+    return [str(path) for path in files if path.is_file()]
 
 
 def Execute(argv: Sequence[str] | None = None) -> int:
@@ -252,13 +263,18 @@ def _plan(args) -> int:
     live = LiveViewOf(args)  # its options checked before any file
     out = Path(args.out or Path("logs") / f"{scenario.name}.plan.mcap")
     layout = _LayoutPath(args, out)
-    CheckOutputs(out, args.csv, layout, overwrite=args.overwrite, inputs=_ScenarioFile(args))
+    CheckOutputs(out, args.csv, layout, overwrite=args.overwrite, inputs=_InputFiles(args, scenario))
     with LockOutputs(out, args.csv, layout):
-        _Watch(args, PartialPath(out))
-        return _make_plan(args, scenario, out, live, layout)
+        partial = NewPartial(out)  # the offline run's log, renamed to out once its plan is written
+        _Watch(args, partial)
+        try:
+            return _make_plan(args, scenario, out, partial, live, layout)
+        finally:
+            if partial.is_file() and partial.stat().st_size == 0:  # the offline run never began its log
+                partial.unlink()
 
 
-def _make_plan(args, scenario, out: Path, live: LiveView | None, layout: Path | None) -> int:
+def _make_plan(args, scenario, out: Path, partial: Path, live: LiveView | None, layout: Path | None) -> int:
     from sm_drake.plan.offline import MakePlan
     from sm_drake.plan.requirements import RemedyHint
     from sm_drake.run.summary import summarize
@@ -278,12 +294,14 @@ def _make_plan(args, scenario, out: Path, live: LiveView | None, layout: Path | 
                 overwrite=args.overwrite,
                 progress=report,
                 live=live,
+                partial=partial,
             )
         except LogWriteError:
             print("\nsm-drake: no plan written", file=sys.stderr)
             raise
         except (TrappedError, NonFiniteError, IntegrationError, StopRequestedError, KeyboardInterrupt):
-            print(f"\nsm-drake: no plan written; the offline run's log: {PartialPath(out)}", file=sys.stderr)
+            kept = f"; the offline run's log: {partial}" if partial.exists() else ""
+            print(f"\nsm-drake: no plan written{kept}", file=sys.stderr)
             raise
         finally:
             progress.close()
@@ -357,11 +375,11 @@ def _run(args) -> int:
     layout = _LayoutPath(args, log_path)
     _Watch(args, log_path)
     if args.open_loop:
-        CheckOutputs(log_path, layout, overwrite=args.overwrite, inputs=[args.plan, *_ScenarioFile(args)])
+        CheckOutputs(log_path, layout, overwrite=args.overwrite, inputs=_InputFiles(args, scenario))
         with LockOutputs(log_path, layout):
             return _open_loop(args, scenario, plan, log_path, live, layout)
     html = Path(args.html) if args.html else None
-    CheckOutputs(log_path, html, layout, overwrite=args.overwrite, inputs=[args.plan, *_ScenarioFile(args)])
+    CheckOutputs(log_path, html, layout, overwrite=args.overwrite, inputs=_InputFiles(args, scenario))
     with LockOutputs(log_path, html, layout):
         return _run_scheme(args, scenario, plan, log_path, html, live, layout)
 

@@ -14,7 +14,7 @@ from mcap.records import Channel, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import Writer
 
-from sm_drake.files import CheckOutputs, LogExistsError, PartialPath
+from sm_drake.files import CheckOutputs, LogExistsError, NewPartial
 
 
 class RepairError(RuntimeError):
@@ -53,7 +53,7 @@ def RepairMcapLog(damaged: str | Path, repaired: str | Path) -> RepairReport:
     schemas: dict[int, int] = {}
     channels: dict[int, int] = {}
     count, last, complete = 0, None, False
-    partial = PartialPath(repaired)
+    partial = NewPartial(repaired)  # a file of its own: never the input, nor any file of the user's
     try:
         with open(damaged, "rb") as source, open(partial, "wb") as target:
             writer = Writer(target)

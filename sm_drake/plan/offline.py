@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sm_drake.files import CheckLogPath, PartialPath
+from sm_drake.files import CheckLogPath, NewPartial
 from sm_drake.plan.file import WritePlanChannel, WritePlanCsv
 from sm_drake.plan.plan import Plan, PlanFromRun
 from sm_drake.run.simulate import SimulationResult, simulate
@@ -25,13 +25,15 @@ def MakePlan(
     overwrite: bool = False,
     progress=None,
     live=None,
+    partial: Path | None = None,
 ) -> tuple[Plan, SimulationResult]:
     """Runs ``scenario`` offline and writes the plan to ``out`` (MCAP) and ``csv_path``.
 
     Neither file is touched if either exists and ``overwrite`` is False
     (:class:`~sm_drake.files.LogExistsError`), nor if the run does not end
-    normally: the offline run records to ``out`` + ``.partial``, renamed to
-    ``out`` once its plan is written. The plan is written whether or not it
+    normally: the offline run records to ``partial`` (default: a new
+    :func:`~sm_drake.files.NewPartial` beside ``out``), renamed to ``out`` once
+    its plan is written. The plan is written whether or not it
     passes its check; a trapped or non-finite run raises as
     :func:`~sm_drake.run.simulate.simulate` does and leaves the partial log (valid
     up to the stop, without ``/plan``) for a look, and any earlier plan as it was.
@@ -49,16 +51,21 @@ def MakePlan(
         plan.source = str(out)
         WritePlanChannel(plan, context, writer, role="plan")
 
-    partial = PartialPath(out)
-    result = simulate(
-        scenario,
-        progress=progress,
-        log_path=partial,
-        overwrite=True,
-        offline=True,
-        log_extras=add_plan,
-        live=live,
-    )
+    partial = Path(partial) if partial is not None else NewPartial(out)
+    try:
+        result = simulate(
+            scenario,
+            progress=progress,
+            log_path=partial,
+            overwrite=True,
+            offline=True,
+            log_extras=add_plan,
+            live=live,
+        )
+    except BaseException:
+        if partial.is_file() and partial.stat().st_size == 0:  # the run never began its log
+            partial.unlink()
+        raise
     partial.replace(out)
     plan = made["plan"]
     if csv_path is not None:
