@@ -73,9 +73,14 @@ def test_sigkill_halfway_then_repair_keeps_all_but_the_last_second(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    ("sig", "code", "word"), [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")]
+    ("sig", "code", "word"),
+    [
+        (signal.SIGTERM, 143, "terminated"),
+        (signal.SIGINT, 130, "interrupted"),
+        (signal.SIGHUP, 129, "hung up (SIGHUP)"),
+    ],
 )
-def test_sigterm_and_ctrl_c_close_the_log(tmp_path, sig, code, word):
+def test_sigterm_sighup_and_ctrl_c_close_the_log(tmp_path, sig, code, word):
     log = tmp_path / "stopped.mcap"
     process = _start_run(log)
     t_stopped = _wait_for(process, 20)

@@ -140,3 +140,23 @@ def test_a_run_onto_a_hard_link_of_its_scenario_is_refused_and_keeps_it(tmp_path
     assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
     assert "one file by two names" in result.stderr
     assert scenario.read_bytes() == before
+
+
+@pytest.mark.slow
+def test_figures_replace_a_link_in_their_folder_never_write_through_it(tmp_path):
+    log = tmp_path / "short.mcap"
+    assert cli("run", "--out", log, "--set", "simulation.duration_max=0.2").returncode == 1
+    site = tmp_path / "site"
+    assert cli("figures", log, "--out", site).returncode == 0
+    outside = tmp_path / "outside.png"
+    outside.write_bytes(b"a file outside the folder")
+    figure = sorted(site.glob("fig*.png"))[0]
+    figure.unlink()
+    figure.symlink_to(outside)
+    (site / "index.html").unlink()
+    (site / "index.html").symlink_to(outside)
+    result = cli("figures", log, "--out", site, "--overwrite")
+    assert result.returncode == 0, result.stderr
+    assert outside.read_bytes() == b"a file outside the folder"
+    assert not figure.is_symlink() and figure.read_bytes().startswith(b"\x89PNG")
+    assert not any(p.name.endswith(".partial") for p in site.iterdir())

@@ -8,10 +8,10 @@ terminal (``terminal``: the guarded standard output, signals, progress),
 (``exits``).
 
 The entry point imports nothing heavy itself: the command (:mod:`sm_drake.cli.commands`)
-and Drake load inside ``main``, with Ctrl-C and SIGTERM held off until they have
+and Drake load inside ``main``, with Ctrl-C, SIGTERM and SIGHUP held off until they have
 loaded (an interrupt raised inside a compiled module's import comes out as
 some other error, with a traceback); then the command stops with one line
-and exit 130 or 143, before anything runs.
+and exit 130, 143 or 129, before anything runs.
 """
 
 from __future__ import annotations
@@ -20,25 +20,23 @@ import signal
 import sys
 from collections.abc import Sequence
 
-from sm_drake.cli.exits import EXIT_INTERRUPTED, EXIT_TERMINATED
+from sm_drake.cli.exits import STOP_SIGNALS, SignalExit
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     received: list[int] = []
-    held = (signal.SIGINT, signal.SIGTERM)
 
     def hold(signum, frame):
         received.append(signum)
 
-    previous = {signum: signal.signal(signum, hold) for signum in held}
+    previous = {signum: signal.signal(signum, hold) for signum in STOP_SIGNALS}
     try:
         from sm_drake.cli.commands import Execute
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
     if received:
-        terminated = received[0] == signal.SIGTERM
-        word, code = ("terminated", EXIT_TERMINATED) if terminated else ("interrupted", EXIT_INTERRUPTED)
+        word, code = SignalExit(received[0])
         print(f"\nsm-drake: {word} while starting; nothing was run", file=sys.stderr)
         return code
     return Execute(argv)

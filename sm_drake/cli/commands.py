@@ -20,13 +20,12 @@ from pathlib import Path
 from sm_drake.cli.exits import (
     EXIT_FAULT,
     EXIT_INCOMPLETE,
-    EXIT_INTERRUPTED,
     EXIT_IO,
     EXIT_OUTSIDE_LIMITS,
     EXIT_PLAN_FAILED,
-    EXIT_TERMINATED,
     EXIT_TRAPPED,
     EXIT_USAGE,
+    SignalExit,
 )
 from sm_drake.cli.live_options import LiveViewOf
 from sm_drake.cli.model_summary import model_summary
@@ -34,6 +33,7 @@ from sm_drake.cli.parser import MakeParser
 from sm_drake.cli.terminal import (
     GuardedStdout,
     Progress,
+    RaiseOnSignal,
     ShowWarning,
     StdoutError,
     StopOnSignal,
@@ -155,12 +155,12 @@ def _Dispatch(args) -> int:
         print(f"sm-drake: stopped: {error}{_LogValid(args)}", file=sys.stderr)
         return EXIT_FAULT
     except (KeyboardInterrupt, StopRequestedError) as stop:
-        word = "terminated" if getattr(stop, "signum", signal.SIGINT) == signal.SIGTERM else "interrupted"
+        word, code = SignalExit(getattr(stop, "signum", signal.SIGINT))
         watched = getattr(args, "watched_log", None)  # (the run's log, how it was before the run)
         wrote = watched is not None and _FileState(watched[0]) != watched[1]
         what = "the log was closed and is valid up to here" if wrote else "nothing was left half-written"
         print(f"\nsm-drake: {word}; {what}", file=sys.stderr)
-        return EXIT_TERMINATED if word == "terminated" else EXIT_INTERRUPTED
+        return code
     return 0
 
 
@@ -232,7 +232,8 @@ def _figures(args) -> int:
         raise LogExistsError(
             f"{out} already holds {names}; pass --overwrite to replace them, or choose another --out"
         )
-    paths = DrawFigures(log, out)  # reads the whole log before it makes or writes anything
+    with RaiseOnSignal():  # a stop leaves every figure whole: as it was, or as drawn
+        paths = DrawFigures(log, out)  # reads the whole log before it makes or writes anything
     print(f"wrote {len(paths) - 1} figures and {paths[-1]}")
     return 0
 

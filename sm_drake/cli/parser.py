@@ -85,7 +85,7 @@ def _AddRun(commands) -> None:
             "integrator giving up) stopped it, 4 when it was trapped (lambda still with constraints "
             "active), 6 when it completed "
             "with a constraint or a speed outside its band (sigma > 0.001, a speed over its limit "
-            "+ 5 % after the transient; the line on stderr says which), 130/143 on Ctrl-C/SIGTERM."
+            "+ 5 % after the transient; the line on stderr says which), 130/143/129 on Ctrl-C/SIGTERM/SIGHUP."
         ),
         epilog=f"packaged scenarios: {', '.join(available_scenarios())}",
     )

@@ -1,5 +1,5 @@
-"""The command on a terminal: its standard output guarded, SIGTERM and Ctrl-C turned into a stop
-the run honours, progress on stderr, and warnings in one line."""
+"""The command on a terminal: its standard output guarded, SIGTERM, SIGHUP and Ctrl-C turned into a
+stop the run honours, progress on stderr, and warnings in one line."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import signal
 import sys
 import time
 
+from sm_drake.cli.exits import STOP_SIGNALS
 from sm_drake.scenario import ScenarioNote
 
 
@@ -43,7 +44,7 @@ def ShowWarning(message, category, filename, lineno, file=None, line=None):
 
 
 class StopRequestedError(Exception):
-    """SIGTERM or Ctrl-C during a run: raised between two steps, so every ``finally`` runs."""
+    """SIGTERM, SIGHUP or Ctrl-C during a run: raised between two steps, so every ``finally`` runs."""
 
     def __init__(self, signum: int):
         super().__init__(signum)
@@ -51,7 +52,7 @@ class StopRequestedError(Exception):
 
 
 class StopOnSignal:
-    """Turns SIGTERM and SIGINT into a request the run honours at its next progress report.
+    """Turns SIGTERM, SIGHUP and SIGINT into a request the run honours at its next progress report.
 
     Raising from the signal handler itself could land inside a callback that
     Drake or a C extension runs and cannot pass an exception through; the
@@ -64,7 +65,7 @@ class StopOnSignal:
         self._previous = {}
 
     def __enter__(self):
-        for signum in (signal.SIGTERM, signal.SIGINT):
+        for signum in STOP_SIGNALS:
             self._previous[signum] = signal.signal(signum, self._handle)
         return self
 
@@ -81,6 +82,15 @@ class StopOnSignal:
         for number, handler in self._previous.items():
             signal.signal(number, handler)
         return False
+
+
+class RaiseOnSignal(StopOnSignal):
+    """Raises :class:`StopRequestedError` at once on SIGTERM, SIGHUP or SIGINT: for plain Python
+    work (drawing figures) that runs no callback of Drake's, where every ``finally`` can run."""
+
+    def _handle(self, signum, frame):
+        super()._handle(signum, frame)
+        raise StopRequestedError(signum)
 
 
 class Progress:

@@ -23,6 +23,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from sm_drake.blocks.path_conditioning import WorkspaceConstraints
+from sm_drake.files import NewPartial, WriteWhole
 from sm_drake.run.summary import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE
 from sm_drake.scenario import JointRange, JointSpeedLimits, PointPlane, Walls
 from sm_drake.studies.figure_claims import (
@@ -45,10 +46,19 @@ def _legend(ax, **options) -> None:
 
 
 def _save(fig, out: Path, name: str) -> Path:
+    """The figure as ``out/<name>.png``, written whole (into a helper file, then renamed: a link
+    there is replaced, never written through)."""
     path = out / f"{name}.png"
     fig.tight_layout()
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
+    partial = NewPartial(path)
+    try:
+        fig.savefig(partial, dpi=DPI, format="png")
+        partial.replace(path)
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
+    finally:
+        plt.close(fig)
     return path
 
 
@@ -390,6 +400,9 @@ def _caption(log: Log, label: str, shows: str, claim: str | None, check) -> str:
 def DrawFigures(log_path: str | Path, out_dir: str | Path) -> list[Path]:
     """Draws Figs. 5-12 of the log into ``out_dir`` (created) and writes ``index.html``.
 
+    Each file is written whole (:func:`~sm_drake.files.WriteWhole`): a stop
+    leaves each figure as it was or as it is drawn, never torn.
+
     An offline plan's log has no torques: Fig. 6 is left out, and the page says so.
     Returns the figures' paths, then the page's.
     """
@@ -423,5 +436,5 @@ def DrawFigures(log_path: str | Path, out_dir: str | Path) -> list[Path]:
         f"{log.scenario.simulation.transient:g} s for the C-space constraints and the speeds.</p>"
         f"{items}</body></html>"
     )
-    (out / "index.html").write_text(page)
+    WriteWhole(out / "index.html", page)
     return [*paths, out / "index.html"]
