@@ -61,6 +61,10 @@ BAD = [
     ("perturbation.seed=-1", "perturbation.seed = -1: expected a whole number >= 0"),
     ("name=../../x", "name = '../../x': expected letters, digits"),
     ("path_conditioning.constraints=[!Plane {name: 'x,y'}]", "constraints[0].name = 'x,y': expected letters"),
+    (
+        "path_conditioning.constraints=[!Plane {name: w, normal: [5e-324, 0, 0], offset: 0.3, K: 0.03}]",
+        "constraints[0].normal = [5e-324, 0.0, 0.0]: expected a length that keeps offset / |normal| finite",
+    ),
     pytest.param(
         "robot.q0=[" + ", ".join(["0"] * 100000) + "]",
         "robot.q0 = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ...]: expected at most 1000 values, not 100000",

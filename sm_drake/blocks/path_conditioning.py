@@ -182,6 +182,20 @@ class PathConditioning(TickSystem):
         state[6:12] = s[0:6]  # p*, p*_dot
 
 
+def _Scalable(normal, offset) -> bool:
+    """Whether a plane's offset divided by its normal's length is a finite number (true when either is
+    not a number at all: the checks of each field say so)."""
+    try:
+        n, d = np.asarray(normal, dtype=float), float(offset)
+    except (TypeError, ValueError):
+        return True
+    if n.shape != (3,) or not np.all(np.isfinite(n)) or not np.any(n) or not np.isfinite(d):
+        return True
+    largest = np.abs(n).max()
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        return bool(np.isfinite(d / largest / np.linalg.norm(n / largest)))
+
+
 def CheckPathConditioningConfig(
     config: PathConditioningConfig, *, period: float, where="path_conditioning"
 ) -> None:
@@ -211,6 +225,12 @@ def CheckPathConditioningConfig(
             c.name(f"{at}.name", k.name)
             c.vector(f"{at}.normal", k.normal, 3, "1", nonzero=True)
             c.number(f"{at}.offset", k.offset, "m")
+            c.require(
+                f"{at}.normal",
+                k.normal,
+                _Scalable(k.normal, k.offset),
+                "a length that keeps offset / |normal| finite",
+            )
 
 
 def WorkspaceConstraints(config: PathConditioningConfig) -> list[WorkspaceConstraint]:
