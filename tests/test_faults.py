@@ -269,3 +269,15 @@ def test_a_signal_is_acted_on_soon_even_with_a_very_short_period():
     _, err = process.communicate(timeout=120)
     assert time.monotonic() - sent < 3.0
     assert process.returncode == 143 and "Traceback" not in err
+
+
+def test_lambda_still_with_no_constraint_active_is_no_trap():
+    """lambda asked to move slower than the trap watch sees: still, but held by nothing; the run goes on."""
+    from sm_drake.load import LoadScenario
+    from sm_drake.run.simulate import simulate
+
+    slow = ["speed_auto_regulation.lambda_dot_d=1e-4", "simulation.trap_time=0.5"]
+    slow.append("simulation.duration_max=1.2")
+    scenario = LoadScenario(overrides=slow)
+    result = simulate(scenario)
+    assert not result.completed and result.t[-1] >= 1.2 - 1e-9

@@ -208,7 +208,8 @@ def simulate(
         LogExistsError: ``log_path`` exists and ``overwrite`` is False.
         NonFiniteError: a NaN or infinity stopped the run (the log is valid up to it).
         IntegrationError: Drake's integrator gave up (the log is valid up to it).
-        TrappedError: lambda stood still for ``simulation.trap_time`` (the log is valid).
+        TrappedError: lambda stood still for ``simulation.trap_time`` with constraints active (the log
+            is valid); still with none active (slow to start, say), the run goes on.
         LiveViewError: ``live``'s server could not start (nothing is written).
 
     Warns:
@@ -391,8 +392,8 @@ def _run(
         history.append((t, lam))
         if trap_time > 0 and t >= trap_time:
             earlier = next(value for time_, value in reversed(history) if time_ <= t - trap_time + 1e-9)
-            if lam - earlier <= TRAP_PROGRESS:
-                raise TrappedError(_TrapReport(handles, context, t, lam, trap_time))
+            if lam - earlier <= TRAP_PROGRESS and (active := _ActiveConstraints(handles, context)):
+                raise TrappedError(_TrapReport(handles, context, t, lam, trap_time, active))
         if progress is not None:
             progress(t, lam)
 
@@ -403,8 +404,8 @@ def _run(
     return _collect(scenario, handles, sinks, context, wall_time)
 
 
-def _TrapReport(handles, context, t: float, lam: float, trap_time: float) -> str:
-    """Where the run is stuck and which constraints hold it."""
+def _ActiveConstraints(handles, context) -> list[str]:
+    """The constraints active now (the PCA's and the RRS's, and the SAA's that hold lambda's speed)."""
     blocks = handles.blocks()
 
     def now(name):
@@ -417,12 +418,17 @@ def _TrapReport(handles, context, t: float, lam: float, trap_time: float) -> str
         active += [c for c, on in zip(blocks[name].names, flags, strict=True) if on]
     saa = now("speed_auto_regulation")
     active += [c.name for c in blocks["speed_auto_regulation"].constraints if saa[f"u_{c.name.lower()}"] == 0]
-    p = now("kinematic_controller")["p"]
+    return active
+
+
+def _TrapReport(handles, context, t: float, lam: float, trap_time: float, active: list[str]) -> str:
+    """Where the run is stuck and which constraints hold it."""
+    block = handles.blocks()["kinematic_controller"]
+    p = block.signal_layout.unpack(block.signals(block.GetMyContextFromRoot(context)))["p"]
     where = ", ".join(f"{x:.4f}" for x in p)
-    held = ", ".join(active) if active else "none"
     return (
         f"trapped at t = {t:.3f} s: lambda = {lam:.4f} has not moved for {trap_time:g} s; "
-        f"tcp at [{where}] m; active constraints: {held}"
+        f"tcp at [{where}] m; active constraints: {', '.join(active)}"
     )
 
 

@@ -340,7 +340,7 @@ class SimulationConfig:
     integration_scheme: str = "runge_kutta2"
     integrator_accuracy: float = 1e-6
     transient: float = 1.0  # the initial transient, excluded from tracking statistics, s
-    trap_time: float = 2.0  # stop as trapped when lambda stands still this long (0: never), s
+    trap_time: float = 2.0  # trapped: lambda still this long with constraints active (0: never), s
 
 
 @dataclass
