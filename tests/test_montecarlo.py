@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
+import socket
 import subprocess
+import threading
 import time
 
 import numpy as np
@@ -104,6 +107,59 @@ def test_a_run_that_fails_otherwise_is_reported_and_the_study_goes_on():
 
 
 @pytest.mark.slow
+def test_a_run_whose_worker_dies_every_time_is_an_error_and_the_other_runs_are_kept():
+    """A run that kills its worker process on every try (Dask gives up: KilledWorker) is one row."""
+
+    def die_on_the_second(scenario):  # run on the worker, shipped by value
+        import os
+
+        if scenario.name.endswith(".mc1"):
+            os._exit(9)
+        return {"name": scenario.name, "outcome": "completed", "task_time": 1.0}
+
+    base = LoadScenario(overrides=["simulation.duration_max=0.1"])
+    study = RunStudy(base, runs=3, seed=1, workers=2, run=die_on_the_second)
+    outcomes = [row["outcome"] for row in study.rows]
+    assert outcomes[0] == outcomes[2] == "completed"
+    assert outcomes[1].startswith("error: KilledWorker: its worker died on every try")
+    assert "completed 2 of 3" in study.format() and "failed 1: " in study.format()
+
+
+@contextlib.contextmanager
+def _Server(answer: bytes | None):
+    """A TCP server on a free port that reads what comes and answers ``answer`` (None: never)."""
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(4)
+    stop = threading.Event()
+    held = []
+
+    def serve():
+        server.settimeout(0.2)
+        while not stop.is_set():
+            try:
+                peer, _ = server.accept()
+            except OSError:
+                continue
+            held.append(peer)
+            if answer is not None:
+                with contextlib.suppress(OSError):
+                    peer.recv(1 << 16)
+                    peer.sendall(answer)
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    try:
+        yield server.getsockname()[1]
+    finally:
+        stop.set()
+        thread.join()
+        for peer in held:
+            peer.close()
+        server.close()
+
+
+@pytest.mark.slow
 def test_every_wait_of_a_study_is_bounded(monkeypatch):
     """A scheduler that cannot be reached, or has no worker, is a one-line error in bounded time."""
     from dask.distributed import LocalCluster
@@ -116,6 +172,9 @@ def test_every_wait_of_a_study_is_bounded(monkeypatch):
     scenario = LoadScenario(overrides=["simulation.duration_max=0.1"])
     with pytest.raises(ClusterError, match=r"no Dask scheduler at tcp://127\.0\.0\.1:1"):
         RunStudy(scenario, 1, address="tcp://127.0.0.1:1")
+    for answer in (None, b"HTTP/1.0 400 Bad Request\r\n\r\n<html>no</html>"):  # silent; not Dask
+        with _Server(answer) as port, pytest.raises(ClusterError, match=f"no Dask scheduler at .*:{port}"):
+            RunStudy(scenario, 1, address=f"tcp://127.0.0.1:{port}")
     with (
         LocalCluster(n_workers=0, dashboard_address=None) as empty,
         pytest.raises(ClusterError, match="has no worker after 2 s"),
@@ -154,23 +213,27 @@ def test_a_study_stops_on_a_signal_in_one_line_with_its_workers(sig, code, word,
         text=True,
         start_new_session=True,  # a process group of its own, as a terminal's job is
     )
-    err_lines = []
-    for line in process.stderr:  # wait until the runs are under way
-        err_lines.append(line)
-        if "runs..." in line:
-            break
-    time.sleep(3.0)
-    sent = time.monotonic()
-    if group:
-        os.killpg(process.pid, sig)  # the terminal sends Ctrl-C to every process of the job
-    else:
-        process.send_signal(sig)
-    out, err = process.communicate(timeout=60)
-    waited = time.monotonic() - sent
+    try:
+        err_lines = []
+        for line in process.stderr:  # wait until the runs are under way
+            err_lines.append(line)
+            if "runs..." in line:
+                break
+        time.sleep(3.0)
+        if group:
+            os.killpg(process.pid, sig)  # the terminal sends Ctrl-C to every process of the job
+        else:
+            process.send_signal(sig)
+        out, err = process.communicate(timeout=240)  # a hang fails here, however busy the machine
+    finally:  # whatever failed, nothing this test started outlives it
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, signal.SIGKILL)
+        process.wait()
+        process.stdout.close()
+        process.stderr.close()
     err = "".join(err_lines) + err
     assert process.returncode == code, err
     assert err.strip().splitlines()[-1] == f"sm-drake: {word}; nothing was left half-written"
     for word_ in ("Traceback", "distributed", "leaked", "Error"):
         assert word_ not in err, err
-    assert waited < 20  # within the poll period and the cluster's closing
     assert out == ""

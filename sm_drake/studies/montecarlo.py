@@ -13,6 +13,7 @@ scale out to many machines. The same seed gives the same study.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import logging
 import math
@@ -136,6 +137,7 @@ MAX_RUNS = 100_000  # runs in one study
 MAX_WORKERS = 256  # local workers
 CONNECT_TIMEOUT_S = 20.0  # to reach a scheduler
 WORKERS_TIMEOUT_S = 60.0  # for a scheduler to have a worker
+CLOSE_TIMEOUT_S = 10.0  # for the cluster to close; then its local workers are killed
 POLL_S = 0.25  # how often a running study checks for a stop (Ctrl-C, SIGTERM)
 SCHEDULER_ADDRESS = re.compile(r"(tcp|tls|ws|wss|ucx|inproc)://\S+")
 
@@ -164,6 +166,7 @@ def RunStudy(
     workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     poll: Callable[[], None] | None = None,
+    run: Callable[[Scenario], dict] = RunOne,
 ) -> Study:
     """Runs the study on a Dask cluster: the scheduler at ``address``, or a local one.
 
@@ -172,7 +175,10 @@ def RunStudy(
     cluster is closed and its workers with it). Every wait is bounded:
     reaching the scheduler (:data:`CONNECT_TIMEOUT_S`) and its first worker
     (:data:`WORKERS_TIMEOUT_S`). A local cluster's workers ignore Ctrl-C (the
-    terminal sends it to them too): this process stops them.
+    terminal sends it to them too): this process stops them. A run whose
+    task fails on the cluster (its worker died on every try: Dask's
+    ``KilledWorker``) is a row of its own, an error, and the other runs are
+    kept. ``run``: what each run is (default :func:`RunOne`).
 
     Raises:
         ClusterError: bad arguments (:func:`CheckStudy`), no scheduler, no worker.
@@ -181,24 +187,22 @@ def RunStudy(
 
     CheckStudy(runs, seed, address, workers)
     cluster = client = None
-    # Dask's own notes (a cancelled task, a worker closing) would interleave with the study's lines.
+    local_workers: list[int] = []
+    # Dask's own notes and errors (a cancelled task, a worker closing, a heartbeat to a scheduler closed
+    # under load) would interleave with the study's lines: each run's failure is in its row instead.
     previous_level = logging.getLogger("distributed").level
-    logging.getLogger("distributed").setLevel(logging.ERROR)
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
     try:
         if address is None:
             n = workers or os.cpu_count() or 1
             # The worker processes inherit both: they read their logging levels from the environment.
-            with _IgnoringInterrupts(), _Environment(DASK_LOGGING__DISTRIBUTED="error"):
+            with _IgnoringInterrupts(), _Environment(DASK_LOGGING__DISTRIBUTED="critical"):
                 cluster = LocalCluster(
                     n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None
                 )
             client, scheduler = Client(cluster), "local cluster"
         else:
-            try:
-                client = Client(address, timeout=CONNECT_TIMEOUT_S)
-            except (OSError, TimeoutError) as error:
-                raise ClusterError(f"no Dask scheduler at {address} ({error.__class__.__name__})") from None
-            scheduler = address
+            client, scheduler = _Connect(Client, address, poll), address
         try:
             client.wait_for_workers(1, timeout=WORKERS_TIMEOUT_S)
         except TimeoutError:
@@ -206,7 +210,10 @@ def RunStudy(
                 f"the scheduler at {scheduler} has no worker after {WORKERS_TIMEOUT_S:g} s"
             ) from None
         count = len(client.scheduler_info()["workers"])
-        futures = client.map(RunOne, SampleScenarios(base, runs, seed), pure=False)
+        if cluster is not None:  # this process started them: it ends them, whatever happens
+            local_workers = list(client.run(os.getpid).values())
+        scenarios = SampleScenarios(base, runs, seed)
+        futures = client.map(run, scenarios, pure=False)
         pending, done = set(futures), 0
         while pending:
             finished = {future for future in pending if future.done()}
@@ -219,16 +226,92 @@ def RunStudy(
                 poll()
             if pending and not finished:
                 time.sleep(POLL_S)
-        rows = client.gather(futures)
-    finally:  # no worker processes left behind, whatever failed
+        rows = [_Row(future, scenario) for future, scenario in zip(futures, scenarios, strict=True)]
+    finally:  # no worker processes left behind, whatever failed, in bounded time
         try:
-            if client is not None:
-                client.close()
-            if cluster is not None:
-                cluster.close()
+            with contextlib.suppress(Exception):  # the study's own error, if any, is the one to tell
+                if client is not None:
+                    client.close(timeout=CLOSE_TIMEOUT_S)
+                if cluster is not None:
+                    cluster.close(timeout=CLOSE_TIMEOUT_S)
         finally:
+            for pid in local_workers:  # a worker still busy in a run after the close: ended here
+                if _ChildOfThis(pid):
+                    with contextlib.suppress(OSError):
+                        os.kill(pid, signal.SIGKILL)
             logging.getLogger("distributed").setLevel(previous_level)
     return Study(rows=list(rows), workers=count, scheduler=scheduler)
+
+
+def _Connect(Client, address: str, poll: Callable[[], None] | None):
+    """The client of the scheduler at ``address``, within :data:`CONNECT_TIMEOUT_S` whatever answers.
+
+    Dask bounds the connection, not the handshake after it: a server that
+    accepts and never answers (a plain HTTP server) would hold the client
+    for ever, and one that answers something else can make it read a length
+    of exabytes. So the handshake is tried first on a connection of its own,
+    in an event loop of this call's, bounded and cancelled at the bound,
+    ``poll()`` (a stop) called as it waits; only a scheduler that answered
+    it is given to ``Client``.
+
+    Raises:
+        ClusterError: no scheduler answered as one in time.
+    """
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def handshake():
+        comm = await connect(address, timeout=CONNECT_TIMEOUT_S)
+        comm.abort()
+
+    async def bounded():
+        task = asyncio.ensure_future(handshake())
+        deadline = time.monotonic() + CONNECT_TIMEOUT_S
+        try:
+            while not task.done():
+                await asyncio.wait({task}, timeout=POLL_S)
+                if poll is not None:
+                    poll()
+                if not task.done() and time.monotonic() > deadline:
+                    raise TimeoutError(f"no answer in {CONNECT_TIMEOUT_S:g} s")
+            task.result()
+        finally:
+            task.cancel()
+
+    try:
+        asyncio.run(bounded())
+        return Client(address, timeout=CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, MemoryError, ValueError, TypeError) as error:  # nothing Dask-like there
+        why = str(error) if isinstance(error, TimeoutError) and str(error) else error.__class__.__name__
+        raise ClusterError(f"no Dask scheduler at {address} ({why})") from None
+
+
+def _ChildOfThis(pid: int) -> bool:
+    """Whether process ``pid`` is still a child of this process (not a number reused since)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return int(f.read().rsplit(")", 1)[1].split()[1]) == os.getpid()
+    except (OSError, ValueError, IndexError):
+        return False
+
+
+def _Row(future, scenario: Scenario) -> dict:
+    """The row of a finished run: its own, or an error row when its task failed on the cluster."""
+    if future.status == "finished":
+        return future.result()
+    error = future.exception()
+    what = " ".join(str(error).split())
+    if type(error).__name__ == "KilledWorker":
+        what = "its worker died on every try (Dask's KilledWorker)"
+    p = scenario.perturbation
+    return {
+        "name": scenario.name,
+        "mass_scales": p.mass_scales,
+        "gain_error": p.gain_error,
+        "latency_ticks": p.latency_ticks,
+        "outcome": f"error: {type(error).__name__}: {what}",
+    }
 
 
 class _Environment:
