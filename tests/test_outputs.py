@@ -158,3 +158,27 @@ def test_a_log_that_cannot_be_written_is_one_line_and_keeps_what_reached_it(tmp_
     result = _run_with_file_size_limit(100, "run", "--out", str(empty), *SHORT)
     assert result.returncode == 74 and "could not be written" in result.stderr
     assert not empty.exists()
+
+
+def test_an_output_that_fails_after_the_run_is_an_io_error_and_the_log_is_kept(tmp_path):
+    """The replay page and the layout are written after the run: their failure (a full disk, here a
+    file-size limit) is exit 74 in one line, no helper file left, the log whole."""
+    log, page = tmp_path / "run.mcap", tmp_path / "page.html"
+    result = _run_with_file_size_limit(600_000, "run", "--out", log, "--html", page, "--layout", *SHORT)
+    assert result.returncode == 74, result.stderr
+    last = result.stderr.strip().splitlines()[-1]
+    assert last.startswith(f"sm-drake: the run ended, but {page} could not be written"), result.stderr
+    assert "Traceback" not in result.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"]
+    assert cli("layout", log, "--out", tmp_path / "x.json").returncode == 0  # the log reads whole
+
+
+def test_bench_refuses_its_outputs_before_measuring(tmp_path):
+    (tmp_path / "bench.md").write_text("my earlier report")
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    for out, words in ((tmp_path, "bench.md exists; pass --overwrite"), (blocker / "sub", "is not a folder")):
+        result = cli("bench", "--quick", "--out", out)
+        _refused(result, words)
+        assert "measuring" not in result.stderr
+    assert (tmp_path / "bench.md").read_text() == "my earlier report"

@@ -138,7 +138,7 @@ def _Dispatch(args) -> int:
         return EXIT_USAGE
     except StdoutError:
         raise  # Execute says it: the run's files are whole
-    except LogWriteError as error:
+    except (LogWriteError, AfterRunError) as error:
         print(f"sm-drake: {error}", file=sys.stderr)
         return EXIT_IO
     except OSError as error:  # an output folder that cannot be made, a full disk, no permission
@@ -207,12 +207,16 @@ def _montecarlo(args) -> int:
 
 def _bench(args) -> int:
     from sm_drake.studies.bench import RunBenchmarks
-    from sm_drake.studies.bench_report import Markdown, WriteReport
+    from sm_drake.studies.bench_report import Markdown, ReportPaths, WriteReport
 
-    print("sm-drake bench: measuring (about 2 minutes; --quick about 10 s)...", file=sys.stderr)
-    report = RunBenchmarks(quick=args.quick)
-    json_path, md_path = WriteReport(report, args.out)
-    print(Markdown(report))
+    paths = ReportPaths(args.out)
+    CheckOutputs(*paths, overwrite=args.overwrite)  # before minutes of measuring, not after
+    with LockOutputs(*paths):
+        print("sm-drake bench: measuring (about 2 minutes; --quick about 10 s)...", file=sys.stderr)
+        report = RunBenchmarks(quick=args.quick)
+        print(Markdown(report))  # the figures shown first: kept on the terminal if the files fail
+        done = "the measuring ended (its report is above)"
+        json_path, md_path = _AfterRun(Path(args.out), WriteReport, report, args.out, done=done)
     print(f"wrote {json_path} and {md_path}")
     return 0
 
@@ -346,10 +350,26 @@ def _open_loop(args, scenario, plan, log_path, live: LiveView | None, layout: Pa
     return 0
 
 
+class AfterRunError(OSError):
+    """An output written after the run (the replay page, the layout) could not be: none of it is left,
+    and what the run wrote before (its log) is whole."""
+
+
+def _AfterRun(path: Path, write, *args, done: str = "the run ended"):
+    """``write(*args)``, which writes ``path`` after the run: its OSError an :class:`AfterRunError`."""
+    try:
+        return write(*args)
+    except OSError as error:
+        raise AfterRunError(
+            f"{done}, but {path} could not be written ({error.strerror or error}); none of it was "
+            "left, and what was written before it is whole"
+        ) from None
+
+
 def _ReportLayout(log: Path | None, layout: Path | None) -> None:
     """With --layout: writes the log's layout beside it after the run and says so."""
     if layout is not None:
-        _WriteLayout(log, layout)
+        _AfterRun(layout, _WriteLayout, log, layout)
         print(f"  layout: {layout}")
 
 
@@ -418,8 +438,11 @@ def _run_scheme(
                 result, comparison = ExecuteHybrid(plan, scenario, **options)
         except (TrappedError, NonFiniteError, IntegrationError, StopRequestedError, KeyboardInterrupt):
             if html is not None:  # the run began and was stopped: its replay up to there
-                _WritePage(html, meshcat)
-                print(f"sm-drake: replay page up to the stop: {html}", file=sys.stderr)
+                try:
+                    _WritePage(html, meshcat)
+                    print(f"sm-drake: replay page up to the stop: {html}", file=sys.stderr)
+                except AfterRunError as error:  # said, and the stop is the command's end
+                    print(f"sm-drake: {error}", file=sys.stderr)
             raise
         finally:
             progress.close()
@@ -467,8 +490,8 @@ def _WriteLayout(log: Path, out: Path) -> int:
 
 
 def _WritePage(html: Path, meshcat) -> None:
-    """Meshcat's self-contained replay page, written whole."""
-    WriteWhole(html, meshcat.StaticHtml())
+    """Meshcat's self-contained replay page, written whole after the run."""
+    _AfterRun(html, WriteWhole, html, meshcat.StaticHtml())
 
 
 def _LambdaRange(scenario) -> tuple[float, float]:

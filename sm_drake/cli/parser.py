@@ -214,6 +214,7 @@ def _AddBench(commands) -> None:
     )
     bench.add_argument("--quick", action="store_true", help="shorter runs and fewer repeats (under a minute)")
     bench.add_argument("--out", metavar="DIR", default="logs", help="where to write (default: %(default)s)")
+    bench.add_argument("--overwrite", action="store_true", help="replace an existing bench.json and bench.md")
 
 
 def _AddMonteCarlo(commands) -> None:

@@ -7,6 +7,8 @@ import json
 import math
 from pathlib import Path
 
+from sm_drake.files import WriteWhole
+
 
 def _ms(x):
     return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.3f}"
@@ -103,10 +105,15 @@ def Markdown(report: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def WriteReport(report: dict, out_dir: str | Path) -> tuple[Path, Path]:
+def ReportPaths(out_dir: str | Path) -> tuple[Path, Path]:
+    """The report's two files in ``out_dir``: ``bench.json`` and ``bench.md``."""
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    json_path, md_path = out / "bench.json", out / "bench.md"
-    json_path.write_text(json.dumps(report, indent=2, default=float) + "\n")
-    md_path.write_text(Markdown(report))
+    return out / "bench.json", out / "bench.md"
+
+
+def WriteReport(report: dict, out_dir: str | Path) -> tuple[Path, Path]:
+    """Writes the report's two files (:func:`ReportPaths`), each whole."""
+    json_path, md_path = ReportPaths(out_dir)
+    WriteWhole(json_path, json.dumps(report, indent=2, default=float) + "\n")
+    WriteWhole(md_path, Markdown(report))
     return json_path, md_path
