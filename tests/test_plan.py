@@ -343,6 +343,43 @@ def test_an_edited_plan_is_refused(default_plan, tmp_path):
             LoadPlan(path)
 
 
+def _Rewritten(source: Path, target: Path, edit) -> None:
+    """A copy of the MCAP file ``source`` with each /plan message's JSON passed through ``edit``."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    with open(source, "rb") as f_in, open(target, "wb") as f_out:
+        reader = make_reader(f_in)
+        summary = reader.get_summary()
+        writer = Writer(f_out)
+        writer.start(profile=reader.get_header().profile, library="test")
+        schemas = {i: writer.register_schema(s.name, s.encoding, s.data) for i, s in summary.schemas.items()}
+        channels = {
+            i: writer.register_channel(c.topic, c.message_encoding, schemas.get(c.schema_id, 0), c.metadata)
+            for i, c in summary.channels.items()
+        }
+        for _, channel, message in reader.iter_messages(log_time_order=False):
+            data = message.data
+            if channel.topic == "/plan":
+                data = json.dumps(edit(json.loads(data))).encode()
+            writer.add_message(channels[channel.id], message.log_time, data, message.publish_time)
+        for record in reader.iter_metadata():
+            writer.add_metadata(record.name, record.metadata)
+        writer.finish()
+
+
+@pytest.mark.slow
+def test_a_plan_whose_tcp_positions_were_moved_is_refused(default_plan, tmp_path):
+    """Every sample of /plan counts: moving each tcp position by 0.1 m is an edit, refused."""
+    _, _, folder = default_plan
+    same, moved = tmp_path / "same.mcap", tmp_path / "moved.mcap"
+    _Rewritten(folder / "plan.mcap", same, lambda sample: sample)
+    LoadPlan(same)  # a faithful copy loads
+    _Rewritten(folder / "plan.mcap", moved, lambda sample: {**sample, "p": [x + 0.1 for x in sample["p"]]})
+    with pytest.raises(PlanError, match="its tcp positions p are not those of its q"):
+        LoadPlan(moved)
+
+
 @pytest.mark.slow
 def test_an_open_loop_replay_streams_live_to_a_connected_client(saturated_plan, tmp_path):
     from test_live import AssertStreamed, Logged, Serve, _FreePort

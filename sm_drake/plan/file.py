@@ -28,6 +28,9 @@ PLAN_FORMAT = "sm-drake plan 1"
 PLAN_TOPIC = "/plan"
 
 
+TCP_TOLERANCE = 1e-9  # m: a recorded tcp position and the forward kinematics of its q agree within it
+
+
 def _plan_fields(plan: Plan) -> dict[str, str]:
     """What a plan file records about its plan, besides its samples and scenario."""
     return {
@@ -207,7 +210,15 @@ def _LoadMcap(path: Path) -> Plan:
     )
     scenario = ParseScenario(metadata["scenario"]["yaml"], f"{path}: scenario")
     plan = _PlanFromParts(metadata["plan"], scenario, t, lam, q, qdot_d, str(path))
-    plan.p = np.asarray(p, dtype=float).reshape(len(plan.t), 3)
+    recorded = np.asarray(p, dtype=float)
+    # The tcp positions are the forward kinematics of q, which the digest covers: they must be it.
+    plan.p = TcpPositions(MakeKinematics(scenario.robot, *MakeRobotModel(scenario.robot)), plan.q)
+    if recorded.shape != plan.p.shape or not np.allclose(recorded, plan.p, rtol=0, atol=TCP_TOLERANCE):
+        raise PlanError(
+            f"{path}: its tcp positions p are not those of its q (edited or made by another program); "
+            "make it again with sm-drake plan"
+        )
+    plan.p = recorded
     return plan
 
 
