@@ -528,3 +528,40 @@ def test_every_signal_message_of_a_run_has_its_log_time(logged_run):
     for topic, rows in _messages(path, SIGNALS).items():
         for log_time, decoded, _, _ in rows:
             assert decoded.HasField("timestamp") and decoded.timestamp.ToNanoseconds() == log_time, topic
+
+
+def _ConstantLogged(path, simulators: int, end: float):
+    """A diagram of one constant port logged by AddMcapLogger alone, run by ``simulators`` Simulators
+    in turn to ``end``, its writer closed after them: the messages of the file (log times, values)."""
+    import foxglove
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from sm_drake.log.mcap_log import AddMcapLogger
+
+    context = foxglove.Context()
+    builder = DiagramBuilder()
+    source = builder.AddSystem(ConstantVectorSource([1.0, 2.0]))
+    AddMcapLogger(builder, context, {"c": (source.get_output_port(), ["a", "b"])}, period=0.0005)
+    diagram = builder.Build()
+    writer = foxglove.open_mcap(path, context=context)
+    sims = [Simulator(diagram) for _ in range(simulators)]
+    for step in np.arange(1, 11) * end / 10:  # the Simulators advance in turns
+        for sim in sims:
+            sim.AdvanceTo(step)
+    writer.close()
+    log = ReadSignalLog(path)
+    return log.times["/c"], log.channels["/c"]
+
+
+def test_the_sink_alone_writes_every_tick_and_keeps_each_simulator_s_rows_apart(tmp_path):
+    """Without a RunLog (a library user's diagram), the file closed after the run holds every tick,
+    and two Simulators of one diagram each write their own ticks, none mixed into the other's."""
+    end = 0.1255  # 252 ticks: not a whole number of batches
+    times, _ = _ConstantLogged(tmp_path / "one.mcap", 1, end)
+    assert len(times) == 252
+    times, _ = _ConstantLogged(tmp_path / "two.mcap", 2, end)
+    assert len(times) == 2 * 252
+    ticks = np.round(np.asarray(times, dtype=float) / 500_000).astype(int)  # log times in ns
+    assert sorted(ticks.tolist()) == sorted(2 * list(range(252)))

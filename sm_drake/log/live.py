@@ -118,7 +118,7 @@ def ServeLive(stack, view: LiveView, context: foxglove.Context, sink, *, file: b
     """
     server = stack.enter_context(LiveServer(view, context, len(sink.layouts), sink.file_only))
     sink.on_time = server.server.broadcast_time  # each tick's time, just before its messages
-    sink.batch_ticks = LIVE_BATCH_TICKS
+    sink.Batch(LIVE_BATCH_TICKS)
     stack.callback(setattr, sink, "on_time", None)
     if not file:
         stack.callback(sink.WritePending, everything=True)

@@ -59,10 +59,14 @@ class McapLogger(LeafSystem):
     One input port ``values``: every channel's vector, concatenated in the
     order of ``layouts`` (:func:`AddMcapLogger` feeds it through one C++
     ``Multiplexer``, so a tick costs one port evaluation however many
-    channels). Each tick's vector is copied into a batch and encoded every
-    ``BATCH_TICKS`` ticks, a whole batch per channel at once; :meth:`WritePending`
-    writes what is left, and ``simulate`` calls it before every flush and at the
-    end, whatever ends the run.
+    channels). On its own the sink writes every tick as it comes: a diagram
+    that closes its writer after the Simulator loses nothing, and two
+    Simulators of one diagram never share a batch. An owner that writes what
+    is pending whenever it flushes and at the end (:class:`RunLog`, the live
+    view) lets ticks wait (:meth:`Batch`): each tick's vector is copied into a
+    batch and encoded every ``BATCH_TICKS`` ticks, a whole batch per channel at
+    once; :meth:`WritePending` writes what is left, and ``simulate`` calls it
+    before every flush and at the end, whatever ends the run.
 
     The log is written in log-time order: the other sinks of the log (the 3D
     scene, a plan's samples) hand their messages to :meth:`Later`, and each
@@ -104,7 +108,8 @@ class McapLogger(LeafSystem):
         self._pending = 0
         self._later: list[tuple[int, Callable[[], None]]] = []  # (log time, the write), in time order
         self.on_time: Callable[[int], None] | None = None
-        self.batch_ticks = BATCH_TICKS  # ticks written at once (at most BATCH_TICKS; fewer for the live view)
+        self.batch_ticks = 1  # ticks written at once: every tick, until an owner asks for batches (Batch)
+        self._batched = False
         # Channels of this log's context for one kind of sink alone (ids): a topic the file records
         # once and the live view gets again and again has a channel of each (SceneLogger's).
         self.file_only: set[int] = set()
@@ -124,6 +129,14 @@ class McapLogger(LeafSystem):
         self._pending = row + 1
         if self._pending == self.batch_ticks:
             self.WritePending()
+
+    def Batch(self, ticks: int) -> None:
+        """Lets up to ``ticks`` ticks (at most ``BATCH_TICKS``) wait to be written together, for an
+        owner that calls :meth:`WritePending` at every flush and at the end; of two owners, the
+        smaller batch holds."""
+        ticks = max(1, min(int(ticks), BATCH_TICKS))
+        self.batch_ticks = ticks if not self._batched else min(self.batch_ticks, ticks)
+        self._batched = True
 
     def Recorded(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """(tick times in s, channel name -> (ticks, size) rows) of everything written so far."""
@@ -249,6 +262,7 @@ class RunLog:
     ):
         self.path = Path(path)
         self.context, self.sink = context, sink
+        sink.Batch(BATCH_TICKS)  # this log writes what is pending at every flush and at its close
         self._failures = _WriteFailures()
         self._sdk_log = logging.getLogger("foxglove.log_sink_set")
         self._sdk_log.addFilter(self._failures)
