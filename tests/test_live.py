@@ -304,3 +304,52 @@ def test_an_app_of_the_older_subprotocol_watches_through_the_bridge_in_tools(tmp
             bridge.communicate(timeout=30)
     assert process.returncode == 1, stderr  # 0.5 s is not the whole task
     assert got.get("/redundancy_resolution", 0) >= 800 and got.get("/tf", 0) >= 40  # of 1001 ticks, 51
+
+
+async def _StalledClient(url: str, deadline: float):
+    """A client that subscribes to every channel and then reads no more (its queue of one full, it
+    stops reading the socket): the connection, open."""
+    while True:
+        try:
+            connection = await websockets.connect(
+                url, subprotocols=["foxglove.sdk.v1"], max_size=None, max_queue=1
+            )
+            break
+        except OSError:
+            if time.monotonic() > deadline:
+                raise
+            await asyncio.sleep(0.02)
+    async for message in connection:
+        if isinstance(message, str) and json.loads(message)["op"] == "advertise":
+            channels = json.loads(message)["channels"]
+            subscriptions = [{"id": k + 1, "channelId": c["id"]} for k, c in enumerate(channels)]
+            await connection.send(json.dumps({"op": "subscribe", "subscriptions": subscriptions}))
+            return connection
+
+
+@pytest.mark.slow
+def test_a_client_that_stops_reading_does_not_hold_the_command(tmp_path):
+    """The server's stop waits for no client: the command ends when its run does (here, a bound of
+    30 s against the SDK's 45 s or so for such a client)."""
+    port = _FreePort()
+    command = [*SM_DRAKE, "run", "--no-log", "--foxglove", "--port", str(port)]
+    command += ["--set", "simulation.duration_max=2"]  # more than the socket buffers hold
+    with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as process:
+        try:
+
+            async def ended():
+                while process.poll() is None:
+                    await asyncio.sleep(0.1)
+
+            async def stall():
+                connection = await _StalledClient(f"ws://127.0.0.1:{port}", time.monotonic() + 60)
+                try:
+                    await asyncio.wait_for(ended(), timeout=30)  # the run itself takes a few seconds
+                finally:
+                    connection.transport.abort()
+
+            asyncio.run(stall())
+            _, stderr = process.communicate(timeout=10)
+        finally:
+            process.kill()
+    assert process.returncode == 1 and "Traceback" not in stderr, stderr

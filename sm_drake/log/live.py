@@ -17,6 +17,7 @@ would; otherwise the run goes as fast as it computes.
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -34,6 +35,7 @@ BACKLOG_BATCHES = 4  # batches a client may fall behind by before the server dro
 # of its tick (measured: median 3 ms, at most 9; 200 ticks: median 22 ms, up to 80).
 LIVE_BATCH_TICKS = 20
 LINGER_S = 0.3  # the server's time to send its last messages once the run ends
+STOP_S = 2.0  # the most the server's stop may take once the run ends (a client that stopped reading)
 
 
 class LiveViewError(RuntimeError):
@@ -105,7 +107,11 @@ class LiveServer:
         # The last batch is in the server's queues as the run ends: stopping at once dropped the
         # last messages of a busy machine's replay (a client missed 8 of them); a moment lets them go.
         time.sleep(LINGER_S)
-        self.server.stop()
+        # A client that subscribed and stopped reading holds the SDK's stop (measured: about 45 s);
+        # the stop is left to finish on a thread of its own after STOP_S, the command ending meanwhile.
+        stopping = threading.Thread(target=self.server.stop, name="sm-drake-live-stop", daemon=True)
+        stopping.start()
+        stopping.join(STOP_S)
         return False
 
 
