@@ -29,6 +29,34 @@ def cli(
     )
 
 
+@pytest.fixture
+def started():
+    """``started(command, **popen_options)``: a process started for the test, and ended with it.
+
+    Whatever the test ends with (a failed assertion, a timeout), each process
+    it started is killed if still running, waited for, and its pipes closed:
+    none outlives the test nor leaks into another's warnings.
+    """
+    processes: list[subprocess.Popen] = []
+
+    def start(command, **options) -> subprocess.Popen:
+        process = subprocess.Popen(command, **options)
+        processes.append(process)
+        return process
+
+    yield start
+    for process in processes:
+        if process.poll() is None:
+            process.kill()
+        try:
+            process.communicate(timeout=30)
+        except (ValueError, OSError, subprocess.TimeoutExpired):  # pipes already read and closed
+            process.wait()
+        for pipe in (process.stdin, process.stdout, process.stderr):
+            if pipe is not None:
+                pipe.close()
+
+
 @pytest.fixture(scope="session")
 def puma():
     """(plant, instance) of sm-drake's PUMA-560, finalized, continuous."""

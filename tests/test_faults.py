@@ -22,8 +22,8 @@ from sm_drake.scenario import ScenarioWarning
 PROGRESS = re.compile(r"t =\s*([\d.]+) s.*\(\s*(\d+)%\)")
 
 
-def _start_run(log, *extra):
-    return subprocess.Popen(
+def _start_run(started, log, *extra):
+    return started(
         [*SM_DRAKE, "run", "--out", str(log), *extra],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -46,9 +46,9 @@ def _summary(path):
 
 
 @pytest.mark.slow
-def test_sigkill_halfway_then_repair_keeps_all_but_the_last_second(tmp_path):
+def test_sigkill_halfway_then_repair_keeps_all_but_the_last_second(tmp_path, started):
     log = tmp_path / "killed.mcap"
-    process = _start_run(log)
+    process = _start_run(started, log)
     t_killed = _wait_for(process, 50)  # the run has simulated at least this far
     process.send_signal(signal.SIGKILL)
     process.communicate(timeout=30)  # reaps it and closes the pipes
@@ -80,9 +80,9 @@ def test_sigkill_halfway_then_repair_keeps_all_but_the_last_second(tmp_path):
         (signal.SIGHUP, 129, "hung up (SIGHUP)"),
     ],
 )
-def test_sigterm_sighup_and_ctrl_c_close_the_log(tmp_path, sig, code, word):
+def test_sigterm_sighup_and_ctrl_c_close_the_log(tmp_path, started, sig, code, word):
     log = tmp_path / "stopped.mcap"
-    process = _start_run(log)
+    process = _start_run(started, log)
     t_stopped = _wait_for(process, 20)
     process.send_signal(sig)
     _, err = process.communicate(timeout=60)
@@ -93,9 +93,9 @@ def test_sigterm_sighup_and_ctrl_c_close_the_log(tmp_path, sig, code, word):
 
 
 @pytest.mark.slow
-def test_ctrl_c_without_a_log_does_not_speak_of_one(tmp_path):
+def test_ctrl_c_without_a_log_does_not_speak_of_one(tmp_path, started):
     """Without a log, Ctrl-C does not say 'the log was closed'."""
-    process = subprocess.Popen(
+    process = started(
         [*SM_DRAKE, "run", "--no-log"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -110,11 +110,11 @@ def test_ctrl_c_without_a_log_does_not_speak_of_one(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("delay", [0.3, 1.5], ids=["loading Drake", "building the diagram"])
-def test_ctrl_c_before_the_run_starts_is_one_line_and_writes_nothing(tmp_path, delay):
+def test_ctrl_c_before_the_run_starts_is_one_line_and_writes_nothing(tmp_path, started, delay):
     """Ctrl-C while the command starts (imports, the model, the diagram) is one line, no traceback,
     and before the log exists it does not speak of the log as closed."""
     log = tmp_path / "never.mcap"
-    process = subprocess.Popen(
+    process = started(
         [*SM_DRAKE, "run", "--out", str(log)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -251,10 +251,10 @@ def test_the_simulator_giving_up_is_a_fault_not_a_traceback():
 
 
 @pytest.mark.slow
-def test_a_signal_is_acted_on_soon_even_with_a_very_short_period():
+def test_a_signal_is_acted_on_soon_even_with_a_very_short_period(started):
     """The run reports (and honours a stop) every 0.1 s of simulated time or every 200 ticks, whichever
     is sooner: at a 2 us period 0.1 s would be 50,000 ticks, about 15 s of computing."""
-    process = subprocess.Popen(
+    process = started(
         [
             *SM_DRAKE, "run", "--no-log",
             "--set", "simulation.algorithm_period=2e-6", "--set", "simulation.duration_max=2.0",
