@@ -16,12 +16,15 @@ defect to fix at its cause.
 from __future__ import annotations
 
 import argparse
+import functools
 import hashlib
 import os
+import socket
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -40,6 +43,119 @@ class Case:
     files: dict[str, bytes] = field(default_factory=dict)  # written into the folder first
     fifos: list[str] = field(default_factory=list)  # named pipes made in the folder first
     timeout: float = 120.0
+    setup: Callable[[Path], None] | None = None  # makes more of the folder first (links, logs)
+    keep: list[str] = field(default_factory=list)  # files left as they were even with --overwrite
+    env: dict[str, str] = field(default_factory=dict)  # more of the command's environment
+    close: int | None = None  # a standard descriptor the command starts with closed
+
+
+_HELD: list = []  # what a case's setup keeps open while the case runs (a listening socket)
+
+
+def _ScenarioLinks(folder: Path) -> None:
+    """my.yaml (a packaged scenario's copy), hl.mcap a hard link to it, sl.mcap a symbolic one."""
+    from sm_drake.load import scenario_path
+
+    (folder / "my.yaml").write_bytes(scenario_path("arm4r_flower").read_bytes())
+    os.link(folder / "my.yaml", folder / "hl.mcap")
+    (folder / "sl.mcap").symlink_to("my.yaml")
+
+
+def _KilledLog(folder: Path) -> None:
+    """p.mcap.partial: an MCAP log without its footer, as a killed run leaves it."""
+    from mcap.writer import Writer
+
+    with open(folder / "p.mcap.partial", "wb") as f:
+        writer = Writer(f, use_chunking=False)
+        writer.start(profile="", library="hostile pass")
+        channel = writer.register_channel("/x", "json", writer.register_schema("s", "jsonschema", b"{}"))
+        for i in range(3):
+            writer.add_message(channel, i, b"{}", i)
+
+
+def _SilentServer(folder: Path) -> None:
+    """A TCP port that accepts and never answers, at 127.0.0.1:18799 for the case."""
+    server = socket.socket()
+    server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    server.bind(("127.0.0.1", 18799))
+    server.listen(8)
+    _HELD.append(server)
+
+
+def _SecondPass() -> list[Case]:
+    """Outputs by file identity, helper names, streams, bounded waits: the second pass's cases."""
+    user_helpers = {"r.layout.json.partial": b"mine", ".r.mcap.lock": b"mine too"}
+    plane = "path_conditioning.constraints=[!Plane {name: w, normal: [5e-324, 0, 0], offset: 0.3, K: 0.03}]"
+    return [
+        Case(
+            "run onto a hard link of its scenario",
+            ["run", "--scenario", "my.yaml", "--out", "hl.mcap", "--overwrite", "--set", SHORT],
+            {2},
+            setup=_ScenarioLinks,
+            keep=["my.yaml"],
+        ),
+        Case(
+            "run onto a symbolic link of its scenario",
+            ["run", "--scenario", "my.yaml", "--out", "sl.mcap", "--overwrite", "--set", SHORT],
+            {2},
+            setup=_ScenarioLinks,
+            keep=["my.yaml"],
+        ),
+        Case(
+            "repair of X.partial into X",
+            ["repair", "p.mcap.partial", "--out", "p.mcap"],
+            {0},
+            setup=_KilledLog,
+            keep=["p.mcap.partial"],
+        ),
+        Case(
+            "a user's X.partial and .X.lock beside the outputs",
+            ["run", "--out", "r.mcap", "--layout", "--set", SHORT],
+            {1},
+            user_helpers,
+            keep=list(user_helpers),
+        ),
+        Case("a 251-byte log name", ["run", "--out", "n" * 246 + ".mcap", "--set", SHORT], {1}),
+        Case("a plane normal of 5e-324", ["run", "--no-log", "--set", plane], {2}),
+        Case("a NUL byte in the name", ["run", "--no-log", "--set", r'name="a\0b"'], {2}),
+        Case("a NUL byte in the model's name", ["run", "--no-log", "--set", r'robot.model="a\0b.urdf"'], {2}),
+        Case(
+            "a newline in a --set value",
+            ["run", "--no-log", "--set", "simulation.duration_max=0.3\nx: 1"],
+            {2},
+        ),
+        # W holds lambda at the very start: still for 0.05 s with a constraint active, a trap as defined.
+        Case(
+            "a trap time shorter than the start",
+            ["run", "--no-log", "--set", "simulation.trap_time=0.05"],
+            {4},
+        ),
+        Case(
+            "a non-ASCII log name on an ASCII stdout",
+            ["run", "--out", "é.mcap", "--set", SHORT],
+            {1},
+            env={"PYTHONIOENCODING": "ascii"},
+        ),
+        Case("stdout closed", ["run", "--out", "c.mcap", "--set", SHORT], {74}, close=1),
+        Case("stderr closed", ["run", "--out", "c.mcap", "--set", SHORT], {1}, close=2),
+        Case("stdin closed", ["run", "--out", "c.mcap", "--set", SHORT], {1}, close=0),
+        Case(
+            "a scheduler that never answers",
+            ["montecarlo", "--runs", "1", "--scheduler", "tcp://127.0.0.1:18799"],
+            {2},
+            setup=_SilentServer,
+            timeout=60,
+        ),
+        Case(
+            "bench onto an existing report",
+            ["bench", "--quick", "--out", "."],
+            {2},
+            {"bench.md": b"my earlier report"},
+            keep=["bench.md"],
+            timeout=30,
+        ),
+        Case("bench into a file's folder", ["bench", "--quick", "--out", "keep.txt/sub"], {2}, timeout=30),
+    ]
 
 
 def _cases() -> list[Case]:
@@ -202,6 +318,7 @@ def _cases() -> list[Case]:
         Case("a negative port", ["run", "--no-log", "--foxglove", "--port", "-1"], {2}),
         Case("a port that is a word", ["run", "--no-log", "--foxglove", "--port", "web"], {2}),
         Case("realtime without foxglove", ["plan", "--realtime", "--set", SHORT], {2}),
+        *_SecondPass(),
     ]
 
 
@@ -237,6 +354,8 @@ def Run(case: Case) -> list[str]:
             (folder / file).write_bytes(data)
         for fifo in case.fifos:
             os.mkfifo(folder / fifo)
+        if case.setup is not None:
+            case.setup(folder)
         before = _digest(folder)
         start = time.monotonic()
         try:
@@ -246,10 +365,14 @@ def Run(case: Case) -> list[str]:
                 capture_output=True,
                 text=True,
                 timeout=case.timeout,
-                env={**os.environ, "PYTHONWARNINGS": "ignore"},
+                env={**os.environ, "PYTHONWARNINGS": "ignore", **case.env},
+                preexec_fn=None if case.close is None else functools.partial(os.close, case.close),
             )
         except subprocess.TimeoutExpired:
             return [f"did not end within {case.timeout:g} s"]
+        finally:
+            while _HELD:
+                _HELD.pop().close()
         took = time.monotonic() - start
         problems = []
         err = done.stderr.strip().splitlines()
@@ -266,6 +389,10 @@ def Run(case: Case) -> list[str]:
         changed = [f for f, digest in before.items() if after.get(f) != digest]
         if changed and not overwrite:
             problems.append(f"changed {changed}")
+        kept = [f for f in case.keep if after.get(f) != before.get(f)]
+        if kept:
+            problems.append(f"changed or removed {kept}, which it must keep")
+        err = err if case.close != 2 else [""]
         if done.returncode == 2:
             new = sorted(set(after) - set(before))
             if new:

@@ -186,10 +186,12 @@ def _montecarlo(args) -> int:
     CheckStudy(args.runs, args.seed, args.scheduler, args.workers)
     scenario = LoadScenario(args.scenario, args.overrides)
     ValidateScenario(scenario)
-    print(f"sm-drake montecarlo: {args.runs} runs...", file=sys.stderr)
 
-    def progress(done, runs):
-        print(f"  completed {done} of {runs}", file=sys.stderr, flush=True)
+    def progress(done, runs):  # said once the cluster is up: a cluster that fails is one line alone
+        if done == 0:
+            print(f"sm-drake montecarlo: {runs} runs...", file=sys.stderr, flush=True)
+        else:
+            print(f"  completed {done} of {runs}", file=sys.stderr, flush=True)
 
     with StopOnSignal() as stop:  # acted on within RunStudy's poll period, the cluster closed
         study = RunStudy(

@@ -143,7 +143,8 @@ def resolve(source: str | Path, packages: Mapping[str, str | Path] | None = None
     else:
         path = Path(text)
     if not path.is_file():
-        raise ModelError(f"model file not found: {text}")
+        shown = text if text.isprintable() else repr(text)  # a NUL or a newline written as an escape
+        raise ModelError(f"model file not found: {shown}")
     return path
 
 

@@ -170,8 +170,8 @@ def RunStudy(
 ) -> Study:
     """Runs the study on a Dask cluster: the scheduler at ``address``, or a local one.
 
-    ``progress(done, runs)`` is called as runs finish, ``poll()`` every
-    :data:`POLL_S` while they run (either may raise to stop the study: the
+    ``progress(done, runs)`` is called once the cluster is up (``done`` 0) and
+    as runs finish, ``poll()`` every :data:`POLL_S` while they run (either may raise to stop the study: the
     cluster is closed and its workers with it). Every wait is bounded:
     reaching the scheduler (:data:`CONNECT_TIMEOUT_S`) and its first worker
     (:data:`WORKERS_TIMEOUT_S`). A local cluster's workers ignore Ctrl-C (the
@@ -210,6 +210,8 @@ def RunStudy(
                 f"the scheduler at {scheduler} has no worker after {WORKERS_TIMEOUT_S:g} s"
             ) from None
         count = len(client.scheduler_info()["workers"])
+        if progress is not None:  # the cluster is up: the runs begin
+            progress(0, runs)
         if cluster is not None:  # this process started them: it ends them, whatever happens
             local_workers = list(client.run(os.getpid).values())
         scenarios = SampleScenarios(base, runs, seed)
