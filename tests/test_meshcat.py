@@ -77,3 +77,22 @@ def test_an_empty_meshcat_page_is_grey(tmp_path):
     _screenshot(page, shot, tmp_path / "profile")
     assert _coloured_fraction(shot) < 0.002
     assert np.isfinite(_coloured_fraction(shot))
+
+
+def test_a_run_with_meshcat_is_the_run_without_it():
+    """Meshcat publishes on the tick grid: no integration step of its own, so every signal is the
+    same to the bit with and without it."""
+    from pydrake.geometry import StartMeshcat
+
+    from sm_drake.load import LoadScenario
+    from sm_drake.log.meshcat import MeshcatPeriod
+    from sm_drake.run.simulate import simulate
+
+    assert MeshcatPeriod(0.0005) == 64 * 0.0005
+    scenario = LoadScenario(overrides=["simulation.duration_max=1.5"])
+    plain = simulate(scenario)
+    drawn = simulate(scenario, meshcat=StartMeshcat())
+    np.testing.assert_array_equal(plain.t, drawn.t)
+    for block, signals in plain.signals.items():
+        for name, values in signals.items():
+            np.testing.assert_array_equal(values, drawn.signals[block][name], err_msg=f"{block}.{name}")

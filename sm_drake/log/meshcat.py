@@ -2,18 +2,32 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.geometry import Box, Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Rgba
 
 from sm_drake.log.foxglove_scene import PLANE_SIDE_M, PlaneTransform
 from sm_drake.paths import PathCentre, PathSamples
 
+MESHCAT_RATE_HZ = 32  # about how often Meshcat draws the robot
 
-def AddMeshcat(builder, handles, meshcat: Meshcat) -> MeshcatVisualizer:
+
+def MeshcatPeriod(tick: float) -> float:
+    """Meshcat's publishing period on the tick grid: ``tick`` times the power of 2 nearest
+    1 / :data:`MESHCAT_RATE_HZ` (0.032 s at 0.5 ms). Every publish then falls on a tick's time to
+    the bit (a product by a power of 2 is exact), so it adds no integration step: a run with
+    Meshcat is the run without it."""
+    ticks = 2 ** max(0, round(math.log2(1 / (MESHCAT_RATE_HZ * tick))))
+    return ticks * tick
+
+
+def AddMeshcat(builder, handles, meshcat: Meshcat, *, tick: float) -> MeshcatVisualizer:
     """Adds Drake's Meshcat visualizer of a tracking diagram's robot (``handles`` from
-    :func:`sm_drake.diagram.AddTrackingControl`, online), and draws the path and the constraint planes."""
+    :func:`sm_drake.diagram.AddTrackingControl`, online), publishing on the grid of ``tick`` (the
+    algorithm period, s: :func:`MeshcatPeriod`), and draws the path and the constraint planes."""
     visualizer = MeshcatVisualizer.AddToBuilder(
-        builder, handles.scene_graph, meshcat, MeshcatVisualizerParams(publish_period=1 / 32)
+        builder, handles.scene_graph, meshcat, MeshcatVisualizerParams(publish_period=MeshcatPeriod(tick))
     )
     source = handles.path_source
     _, points = PathSamples(source.path, source.lambda_start, source.lambda_end)

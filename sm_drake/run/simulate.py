@@ -160,7 +160,7 @@ def MakeTrackingDiagram(
             logger.set_name(f"log_{name}")
             sinks.loggers[name] = logger
     if meshcat is not None:
-        sinks.meshcat = AddMeshcat(builder, handles, meshcat)
+        sinks.meshcat = AddMeshcat(builder, handles, meshcat, tick=scenario.simulation.algorithm_period)
     diagram = builder.Build()
     diagram.set_name("tracking")
     return diagram, handles, sinks
