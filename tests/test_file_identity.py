@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
+import subprocess
+import time
 
 import pytest
-from conftest import cli
+from conftest import SM_DRAKE, cli
 from mcap.writer import Writer
 
 from sm_drake.files import CheckOutputs, LockOutputs, NewPartial, OutputError, WriteWhole
@@ -160,3 +163,26 @@ def test_figures_replace_a_link_in_their_folder_never_write_through_it(tmp_path)
     assert outside.read_bytes() == b"a file outside the folder"
     assert not figure.is_symlink() and figure.read_bytes().startswith(b"\x89PNG")
     assert not any(p.name.endswith(".partial") for p in site.iterdir())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT], ids=["term", "hup", "int"])
+def test_figures_stopped_by_a_signal_leave_every_file_whole(tmp_path, started, sig):
+    import matplotlib.image
+
+    log = tmp_path / "short.mcap"
+    assert cli("run", "--out", log, "--set", "simulation.duration_max=0.5").returncode == 1
+    site = tmp_path / "site"
+    process = started([*SM_DRAKE, "figures", str(log), "--out", str(site)], stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not list(site.glob("fig*.png")) and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    process.send_signal(sig)
+    _, err = process.communicate(timeout=120)
+    if process.returncode == 0:
+        pytest.skip("the figures were all drawn before the signal came")
+    assert process.returncode in (129, 130, 143) and "Traceback" not in err, err
+    assert err.strip().splitlines()[-1].endswith("nothing was left half-written")
+    assert not any(p.name.endswith(".partial") for p in site.iterdir())
+    for png in site.glob("*.png"):
+        assert matplotlib.image.imread(png).size > 0  # whole: it reads
