@@ -155,6 +155,12 @@ def _SecondPass() -> list[Case]:
             timeout=30,
         ),
         Case("bench into a file's folder", ["bench", "--quick", "--out", "keep.txt/sub"], {2}, timeout=30),
+        Case(
+            "more Monte Carlo workers than cores",
+            ["montecarlo", "--runs", "2", "--workers", str(3 * (os.cpu_count() or 1)), "--set", SHORT],
+            {0},
+            timeout=300,
+        ),
     ]
 
 
