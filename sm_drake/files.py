@@ -145,8 +145,9 @@ class LockOutputs:
     folder's and its name), in a private folder of the user's under the
     temporary folder: never beside the output, so it can neither collide with
     a file of the user's nor make a long name too long. The kernel releases a
-    lock if the process dies, so a stale one never blocks; two users writing
-    one file at once are not told apart.
+    lock if the process dies, so a stale one never blocks. Not told apart: two
+    users writing one file at once, and a hard link made to an output only
+    after its writer began (the file did not exist when it was locked).
 
     Raises:
         OutputError: another process holds the lock of an output.
