@@ -228,6 +228,16 @@ def _plane(c: Checker, name: str, normal, offset) -> None:
     c.name("name", name)
     c.vector("normal", normal, 3, "1", nonzero=True)
     c.number("offset", offset, "m")
+    c.require("normal", normal, _scalable(normal, offset), "a length that keeps offset / |normal| finite")
+
+
+def _scalable(normal, offset) -> bool:
+    """Whether a plane's offset divided by its normal's length is a finite number (the normal and the
+    offset already checked finite, the normal non-zero)."""
+    n, d = np.asarray(normal, dtype=float), float(offset)
+    largest = np.abs(n).max()
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        return bool(np.isfinite(d / largest / np.linalg.norm(n / largest)))
 
 
 def _ordered(c: Checker, names: tuple[str, str], upper, lower) -> None:

@@ -20,13 +20,12 @@ from pathlib import Path
 from sm_drake.cli.exits import (
     EXIT_FAULT,
     EXIT_INCOMPLETE,
-    EXIT_INTERRUPTED,
     EXIT_IO,
     EXIT_OUTSIDE_LIMITS,
     EXIT_PLAN_FAILED,
-    EXIT_TERMINATED,
     EXIT_TRAPPED,
     EXIT_USAGE,
+    SignalExit,
 )
 from sm_drake.cli.live_options import LiveViewOf
 from sm_drake.cli.model_summary import model_summary
@@ -34,12 +33,13 @@ from sm_drake.cli.parser import MakeParser
 from sm_drake.cli.terminal import (
     GuardedStdout,
     Progress,
+    RaiseOnSignal,
     ShowWarning,
     StdoutError,
     StopOnSignal,
     StopRequestedError,
 )
-from sm_drake.files import CheckOutputs, LockOutputs, LogExistsError, OutputError, PartialPath, WriteWhole
+from sm_drake.files import CheckOutputs, LockOutputs, LogExistsError, NewPartial, OutputError, WriteWhole
 from sm_drake.load import LoadScenario, scenario_path
 from sm_drake.log.live import LiveView, LiveViewError
 from sm_drake.log.mcap_log import LogWriteError
@@ -56,11 +56,22 @@ from sm_drake.scenario import DEFAULT_SCENARIO, DumpScenario, ScenarioError, app
 from sm_drake.studies.montecarlo import ClusterError
 
 
-def _ScenarioFile(args) -> list[str]:
-    """The scenario file a command reads, as an input no output may replace (a packaged name: none)."""
+def _InputFiles(args, scenario=None) -> list[str]:
+    """The files a command reads, as inputs no output may be: the scenario file (the packaged
+    default too, when ``--scenario`` is left out and no plan gives the scenario), the plan, and
+    the robot's model file when it is a file."""
+    files = []
     name = getattr(args, "scenario", None)
-    path = scenario_path(name) if name else None
-    return [str(path)] if path is not None and path.is_file() else []
+    if name is None and not getattr(args, "plan", None):
+        name = DEFAULT_SCENARIO
+    if name is not None:
+        files.append(scenario_path(name))
+    if getattr(args, "plan", None):
+        files.append(Path(args.plan))
+    model = getattr(getattr(scenario, "robot", None), "model", None)
+    if isinstance(model, str) and "://" not in model:
+        files.append(Path(model))
+    return [str(path) for path in files if path.is_file()]
 
 
 def Execute(argv: Sequence[str] | None = None) -> int:
@@ -127,7 +138,7 @@ def _Dispatch(args) -> int:
         return EXIT_USAGE
     except StdoutError:
         raise  # Execute says it: the run's files are whole
-    except LogWriteError as error:
+    except (LogWriteError, AfterRunError) as error:
         print(f"sm-drake: {error}", file=sys.stderr)
         return EXIT_IO
     except OSError as error:  # an output folder that cannot be made, a full disk, no permission
@@ -144,12 +155,12 @@ def _Dispatch(args) -> int:
         print(f"sm-drake: stopped: {error}{_LogValid(args)}", file=sys.stderr)
         return EXIT_FAULT
     except (KeyboardInterrupt, StopRequestedError) as stop:
-        word = "terminated" if getattr(stop, "signum", signal.SIGINT) == signal.SIGTERM else "interrupted"
+        word, code = SignalExit(getattr(stop, "signum", signal.SIGINT))
         watched = getattr(args, "watched_log", None)  # (the run's log, how it was before the run)
         wrote = watched is not None and _FileState(watched[0]) != watched[1]
         what = "the log was closed and is valid up to here" if wrote else "nothing was left half-written"
         print(f"\nsm-drake: {word}; {what}", file=sys.stderr)
-        return EXIT_TERMINATED if word == "terminated" else EXIT_INTERRUPTED
+        return code
     return 0
 
 
@@ -175,10 +186,12 @@ def _montecarlo(args) -> int:
     CheckStudy(args.runs, args.seed, args.scheduler, args.workers)
     scenario = LoadScenario(args.scenario, args.overrides)
     ValidateScenario(scenario)
-    print(f"sm-drake montecarlo: {args.runs} runs...", file=sys.stderr)
 
-    def progress(done, runs):
-        print(f"  completed {done} of {runs}", file=sys.stderr, flush=True)
+    def progress(done, runs):  # said once the cluster is up: a cluster that fails is one line alone
+        if done == 0:
+            print(f"sm-drake montecarlo: {runs} runs...", file=sys.stderr, flush=True)
+        else:
+            print(f"  completed {done} of {runs}", file=sys.stderr, flush=True)
 
     with StopOnSignal() as stop:  # acted on within RunStudy's poll period, the cluster closed
         study = RunStudy(
@@ -196,12 +209,16 @@ def _montecarlo(args) -> int:
 
 def _bench(args) -> int:
     from sm_drake.studies.bench import RunBenchmarks
-    from sm_drake.studies.bench_report import Markdown, WriteReport
+    from sm_drake.studies.bench_report import Markdown, ReportPaths, WriteReport
 
-    print("sm-drake bench: measuring (about 2 minutes; --quick about 10 s)...", file=sys.stderr)
-    report = RunBenchmarks(quick=args.quick)
-    json_path, md_path = WriteReport(report, args.out)
-    print(Markdown(report))
+    paths = ReportPaths(args.out)
+    CheckOutputs(*paths, overwrite=args.overwrite)  # before minutes of measuring, not after
+    with LockOutputs(*paths):
+        print("sm-drake bench: measuring (about 2 minutes; --quick about 10 s)...", file=sys.stderr)
+        report = RunBenchmarks(quick=args.quick)
+        print(Markdown(report))  # the figures shown first: kept on the terminal if the files fail
+        done = "the measuring ended (its report is above)"
+        json_path, md_path = _AfterRun(Path(args.out), WriteReport, report, args.out, done=done)
     print(f"wrote {json_path} and {md_path}")
     return 0
 
@@ -221,7 +238,8 @@ def _figures(args) -> int:
         raise LogExistsError(
             f"{out} already holds {names}; pass --overwrite to replace them, or choose another --out"
         )
-    paths = DrawFigures(log, out)  # reads the whole log before it makes or writes anything
+    with RaiseOnSignal():  # a stop leaves every figure whole: as it was, or as drawn
+        paths = DrawFigures(log, out)  # reads the whole log before it makes or writes anything
     print(f"wrote {len(paths) - 1} figures and {paths[-1]}")
     return 0
 
@@ -252,13 +270,18 @@ def _plan(args) -> int:
     live = LiveViewOf(args)  # its options checked before any file
     out = Path(args.out or Path("logs") / f"{scenario.name}.plan.mcap")
     layout = _LayoutPath(args, out)
-    CheckOutputs(out, args.csv, layout, overwrite=args.overwrite, inputs=_ScenarioFile(args))
+    CheckOutputs(out, args.csv, layout, overwrite=args.overwrite, inputs=_InputFiles(args, scenario))
     with LockOutputs(out, args.csv, layout):
-        _Watch(args, PartialPath(out))
-        return _make_plan(args, scenario, out, live, layout)
+        partial = NewPartial(out)  # the offline run's log, renamed to out once its plan is written
+        _Watch(args, partial)
+        try:
+            return _make_plan(args, scenario, out, partial, live, layout)
+        finally:
+            if partial.is_file() and partial.stat().st_size == 0:  # the offline run never began its log
+                partial.unlink()
 
 
-def _make_plan(args, scenario, out: Path, live: LiveView | None, layout: Path | None) -> int:
+def _make_plan(args, scenario, out: Path, partial: Path, live: LiveView | None, layout: Path | None) -> int:
     from sm_drake.plan.offline import MakePlan
     from sm_drake.plan.requirements import RemedyHint
     from sm_drake.run.summary import summarize
@@ -278,12 +301,14 @@ def _make_plan(args, scenario, out: Path, live: LiveView | None, layout: Path | 
                 overwrite=args.overwrite,
                 progress=report,
                 live=live,
+                partial=partial,
             )
         except LogWriteError:
             print("\nsm-drake: no plan written", file=sys.stderr)
             raise
         except (TrappedError, NonFiniteError, IntegrationError, StopRequestedError, KeyboardInterrupt):
-            print(f"\nsm-drake: no plan written; the offline run's log: {PartialPath(out)}", file=sys.stderr)
+            kept = f"; the offline run's log: {partial}" if partial.exists() else ""
+            print(f"\nsm-drake: no plan written{kept}", file=sys.stderr)
             raise
         finally:
             progress.close()
@@ -327,10 +352,26 @@ def _open_loop(args, scenario, plan, log_path, live: LiveView | None, layout: Pa
     return 0
 
 
+class AfterRunError(OSError):
+    """An output written after the run (the replay page, the layout) could not be: none of it is left,
+    and what the run wrote before (its log) is whole."""
+
+
+def _AfterRun(path: Path, write, *args, done: str = "the run ended"):
+    """``write(*args)``, which writes ``path`` after the run: its OSError an :class:`AfterRunError`."""
+    try:
+        return write(*args)
+    except OSError as error:
+        raise AfterRunError(
+            f"{done}, but {path} could not be written ({error.strerror or error}); none of it was "
+            "left, and what was written before it is whole"
+        ) from None
+
+
 def _ReportLayout(log: Path | None, layout: Path | None) -> None:
     """With --layout: writes the log's layout beside it after the run and says so."""
     if layout is not None:
-        _WriteLayout(log, layout)
+        _AfterRun(layout, _WriteLayout, log, layout)
         print(f"  layout: {layout}")
 
 
@@ -357,11 +398,11 @@ def _run(args) -> int:
     layout = _LayoutPath(args, log_path)
     _Watch(args, log_path)
     if args.open_loop:
-        CheckOutputs(log_path, layout, overwrite=args.overwrite, inputs=[args.plan, *_ScenarioFile(args)])
+        CheckOutputs(log_path, layout, overwrite=args.overwrite, inputs=_InputFiles(args, scenario))
         with LockOutputs(log_path, layout):
             return _open_loop(args, scenario, plan, log_path, live, layout)
     html = Path(args.html) if args.html else None
-    CheckOutputs(log_path, html, layout, overwrite=args.overwrite, inputs=[args.plan, *_ScenarioFile(args)])
+    CheckOutputs(log_path, html, layout, overwrite=args.overwrite, inputs=_InputFiles(args, scenario))
     with LockOutputs(log_path, html, layout):
         return _run_scheme(args, scenario, plan, log_path, html, live, layout)
 
@@ -399,8 +440,11 @@ def _run_scheme(
                 result, comparison = ExecuteHybrid(plan, scenario, **options)
         except (TrappedError, NonFiniteError, IntegrationError, StopRequestedError, KeyboardInterrupt):
             if html is not None:  # the run began and was stopped: its replay up to there
-                _WritePage(html, meshcat)
-                print(f"sm-drake: replay page up to the stop: {html}", file=sys.stderr)
+                try:
+                    _WritePage(html, meshcat)
+                    print(f"sm-drake: replay page up to the stop: {html}", file=sys.stderr)
+                except AfterRunError as error:  # said, and the stop is the command's end
+                    print(f"sm-drake: {error}", file=sys.stderr)
             raise
         finally:
             progress.close()
@@ -448,8 +492,8 @@ def _WriteLayout(log: Path, out: Path) -> int:
 
 
 def _WritePage(html: Path, meshcat) -> None:
-    """Meshcat's self-contained replay page, written whole."""
-    WriteWhole(html, meshcat.StaticHtml())
+    """Meshcat's self-contained replay page, written whole after the run."""
+    _AfterRun(html, WriteWhole, html, meshcat.StaticHtml())
 
 
 def _LambdaRange(scenario) -> tuple[float, float]:

@@ -85,7 +85,7 @@ def _AddRun(commands) -> None:
             "integrator giving up) stopped it, 4 when it was trapped (lambda still with constraints "
             "active), 6 when it completed "
             "with a constraint or a speed outside its band (sigma > 0.001, a speed over its limit "
-            "+ 5 % after the transient; the line on stderr says which), 130/143 on Ctrl-C/SIGTERM."
+            "+ 5 % after the transient; the line on stderr says which), 130/143/129 on Ctrl-C/SIGTERM/SIGHUP."
         ),
         epilog=f"packaged scenarios: {', '.join(available_scenarios())}",
     )
@@ -214,6 +214,7 @@ def _AddBench(commands) -> None:
     )
     bench.add_argument("--quick", action="store_true", help="shorter runs and fewer repeats (under a minute)")
     bench.add_argument("--out", metavar="DIR", default="logs", help="where to write (default: %(default)s)")
+    bench.add_argument("--overwrite", action="store_true", help="replace an existing bench.json and bench.md")
 
 
 def _AddMonteCarlo(commands) -> None:
