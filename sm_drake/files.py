@@ -20,12 +20,14 @@ import stat
 import tempfile
 from pathlib import Path
 
+from sm_drake.errors import SmDrakeError
 
-class LogExistsError(FileExistsError):
+
+class LogExistsError(SmDrakeError, FileExistsError):
     """The log file exists and overwriting was not asked for."""
 
 
-class OutputError(ValueError):
+class OutputError(SmDrakeError, ValueError):
     """An output of a command that could not be written: refused before any work starts."""
 
 

@@ -39,6 +39,7 @@ from sm_drake.cli.terminal import (
     StopOnSignal,
     StopRequestedError,
 )
+from sm_drake.errors import SmDrakeError
 from sm_drake.files import CheckOutputs, LockOutputs, LogExistsError, NewPartial, OutputError, WriteWhole
 from sm_drake.load import LoadScenario, scenario_path
 from sm_drake.log.live import LiveView, LiveViewError
@@ -352,7 +353,7 @@ def _open_loop(args, scenario, plan, log_path, live: LiveView | None, layout: Pa
     return 0
 
 
-class AfterRunError(OSError):
+class AfterRunError(SmDrakeError, OSError):
     """An output written after the run (the replay page, the layout) could not be: none of it is left,
     and what the run wrote before (its log) is whole."""
 

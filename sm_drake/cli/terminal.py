@@ -8,10 +8,11 @@ import sys
 import time
 
 from sm_drake.cli.exits import STOP_SIGNALS
+from sm_drake.errors import SmDrakeError
 from sm_drake.scenario import ScenarioNote
 
 
-class StdoutError(OSError):
+class StdoutError(SmDrakeError, OSError):
     """Writing the standard output failed: not bad input, and nothing the command wrote is lost."""
 
 
@@ -43,7 +44,7 @@ def ShowWarning(message, category, filename, lineno, file=None, line=None):
     print(f"sm-drake: {kind}: {message}", file=sys.stderr)
 
 
-class StopRequestedError(Exception):
+class StopRequestedError(SmDrakeError):
     """SIGTERM, SIGHUP or Ctrl-C during a run: raised between two steps, so every ``finally`` runs."""
 
     def __init__(self, signum: int):

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import foxglove
 from foxglove.websocket import Capability
 
+from sm_drake.errors import SmDrakeError
 from sm_drake.log.mcap_log import BATCH_TICKS
 
 # /tf and /scene write at most one message a tick each, beside the signal channels.
@@ -38,7 +39,7 @@ LINGER_S = 0.3  # the server's time to send its last messages once the run ends
 STOP_S = 2.0  # the most the server's stop may take once the run ends (a client that stopped reading)
 
 
-class LiveViewError(RuntimeError):
+class LiveViewError(SmDrakeError, RuntimeError):
     """The live view's server could not start (a port in use, say)."""
 
 

@@ -36,6 +36,7 @@ from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import Multiplexer
 
 from sm_drake.blocks.signals import SignalLayout
+from sm_drake.errors import SmDrakeError
 from sm_drake.files import CheckLogPath
 from sm_drake.log.protobuf_rows import RowCodec
 
@@ -212,7 +213,7 @@ def OpenMcapLog(
     )
 
 
-class LogWriteError(OSError):
+class LogWriteError(SmDrakeError, OSError):
     """The log could not be written (a full disk, a lost device): what reached it is recoverable."""
 
 

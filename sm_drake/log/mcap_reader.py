@@ -15,10 +15,11 @@ import orjson
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from mcap.reader import make_reader
 
+from sm_drake.errors import SmDrakeError
 from sm_drake.log.protobuf_rows import RowCodec
 
 
-class LogReadError(RuntimeError):
+class LogReadError(SmDrakeError, RuntimeError):
     """A log cannot be read as an sm-drake log."""
 
 

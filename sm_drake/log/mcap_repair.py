@@ -14,10 +14,11 @@ from mcap.records import Channel, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import Writer
 
+from sm_drake.errors import SmDrakeError
 from sm_drake.files import CheckOutputs, LogExistsError, NewPartial
 
 
-class RepairError(RuntimeError):
+class RepairError(SmDrakeError, RuntimeError):
     """A log could not be read at all (not an MCAP file)."""
 
 

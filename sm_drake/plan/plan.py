@@ -24,12 +24,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sm_drake.errors import SmDrakeError
 from sm_drake.run.checks import CheckRun, PlanCheck
 from sm_drake.run.simulate import SimulationResult
 from sm_drake.scenario import Scenario, ticks_per_sample
 
 
-class PlanError(ValueError):
+class PlanError(SmDrakeError, ValueError):
     """A plan that cannot be used: unreadable, made for another scenario, or failed its check."""
 
 

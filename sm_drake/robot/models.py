@@ -28,6 +28,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, QuaternionFloatingJoint, RpyFloatingJoint, WeldJoint
 
+from sm_drake.errors import SmDrakeError
 from sm_drake.scenario import (  # the paper's robot: the scenario's defaults, here for the model's users
     PUMA560_CHARACTERISTIC_FRAMES,
     PUMA560_NOZZLE_FRAME,
@@ -58,7 +59,7 @@ PACKAGE_NAME = "sm_drake"
 PUMA560_POSES_URL = "package://sm_drake/puma560/poses.yaml"
 
 
-class ModelError(RuntimeError):
+class ModelError(SmDrakeError, RuntimeError):
     """A robot model, or a named thing in it, could not be loaded."""
 
 

@@ -29,6 +29,7 @@ from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
 from sm_drake.constraints import SigmaAlong
 from sm_drake.diagram import AddTrackingControl, TrackingHandles, ValidateScenario
+from sm_drake.errors import SmDrakeError
 from sm_drake.files import CheckLogPath
 from sm_drake.log.live import LiveServer, LiveView, ServeLive
 from sm_drake.log.mcap_log import McapLogger, RunLog
@@ -38,16 +39,16 @@ from sm_drake.run.metrics import TcpVelocity
 from sm_drake.scenario import PlantSimulatorConfig, Scenario
 
 
-class NonFiniteError(RuntimeError):
+class NonFiniteError(SmDrakeError, RuntimeError):
     """The run produced a NaN or an infinity; the log holds every tick up to it."""
 
 
-class IntegrationError(RuntimeError):
+class IntegrationError(SmDrakeError, RuntimeError):
     """Drake's simulator gave up (the plant's error control found no step small enough); the log
     holds every tick up to it."""
 
 
-class TrappedError(RuntimeError):
+class TrappedError(SmDrakeError, RuntimeError):
     """lambda stood still with constraints active for ``simulation.trap_time`` (Section 6's trap)."""
 
 

@@ -12,6 +12,8 @@ Units are in the comments: m, rad, s, m/s, rad/s, 1/s.
 import math
 from dataclasses import dataclass, field
 
+from sm_drake.errors import SmDrakeError
+
 DEFAULT_SCENARIO = "puma560_spray_painting"
 
 ALGORITHM_PERIOD_S = 0.0005  # T of all three algorithms (SAA, PCA, RRS), Section 7.3 (viii)
@@ -50,7 +52,7 @@ PUMA560_CHARACTERISTIC_FRAMES = (
 PUMA560_TASK_JOINTS = ("joint1", "joint2", "joint3", "joint4", "joint5")
 
 
-class ScenarioError(ValueError):
+class ScenarioError(SmDrakeError, ValueError):
     """A scenario file, name or override is wrong; the message is one line."""
 
 

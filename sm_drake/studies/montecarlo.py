@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sm_drake.errors import SmDrakeError
 from sm_drake.scenario import Scenario
 
 MASS_ERROR = 0.20  # the controller's model: masses and inertias within +/-20 %
@@ -138,7 +139,7 @@ POLL_S = 0.25  # how often a running study checks for a stop (Ctrl-C, SIGTERM)
 SCHEDULER_ADDRESS = re.compile(r"(tcp|tls|ws|wss|ucx|inproc)://\S+")
 
 
-class ClusterError(RuntimeError):
+class ClusterError(SmDrakeError, RuntimeError):
     """The study's arguments or its cluster: no scheduler reached, no worker in time."""
 
 
