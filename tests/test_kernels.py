@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from sm_drake import kernels
+from sm_drake.blocks.speed_auto_regulation import SaaKernelParams
 from sm_drake.load import LoadScenario
 from sm_drake.robot.plant import MakeKinematics, MakeRobotModel
 from sm_drake.run.simulate import MakeTrackingDiagram, RunToLambdaEnd
@@ -195,7 +196,7 @@ def test_the_amplitude_following_its_bound_compiles_too(monkeypatch, factor):
 
 def test_a_kernel_refuses_wrong_buffers():
     module = kernels._kernels
-    params = kernels.SaaParams([], a=0.5, lambda_dot_d=1.0, num_velocities=0)
+    params = SaaKernelParams([], a=0.5, lambda_dot_d=1.0, num_velocities=0)
     with pytest.raises(ValueError, match="need float64"):
         module.saa(params, np.zeros(3, dtype=np.float32), np.zeros(0), np.zeros(0), np.zeros(1))
     with pytest.raises(ValueError, match="signals: need 1 values, got 0"):

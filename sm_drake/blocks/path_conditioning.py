@@ -144,7 +144,7 @@ class PathConditioning(TickSystem):
         self._kernel = kernels.Compiled()
         self._kernel_params = None
         if self._kernel is not None:
-            self._kernel_params = kernels.PcaParams(
+            self._kernel_params = PcaKernelParams(
                 self.constraints,
                 alpha=self.alpha,
                 amplitude=self.amplitude,
@@ -276,3 +276,16 @@ def AddPathConditioning(
             period=period,
         )
     return builder.AddNamedSystem(name, block)
+
+
+def PcaKernelParams(constraints: Sequence, *, alpha, amplitude, bound_factor, period, K, A6, B6):
+    """The PCA kernel's constants, or None unless every constraint is a WorkspacePlanes (64 at most)."""
+
+    if not all(type(c) is WorkspacePlanes for c in constraints):
+        return None
+    normals = np.concatenate([c.normals for c in constraints]) if constraints else np.zeros((0, 3))
+    offsets = np.concatenate([c.offsets for c in constraints]) if constraints else np.zeros(0)
+    if len(offsets) > 64:  # the kernel's own limit
+        return None
+    head = [alpha, amplitude, bound_factor, period, len(offsets)]
+    return np.concatenate([head, normals.ravel(), offsets, K, np.ravel(A6), np.ravel(B6)]).astype(float)

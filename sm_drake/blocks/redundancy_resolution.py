@@ -219,7 +219,7 @@ class RedundancyResolution(TickSystem):
         self._sample_params = (
             None
             if self._kernel is None
-            else kernels.RrsSampleParams(
+            else RrsSampleKernelParams(
                 kinematics, self.constraints, threshold=self.singular_threshold, max_damping=self.max_damping
             )
         )
@@ -413,3 +413,29 @@ def AddRedundancyResolution(
             period=period,
         )
     return builder.AddNamedSystem(name, block)
+
+
+def RrsSampleKernelParams(kinematics, constraints: Sequence, *, threshold: float, max_damping: float):
+    """The constants of the RRS's new-sample kernel (J+, N and the constraints from the compiled
+    kinematics), or None: the kinematics is Drake's, or a constraint is not PointPlanes, JointLimits
+    or ToolCone."""
+
+    if kinematics._kernel is None or sum(len(c.names) for c in constraints) > kernels.MAX_CONSTRAINTS:
+        return None
+    n = kinematics.n
+    h = sum(len(c.names) for c in constraints)
+    q_task = np.arange(kinematics.num_positions)[kinematics._position_columns]
+    v_task = np.arange(kinematics.num_velocities)[kinematics._columns]
+    params = [n, kinematics.k, h, len(constraints), threshold, max_damping, *q_task, *v_task]
+    for c in constraints:
+        if type(c) is PointPlanes:
+            if np.any(c.points >= kinematics.k):
+                return None
+            params += [0, len(c.offsets), len(c.points), *c.normals.ravel(), *c.offsets, *c.points]
+        elif type(c) is JointLimits and len(c.q_mid) == n:
+            params += [1, *c.q_mid, *c.half_range]
+        elif type(c) is ToolCone:
+            params += [2, c.beta_max, *c.canvas_normal.n_W, *kinematics._tool_axis_T]
+        else:
+            return None
+    return np.array(params, dtype=float)

@@ -119,7 +119,7 @@ class SpeedAutoRegulation(TickSystem):
         self._kernel = kernels.Compiled()
         self._kernel_params = None
         if self._kernel is not None:
-            self._kernel_params = kernels.SaaParams(
+            self._kernel_params = SaaKernelParams(
                 self.constraints, a=self._a, lambda_dot_d=self.lambda_dot_d, num_velocities=num_velocities
             )
             if self._kernel_params is None:
@@ -221,3 +221,19 @@ def AddSpeedAutoRegulation(
         )
     _CheckPathRate(config, period, path_span, where)
     return builder.AddNamedSystem(name, block)
+
+
+def SaaKernelParams(constraints: Sequence, *, a: float, lambda_dot_d: float, num_velocities: int):
+    """The SAA kernel's constants, or None if a group is neither a WorkspaceSpeed nor a JointSpeed."""
+
+    if len(constraints) > kernels.MAX_CONSTRAINTS or num_velocities > kernels.MAX_CONSTRAINTS:
+        return None
+    params = [a, lambda_dot_d, len(constraints), num_velocities]
+    for c in constraints:
+        if type(c) is WorkspaceSpeed:
+            params += [0.0, c._bound]
+        elif type(c) is JointSpeed and len(c._bound) == num_velocities and num_velocities > 0:
+            params += [1.0, *c._bound]
+        else:
+            return None
+    return np.array(params, dtype=float)

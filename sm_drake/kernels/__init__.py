@@ -58,37 +58,6 @@ def Compiled():
     return _kernels if Selected() == "compiled" else None
 
 
-def SaaParams(constraints: Sequence, *, a: float, lambda_dot_d: float, num_velocities: int):
-    """The SAA kernel's constants, or None if a group is neither a WorkspaceSpeed nor a JointSpeed."""
-    from sm_drake.constraints import JointSpeed, WorkspaceSpeed
-
-    if len(constraints) > MAX_CONSTRAINTS or num_velocities > MAX_CONSTRAINTS:
-        return None
-    params = [a, lambda_dot_d, len(constraints), num_velocities]
-    for c in constraints:
-        if type(c) is WorkspaceSpeed:
-            params += [0.0, c._bound]
-        elif type(c) is JointSpeed and len(c._bound) == num_velocities and num_velocities > 0:
-            params += [1.0, *c._bound]
-        else:
-            return None
-    return np.array(params, dtype=float)
-
-
-def PcaParams(constraints: Sequence, *, alpha, amplitude, bound_factor, period, K, A6, B6):
-    """The PCA kernel's constants, or None unless every constraint is a WorkspacePlanes (64 at most)."""
-    from sm_drake.constraints import WorkspacePlanes
-
-    if not all(type(c) is WorkspacePlanes for c in constraints):
-        return None
-    normals = np.concatenate([c.normals for c in constraints]) if constraints else np.zeros((0, 3))
-    offsets = np.concatenate([c.offsets for c in constraints]) if constraints else np.zeros(0)
-    if len(offsets) > 64:  # the kernel's own limit
-        return None
-    head = [alpha, amplitude, bound_factor, period, len(offsets)]
-    return np.concatenate([head, normals.ravel(), offsets, K, np.ravel(A6), np.ravel(B6)]).astype(float)
-
-
 MAX_CONSTRAINTS = 4096  # per block, in the compiled kernels (more: the numpy reference)
 
 
@@ -120,33 +89,6 @@ def RrsParams(*, n, nv, h, k, alpha, amplitude, bound_factor, a, measured, qdot_
     rate = 1.0 / (alpha * K) - 1.0
     limits = qdot_max if saturate else np.ones(nv)
     return np.concatenate([head, K, rate, task, limits]).astype(float)
-
-
-def RrsSampleParams(kinematics, constraints: Sequence, *, threshold: float, max_damping: float):
-    """The constants of the RRS's new-sample kernel (J+, N and the constraints from the compiled
-    kinematics), or None: the kinematics is Drake's, or a constraint is not PointPlanes, JointLimits
-    or ToolCone."""
-    from sm_drake.constraints import JointLimits, PointPlanes, ToolCone
-
-    if kinematics._kernel is None or sum(len(c.names) for c in constraints) > MAX_CONSTRAINTS:
-        return None
-    n = kinematics.n
-    h = sum(len(c.names) for c in constraints)
-    q_task = np.arange(kinematics.num_positions)[kinematics._position_columns]
-    v_task = np.arange(kinematics.num_velocities)[kinematics._columns]
-    params = [n, kinematics.k, h, len(constraints), threshold, max_damping, *q_task, *v_task]
-    for c in constraints:
-        if type(c) is PointPlanes:
-            if np.any(c.points >= kinematics.k):
-                return None
-            params += [0, len(c.offsets), len(c.points), *c.normals.ravel(), *c.offsets, *c.points]
-        elif type(c) is JointLimits and len(c.q_mid) == n:
-            params += [1, *c.q_mid, *c.half_range]
-        elif type(c) is ToolCone:
-            params += [2, c.beta_max, *c.canvas_normal.n_W, *kinematics._tool_axis_T]
-        else:
-            return None
-    return np.array(params, dtype=float)
 
 
 def RrsSampleSize(n: int, h: int, k: int) -> int:
@@ -258,11 +200,8 @@ __all__ = [
     "KinematicsOut",
     "KinematicsParams",
     "KinematicsViews",
-    "PcaParams",
     "RrsParams",
-    "RrsSampleParams",
     "RrsSampleSize",
-    "SaaParams",
     "Selected",
     "UnpackRrsSample",
 ]

@@ -14,6 +14,7 @@ scheme with the sinks a run records with.
 from __future__ import annotations
 
 import contextlib
+import copy
 import math
 import time
 from collections.abc import Callable
@@ -463,3 +464,11 @@ def _collect(scenario, handles, sinks: Sinks, context, wall_time) -> SimulationR
         wall_time=wall_time,
         handles=handles,
     )
+
+
+def RunUntil(diagram, loop, scenario: Scenario, t: float):
+    """The root context of ``diagram`` run as the scenario runs (same start, same integrator) to t s."""
+    short = copy.deepcopy(scenario)
+    short.simulation.duration_max = t
+    context, _ = RunToLambdaEnd(diagram, loop, short)
+    return context

@@ -9,7 +9,6 @@ numbers are for the test suite, not for the docs.
 
 from __future__ import annotations
 
-import copy
 import math
 import platform
 import resource
@@ -32,7 +31,7 @@ from sm_drake.load import LoadScenario
 from sm_drake.plan.offline import MakePlan
 from sm_drake.robot.kinematics import RobotKinematics
 from sm_drake.run.metrics import RunMetrics
-from sm_drake.run.simulate import MakeTrackingDiagram, RunToLambdaEnd, SimulationResult, simulate
+from sm_drake.run.simulate import MakeTrackingDiagram, RunUntil, SimulationResult, simulate
 from sm_drake.scenario import JointSpeedLimits, Scenario
 from sm_drake.studies.baselines import MakeBaselineDiagram, QpResolvedRate, SimulateBaseline
 from sm_drake.studies.peers import BenchPeers
@@ -53,14 +52,6 @@ def _times(call, repeat: int, setup=None) -> dict:
         call()
         samples[i] = time.perf_counter_ns() - start
     return {"median_us": float(np.median(samples) / 1e3), "p99_us": float(np.percentile(samples, 99) / 1e3)}
-
-
-def _advance(diagram, loop, scenario: Scenario, t: float):
-    """The root context of ``diagram`` run as the scenario runs (same start, same integrator) to t s."""
-    short = copy.deepcopy(scenario)
-    short.simulation.duration_max = t
-    context, _ = RunToLambdaEnd(diagram, loop, short)
-    return context
 
 
 def _standalone(block, run_context):
@@ -90,7 +81,7 @@ def AlgorithmCosts(scenario: Scenario, repeat: int) -> dict:
     ``SM_DRAKE_KERNELS=numpy``, has no kernel row).
     """
     diagram, handles, _ = MakeTrackingDiagram(scenario)
-    run_context = _advance(diagram, handles, scenario, 1.5)
+    run_context = RunUntil(diagram, handles, scenario, 1.5)
     out = {}
     for name in PAPER_US:
         block = handles.blocks()[name]
@@ -408,7 +399,7 @@ def RunBenchmarks(quick: bool = False) -> dict:
 
     # One control tick (every block but the plant), SM against QP, same method.
     diagram, handles, _ = MakeTrackingDiagram(scenario)
-    context = _advance(diagram, handles, scenario, 1.0)
+    context = RunUntil(diagram, handles, scenario, 1.0)
     blocks = handles.blocks()
     fast = [b for name, b in blocks.items() if name not in ("joint_controller", "kinematic_controller")]
     sm_tick = ControlTick(
@@ -419,7 +410,7 @@ def RunBenchmarks(quick: bool = False) -> dict:
         repeat,
     )
     qp_diagram, loop, qp, _, _ = MakeBaselineDiagram(scenario, "qp")
-    qp_context = _advance(qp_diagram, loop, scenario, 1.0)
+    qp_context = RunUntil(qp_diagram, loop, scenario, 1.0)
     qp_tick = ControlTick(
         qp_context,
         [loop.path_source, loop.sensor_hold],

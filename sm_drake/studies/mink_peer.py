@@ -37,7 +37,7 @@ from sm_drake.robot.kinematics import FindFrame, RobotKinematics
 from sm_drake.robot.models import MakePlant, resolve
 from sm_drake.scenario import JointSpeedLimits, Scenario
 from sm_drake.scenario.rules import BasePoseTransform
-from sm_drake.studies.baselines import DAMPING, _ResolvedRate
+from sm_drake.studies.resolved_rate import DAMPING, ResolvedRate
 
 SOLVER = "daqp"  # of the QP solvers qpsolvers offers mink, the fastest on these QPs (BENCHMARKS.md)
 PEER_SCENARIOS = ("puma560_spray_painting", "panda_wall_painting")
@@ -346,7 +346,7 @@ class MinkPeer:
         return np.array([data.site_xpos[self.model.site(n).id] for n in self._drake.characteristic_frames])
 
 
-class MinkResolvedRate(_ResolvedRate):
+class MinkResolvedRate(ResolvedRate):
     """:class:`MinkPeer` as a block of the robot loop: the baselines' ports, mink's kinematics and QP.
 
     p, e_p and p_dot_d are computed from MuJoCo's tcp, as a mink user would;

@@ -23,13 +23,12 @@ def _Contestants(scenario: Scenario, at: float) -> dict:
     """Each contestant of :func:`PeerTicks` as its tick (a callable), the setups of a held and of a
     new-sample tick and its 5 ms blocks' updates: the scheme, its floor, the QP and mink in their robot
     loops at t = ``at`` s of their own runs; mink alone and its solver on the scheme's sampled state."""
-    from sm_drake.run.simulate import MakeTrackingDiagram
+    from sm_drake.run.simulate import MakeTrackingDiagram, RunUntil
     from sm_drake.studies.baselines import MakeBaselineDiagram
-    from sm_drake.studies.bench import _advance
 
     out = {}
     diagram, handles, _ = MakeTrackingDiagram(scenario)
-    context = _advance(diagram, handles, scenario, at)
+    context = RunUntil(diagram, handles, scenario, at)
     blocks = handles.blocks()
     fast = [b for name, b in blocks.items() if name not in ("joint_controller", "kinematic_controller")]
     kinematics = {id(k): k for b in blocks.values() if (k := getattr(b, "_kinematics", None)) is not None}
@@ -49,7 +48,7 @@ def _Contestants(scenario: Scenario, at: float) -> dict:
     }
     for kind in ("qp", "mink"):
         qp_diagram, loop, controller, _, _ = MakeBaselineDiagram(scenario, kind)
-        qp_context = _advance(qp_diagram, loop, scenario, at)
+        qp_context = RunUntil(qp_diagram, loop, scenario, at)
         forget = controller.peer.forget if kind == "mink" else controller._kinematics.forget
         out[kind] = _TickOf(
             qp_context,
@@ -60,7 +59,7 @@ def _Contestants(scenario: Scenario, at: float) -> dict:
         )
     with _NoArithmetic():
         diagram, handles, _ = MakeTrackingDiagram(scenario)
-    context = _advance(diagram, handles, scenario, at)
+    context = RunUntil(diagram, handles, scenario, at)
     blocks = handles.blocks()
     out["sm_floor"] = _TickOf(
         context,
