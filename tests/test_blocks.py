@@ -16,7 +16,6 @@ from sm_drake.blocks.redundancy_resolution import RedundancyResolution
 from sm_drake.blocks.sensor_hold import SensorHold
 from sm_drake.blocks.speed_auto_regulation import SpeedAutoRegulation
 from sm_drake.constraints import (
-    FollowBound,
     JointLimits,
     JointSpeed,
     PointPlanes,
@@ -28,6 +27,7 @@ from sm_drake.robot.kinematics import RobotKinematics
 from sm_drake.robot.models import MakePlant
 from sm_drake.robot.null_space import right_pseudo_inverse
 from sm_drake.scenario import ticks_per_sample
+from sm_drake.switching import FollowBound
 
 T = 0.0005
 ALPHA = 20.0
@@ -487,7 +487,7 @@ def test_sensor_hold_samples_every_tenth_tick():
 
 
 def test_min_eigenvalue_closed_forms():
-    from sm_drake.constraints import min_eigenvalue
+    from sm_drake.switching import min_eigenvalue
 
     rng = np.random.default_rng(2)
     for n in (1, 2, 3, 5):

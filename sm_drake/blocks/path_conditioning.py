@@ -53,13 +53,9 @@ from sm_drake.blocks.filters import butterworth2_matrices
 from sm_drake.blocks.signals import SignalLayout, TickSystem
 from sm_drake.constraints import (
     EvaluateAll,
-    FollowBound,
-    SlidingBound,
-    SwitchingDirection,
     WorkspaceConstraint,
     WorkspaceEvaluation,
     WorkspacePlanes,
-    min_eigenvalue,
 )
 from sm_drake.scenario import (
     ALGORITHM_PERIOD_S,
@@ -70,6 +66,7 @@ from sm_drake.scenario import (
     PathConditioningConfig,
     Plane,
 )
+from sm_drake.switching import FollowBound, SlidingBound, SwitchingDirection, min_eigenvalue
 
 
 class PathConditioning(TickSystem):

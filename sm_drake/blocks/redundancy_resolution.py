@@ -72,14 +72,10 @@ from sm_drake.constraints import (
     ConfigurationConstraint,
     ConfigurationEvaluation,
     EvaluateAll,
-    FollowBound,
     JointLimits,
     JointSpeedLimitArray,
     PointPlanes,
-    SlidingBound,
-    SwitchingDirection,
     ToolCone,
-    min_eigenvalue,
 )
 from sm_drake.robot.kinematics import RobotKinematics
 from sm_drake.robot.null_space import damped_pseudo_inverse_and_projector
@@ -93,6 +89,7 @@ from sm_drake.scenario import (
     ToolOrientation,
     Walls,
 )
+from sm_drake.switching import FollowBound, SlidingBound, SwitchingDirection, min_eigenvalue
 
 # The joint velocity in phi (25): the previous tick's command, or the sampled one.
 PHI_VELOCITIES = ("commanded", "measured")
