@@ -233,3 +233,12 @@ def test_more_active_constraints_than_the_rrs_kernel_takes_fall_back_to_numpy(mo
     compiled, reference = _ticks(blocks, contexts)
     assert compiled[blocks[0].signal_layout.slices["active"]].sum() > 128
     _same(compiled, reference, "300 plane constraints")
+    # The next sample, q moved a little (the same planes active, their gradients a little different):
+    # what the numpy fallback derived from the first sample must not carry over to it.
+    active = compiled[blocks[0].signal_layout.slices["active"]]
+    for block, context in zip(blocks, contexts, strict=True):
+        block.GetInputPort("q").FixValue(context, q + 1e-4)
+    compiled, reference = _ticks(blocks, contexts)
+    assert np.array_equal(compiled[blocks[0].signal_layout.slices["active"]], active)
+    assert compiled[blocks[0].signal_layout.slices["active"]].sum() > 128
+    _same(compiled, reference, "300 plane constraints, the next sample")

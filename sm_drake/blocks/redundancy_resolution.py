@@ -228,6 +228,7 @@ class RedundancyResolution(TickSystem):
         kin.set_state(q, qdot)  # nothing to do for a held sample
         if kin.version == self._sample_version:
             return self._sample
+        self._by_active = {}  # derived from the previous sample, whichever path computes this one
         if self._sample_params is not None:
             packed = np.empty(self._sample_size)
             if not self._kernel.rrs_sample(
@@ -246,7 +247,6 @@ class RedundancyResolution(TickSystem):
             parts = (J_pinv.ravel(), N.ravel(), sigma, gradient.ravel(), curvature, self._sample[5])
             self._packed = np.concatenate([*parts, [sigma_min]])
         self._sample_version = kin.version
-        self._by_active = {}
         return self._sample
 
     def _switching(self, sample, velocity):
