@@ -21,6 +21,7 @@ from sm_drake.load import LoadScenario
 from sm_drake.robot.plant import MakeKinematics, MakeRobotModel
 from sm_drake.run.simulate import MakeTrackingDiagram, RunToLambdaEnd
 from sm_drake.scenario import BasePose
+from sm_drake.studies.timing import StandaloneContext
 
 BLOCKS = ("speed_auto_regulation", "path_conditioning", "redundancy_resolution")
 ROBOTS = ("puma560_spray_painting", "arm4r_flower", "panda_wall_painting")
@@ -99,19 +100,9 @@ def pairs():
         blocks = [built[choice][1].blocks()[name] for choice in kernels.CHOICES]
         assert blocks[0]._kernel is not None and blocks[1]._kernel is None
         runs = [built[choice][2] for choice in kernels.CHOICES]
-        contexts = [_standalone(block, run) for block, run in zip(blocks, runs, strict=True)]
+        contexts = [StandaloneContext(block, run) for block, run in zip(blocks, runs, strict=True)]
         out[name] = (blocks, contexts)
     return out
-
-
-def _standalone(block, run_context):
-    block_context = block.GetMyContextFromRoot(run_context)
-    context = block.CreateDefaultContext()
-    context.SetDiscreteState(block_context.get_discrete_state().Clone())
-    for i in range(block.num_input_ports()):
-        port = block.get_input_port(i)
-        port.FixValue(context, port.Eval(block_context))
-    return context
 
 
 def _ticks(blocks, contexts):
@@ -188,7 +179,7 @@ def test_the_amplitude_following_its_bound_compiles_too(monkeypatch, factor):
         runs[choice] = (handles, context)
     for name in ("path_conditioning", "redundancy_resolution"):
         blocks = [runs[choice][0].blocks()[name] for choice in kernels.CHOICES]
-        contexts = [_standalone(b, runs[c][1]) for b, c in zip(blocks, kernels.CHOICES, strict=True)]
+        contexts = [StandaloneContext(b, runs[c][1]) for b, c in zip(blocks, kernels.CHOICES, strict=True)]
         _randomize(np.random.default_rng(7), blocks, contexts, scale=0.0)
         compiled, reference = _ticks(blocks, contexts)
         _same(compiled, reference, name)

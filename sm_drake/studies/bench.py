@@ -35,6 +35,7 @@ from sm_drake.run.simulate import MakeTrackingDiagram, RunUntil, SimulationResul
 from sm_drake.scenario import JointSpeedLimits, Scenario
 from sm_drake.studies.baselines import MakeBaselineDiagram, QpResolvedRate, SimulateBaseline
 from sm_drake.studies.peers import BenchPeers
+from sm_drake.studies.timing import StandaloneContext, TickCalls
 
 PAPER_US = {"speed_auto_regulation": 0.03, "path_conditioning": 0.6, "redundancy_resolution": 0.95}
 
@@ -52,17 +53,6 @@ def _times(call, repeat: int, setup=None) -> dict:
         call()
         samples[i] = time.perf_counter_ns() - start
     return {"median_us": float(np.median(samples) / 1e3), "p99_us": float(np.percentile(samples, 99) / 1e3)}
-
-
-def _standalone(block, run_context):
-    """A context of ``block`` alone, with the state and input values it had in the run."""
-    block_context = block.GetMyContextFromRoot(run_context)
-    context = block.CreateDefaultContext()
-    context.SetDiscreteState(block_context.get_discrete_state().Clone())
-    for i in range(block.num_input_ports()):
-        port = block.get_input_port(i)
-        port.FixValue(context, port.Eval(block_context))
-    return context
 
 
 def AlgorithmCosts(scenario: Scenario, repeat: int) -> dict:
@@ -85,7 +75,7 @@ def AlgorithmCosts(scenario: Scenario, repeat: int) -> dict:
     out = {}
     for name in PAPER_US:
         block = handles.blocks()[name]
-        context = _standalone(block, run_context)
+        context = StandaloneContext(block, run_context)
         s = np.empty(block.signal_layout.size)
         state = context.get_discrete_state().Clone()
 
@@ -165,25 +155,9 @@ def ControlTick(context, tick_blocks, slow_blocks, output_port, repeat: int) -> 
     The diagram's discrete state is reset (same values) before each tick, so
     every block recomputes; the 5 ms blocks count a tenth.
     """
-    state = context.get_discrete_state().Clone()
-    subcontexts = [(b, b.GetMyContextFromRoot(context)) for b in tick_blocks]
-    output_context = output_port.get_system().GetMyContextFromRoot(context)
-
-    def tick():
-        output_port.Eval(output_context)
-        for block, block_context in subcontexts:
-            block.EvalUniquePeriodicDiscreteUpdate(block_context)
-
-    def invalidate():
-        context.SetDiscreteState(state)
-
-    fast = _times(tick, repeat, setup=invalidate)
-    slow = []
-    for block in slow_blocks:
-        block_context = block.GetMyContextFromRoot(context)
-        slow.append(
-            _times(lambda b=block, c=block_context: b.EvalUniquePeriodicDiscreteUpdate(c), repeat, invalidate)
-        )
+    calls = TickCalls(context, tick_blocks, slow_blocks, output_port)
+    fast = _times(calls["tick"], repeat, setup=calls["setup"])
+    slow = [_times(call, repeat, calls["setup"]) for call in calls["slow"]]
     return {
         "median_us": fast["median_us"] + sum(x["median_us"] for x in slow) / 10,
         "p99_us": fast["p99_us"] + sum(x["p99_us"] for x in slow) / 10,

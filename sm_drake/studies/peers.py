@@ -17,6 +17,7 @@ import numpy as np
 
 from sm_drake.scenario import Scenario
 from sm_drake.studies.mink_peer import PEER_SCENARIOS, SOLVER, Available, MinkPeer
+from sm_drake.studies.timing import TickCalls
 
 
 def _Contestants(scenario: Scenario, at: float) -> dict:
@@ -32,7 +33,7 @@ def _Contestants(scenario: Scenario, at: float) -> dict:
     blocks = handles.blocks()
     fast = [b for name, b in blocks.items() if name not in ("joint_controller", "kinematic_controller")]
     kinematics = {id(k): k for b in blocks.values() if (k := getattr(b, "_kinematics", None)) is not None}
-    out["sm"] = _TickOf(
+    out["sm"] = TickCalls(
         context,
         fast,
         [handles.joint_controller],
@@ -50,7 +51,7 @@ def _Contestants(scenario: Scenario, at: float) -> dict:
         qp_diagram, loop, controller, _, _ = MakeBaselineDiagram(scenario, kind)
         qp_context = RunUntil(qp_diagram, loop, scenario, at)
         forget = controller.peer.forget if kind == "mink" else controller._kinematics.forget
-        out[kind] = _TickOf(
+        out[kind] = TickCalls(
             qp_context,
             [loop.path_source, loop.sensor_hold],
             [loop.joint_controller],
@@ -61,7 +62,7 @@ def _Contestants(scenario: Scenario, at: float) -> dict:
         diagram, handles, _ = MakeTrackingDiagram(scenario)
     context = RunUntil(diagram, handles, scenario, at)
     blocks = handles.blocks()
-    out["sm_floor"] = _TickOf(
+    out["sm_floor"] = TickCalls(
         context,
         [b for name, b in blocks.items() if name not in ("joint_controller", "kinematic_controller")],
         [handles.joint_controller],
@@ -112,33 +113,6 @@ def _NoArithmetic():
     finally:
         for block, name, calc in saved:
             setattr(block, name, calc)
-
-
-def _TickOf(context, tick_blocks, slow_blocks, output_port, forgets) -> dict:
-    """A 0.5 ms tick of a controller in its loop, as ``bench.ControlTick`` times it, with a new-sample
-    variant (every kinematics memo dropped first) and the 5 ms blocks' updates."""
-    state = context.get_discrete_state().Clone()
-    subcontexts = [(b, b.GetMyContextFromRoot(context)) for b in tick_blocks]
-    output_context = output_port.get_system().GetMyContextFromRoot(context)
-
-    def tick():
-        output_port.Eval(output_context)
-        for block, block_context in subcontexts:
-            block.EvalUniquePeriodicDiscreteUpdate(block_context)
-
-    def setup():
-        context.SetDiscreteState(state)
-
-    def new():
-        context.SetDiscreteState(state)
-        for forget in forgets:
-            forget()
-
-    slow = [
-        (lambda b=b, c=c: b.EvalUniquePeriodicDiscreteUpdate(c))
-        for b, c in ((b, b.GetMyContextFromRoot(context)) for b in slow_blocks)
-    ]
-    return {"tick": tick, "setup": setup, "new": new, "slow": slow}
 
 
 def _Samples(call, setup, repeat: int) -> np.ndarray:
