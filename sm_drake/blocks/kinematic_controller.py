@@ -120,15 +120,19 @@ class KinematicController(TickSystem):
         )
 
     def _CalcSignals(self, context, s):
-        q = self._q.Eval(context)
-        qdot = self._qdot.Eval(context)
+        p_ref_star, p_ref_star_dot = self._p_ref_star.Eval(context), self._p_ref_star_dot.Eval(context)
+        self.CalcSignals(p_ref_star, p_ref_star_dot, self._q.Eval(context), self._qdot.Eval(context), s)
+
+    def CalcSignals(self, p_ref_star, p_ref_star_dot, q, qdot, s) -> None:
+        """Tick k's signals into ``s`` from the PCA's p*_ref, p*_dot_ref and the sampled (q, qdot): the
+        block's arithmetic, without a context."""
         kinematics = self._kinematics
         kinematics.set_state(q, qdot)  # a held sample is not computed again (RobotKinematics memos it)
         p = kinematics.tcp_position()
-        e_p = self._p_ref_star.Eval(context) - p
+        e_p = p_ref_star - p
         s[0:3] = p
         s[3:6] = e_p
-        p_dot_d = self._p_ref_star_dot.Eval(context) + self.K_p * e_p
+        p_dot_d = p_ref_star_dot + self.K_p * e_p
         s[6:9] = p_dot_d
         speed = float(np.sqrt(p_dot_d @ p_dot_d))
         if self.p_dot_max is not None and speed > self.p_dot_max:
@@ -137,9 +141,13 @@ class KinematicController(TickSystem):
         s[12:15] = kinematics.tcp_velocity()
 
     def _CalcExtrapolated(self, context, output):
-        s = self.signals(context)
-        tau = (round(context.get_time() / self._period) % self._ticks_per_sample) * self._period
-        output.SetFromVector(s[6:9] - self.K_p * (tau * s[12:15]))  # p_dot_d - K_p tau p_dot
+        tick = round(context.get_time() / self._period)
+        output.SetFromVector(self.Extrapolated(self.signals(context), tick))
+
+    def Extrapolated(self, s, tick: int) -> np.ndarray:
+        """p_dot_d_extrapolated at tick ``tick`` from its signals ``s``: p_dot_d - K_p tau p_dot."""
+        tau = (tick % self._ticks_per_sample) * self._period
+        return s[6:9] - self.K_p * (tau * s[12:15])
 
 
 def AddKinematicController(

@@ -95,21 +95,34 @@ class KinematicRobot(TickSystem):
         s[:] = context.get_discrete_state(self._x).value()[self._n : 2 * self._n]
 
     def _CalcState(self, context, output):
-        x, n = context.get_discrete_state(self._x).value(), self._n
+        x = context.get_discrete_state(self._x).value()
+        self.CalcState(x, context.get_time(), output.get_mutable_value())
+
+    def CalcState(self, x, t: float, y) -> None:
+        """The robot's state [q; qdot] at time ``t`` into ``y``, from ``x`` = [q_k, qdot_d(t_k), t_k]."""
+        n = self._n
         qdot = x[n : 2 * n]
-        y = output.get_mutable_value()
-        y[:n] = x[:n] + (context.get_time() - x[2 * n]) * qdot
+        y[:n] = x[:n] + (t - x[2 * n]) * qdot
         y[n:] = qdot
 
     def _CalcBodyPoses(self, context, output):
-        self._plant.SetPositions(self._plant_context, self._state.Eval(context)[: self._n])
-        output.set_value(self._plant.get_body_poses_output_port().Eval(self._plant_context))
+        output.set_value(self.BodyPoses(self._state.Eval(context)[: self._n]))
+
+    def BodyPoses(self, q) -> list:
+        """Every body's pose in the world at ``q`` (indexed by BodyIndex), as ``body_poses`` gives it."""
+        self._plant.SetPositions(self._plant_context, q)
+        return self._plant.get_body_poses_output_port().Eval(self._plant_context)
+
+    def NextState(self, x, t: float, y, qdot_d) -> None:
+        """A sample at time ``t``: q(t) of the state output ``y`` reached, the command ``qdot_d`` held."""
+        n = self._n
+        x[:n] = y[:n]  # q(t_k), reached with the previous qdot_d
+        x[n : 2 * n] = qdot_d
+        x[2 * n] = t
 
     def _Update(self, context, discrete_state):
-        x, n = discrete_state.get_mutable_value(self._x), self._n
-        x[:n] = self._state.Eval(context)[:n]  # q(t_k), reached with the previous qdot_d
-        x[n : 2 * n] = self._qdot_d.Eval(context)
-        x[2 * n] = context.get_time()
+        x = discrete_state.get_mutable_value(self._x)
+        self.NextState(x, context.get_time(), self._state.Eval(context), self._qdot_d.Eval(context))
 
 
 def AddKinematicRobot(

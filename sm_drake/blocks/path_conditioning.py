@@ -155,33 +155,41 @@ class PathConditioning(TickSystem):
                 self._kernel = None
 
     def _CalcSignals(self, context, s):
+        x = context.get_discrete_state(self._state).value()
+        p_ref = self._p_ref.Eval(context)
         if self._kernel is not None:
-            x = context.get_discrete_state(self._state).value()
-            p_ref = self._p_ref.Eval(context)
-            if self._kernel.pca(self._kernel_params, x, p_ref, None, None, s):  # a constraint is active
+            # p_ref_dot and p_ref_ddot are read only when a constraint is active (the kernel says so).
+            if self._kernel.pca(self._kernel_params, x, p_ref, None, None, s):
                 p_ref_dot, p_ref_ddot = self._p_ref_dot.Eval(context), self._p_ref_ddot.Eval(context)
                 self._kernel.pca(self._kernel_params, x, p_ref, p_ref_dot, p_ref_ddot, s)
             return
-        self._CalcSignalsNumpy(context, s)
+        self._CalcSignalsNumpy(x, p_ref, self._p_ref_dot.Eval(context), self._p_ref_ddot.Eval(context), s)
 
-    def _CalcSignalsNumpy(self, context, s):
+    def CalcSignals(self, x, p_ref, p_ref_dot, p_ref_ddot, s) -> None:
+        """Tick k's signals into ``s`` from the state ``x`` (f_PC, f_PC_dot, p*_{k-1}, p*_dot_{k-1})
+        and the path source's tick k: the block's arithmetic, without a context."""
+        if self._kernel is not None:
+            self._kernel.pca(self._kernel_params, x, p_ref, p_ref_dot, p_ref_ddot, s)
+            return
+        self._CalcSignalsNumpy(x, p_ref, p_ref_dot, p_ref_ddot, s)
+
+    def _CalcSignalsNumpy(self, x, p_ref, p_ref_dot, p_ref_ddot, s):
         """The numpy reference of the compiled tick."""
         # State and the first signals by index: [f, f_dot, p*_{k-1}, p*_dot_{k-1}] and
         # [p*, p*_dot, f_PC, f_PC_dot] (the layout above).
-        x = context.get_discrete_state(self._state).value()
         p_star_prev, p_star_dot_prev = x[6:9], x[9:12]
-        p_ref = self._p_ref.Eval(context)
 
         sigma, gradient, hessian = EvaluateAll(self.constraints, p_star_prev, self._empty)
         phi = sigma + self.K * (gradient @ p_star_dot_prev)
         active = phi >= 0.0
         any_active = bool(active.any())
         u, u_plus, bound = self._zero, 0.0, 0.0
+        derivatives = (p_ref_dot, p_ref_ddot)
         if any_active:
             u, u_plus = SwitchingDirection(gradient[active].sum(axis=0), self.amplitude, self._zero)
             if self.amplitude_bound_factor:
                 G, H, K = gradient[active], hessian[active], self.K[active]
-                seen = self._bound(context, p_ref, p_star_prev, p_star_dot_prev, G, H, K)
+                seen = self._bound(derivatives, p_ref, p_star_prev, p_star_dot_prev, G, H, K)
                 u, u_plus = FollowBound(u, u_plus, seen, self.amplitude_bound_factor)
         filtered = self._A6 @ x[0:6]  # f_PC, f_PC_dot (19), exact ZOH
         if any_active:
@@ -194,7 +202,7 @@ class PathConditioning(TickSystem):
 
         if any_active:
             bound = self._bound(
-                context, p_ref, p_star, p_star_dot, gradient[active], hessian[active], self.K[active]
+                derivatives, p_ref, p_star, p_star_dot, gradient[active], hessian[active], self.K[active]
             )
         at = self._at
         s[at["u_pc"]] = u
@@ -204,11 +212,11 @@ class PathConditioning(TickSystem):
         s[at["u_plus"]] = u_plus
         s[at["u_plus_bound"]] = bound
 
-    def _bound(self, context, p_ref, p_star, p_star_dot, G, H, K) -> float:
-        """The lower bound (22) on u+_PC over the active constraints."""
+    def _bound(self, derivatives, p_ref, p_star, p_star_dot, G, H, K) -> float:
+        """The lower bound (22) on u+_PC over the active constraints (``derivatives``: p_ref_dot,
+        p_ref_ddot)."""
         a = self.alpha
-        p_ref_dot = self._p_ref_dot.Eval(context)
-        p_ref_ddot = self._p_ref_ddot.Eval(context)
+        p_ref_dot, p_ref_ddot = derivatives
         D = (
             G @ (p_ref + (math.sqrt(2) / a) * p_ref_dot + p_ref_ddot / a**2)
             + (H @ p_ref_dot) @ p_ref_dot / a**2
@@ -217,11 +225,13 @@ class PathConditioning(TickSystem):
         )
         return SlidingBound(D, min_eigenvalue(G @ G.T))
 
+    def NextState(self, x, s) -> None:
+        """Stores tick k's ``s`` in the state ``x`` for tick k+1."""
+        x[0:6] = s[6:12]  # f_PC, f_PC_dot
+        x[6:12] = s[0:6]  # p*, p*_dot
+
     def _Update(self, context, discrete_state):
-        s = self.signals(context)
-        state = discrete_state.get_mutable_value(self._state)
-        state[0:6] = s[6:12]  # f_PC, f_PC_dot
-        state[6:12] = s[0:6]  # p*, p*_dot
+        self.NextState(discrete_state.get_mutable_value(self._state), self.signals(context))
 
 
 def WorkspaceConstraints(

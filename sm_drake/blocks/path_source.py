@@ -94,9 +94,14 @@ class PathSource(TickSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._Update)
 
     def _CalcSignals(self, context, s):
+        self.CalcSignals(context.get_discrete_state(self._state).value(), self._lambda_dot.Eval(context), s)
+
+    def CalcSignals(self, x, lambda_dot, s) -> None:
+        """Tick k's signals into ``s`` from the state ``x`` (lambda_{k-1}, lambda_dot_{k-2}) and the
+        SAA's ``lambda_dot`` (its previous tick): the block's arithmetic, without a context."""
         # The layout above, by index: lambda, lambda_dot, lambda_ddot, p_ref, p_ref_dot, p_ref_ddot.
-        lambda_prev, lambda_dot_prev = context.get_discrete_state(self._state).value().tolist()
-        lambda_dot = float(self._lambda_dot.Eval(context)[0])
+        lambda_prev, lambda_dot_prev = x.tolist()
+        lambda_dot = float(lambda_dot[0])
         lam = lambda_prev + self.period * lambda_dot
         if lam > self.lambda_end:  # the last step: the rate it took; after it, none
             lam, lambda_dot = self.lambda_end, (self.lambda_end - lambda_prev) / self.period
@@ -109,10 +114,14 @@ class PathSource(TickSystem):
         s[6:9] = dv * lambda_dot
         s[9:12] = ddv * (lambda_dot * lambda_dot) + dv * lambda_ddot
 
+    def NextState(self, x, s) -> bool:
+        """Stores tick k's ``s`` in the state ``x`` for tick k+1; True when lambda reached its end."""
+        x[:] = s[0:2]  # lambda, lambda_dot
+        return s[0] >= self.lambda_end
+
     def _Update(self, context, discrete_state):
-        s = self.signals(context)
-        discrete_state.get_mutable_value(self._state)[:] = s[0:2]  # lambda, lambda_dot
-        if self.terminate_at_end and s[0] >= self.lambda_end:
+        ended = self.NextState(discrete_state.get_mutable_value(self._state), self.signals(context))
+        if self.terminate_at_end and ended:
             return EventStatus.ReachedTermination(self, "lambda reached lambda_end")
         return EventStatus.Succeeded()
 

@@ -281,9 +281,14 @@ class RedundancyResolution(TickSystem):
         q = self._q.Eval(context)
         qdot = self._qdot.Eval(context)
         p_dot_d = self._p_dot_d.Eval(context)
+        self.CalcSignals(context.get_discrete_state(self._state).value(), p_dot_d, q, qdot, s)
+
+    def CalcSignals(self, state, p_dot_d, q, qdot, s) -> None:
+        """Tick k's signals into ``s`` from the state (g, the previous command over the task joints),
+        the kinematic controller's p_dot_d and the sampled (q, qdot): the block's arithmetic, without
+        a context (the compiled kernel, or its numpy reference)."""
         sample = self._at_sample(q, qdot)
         if self._kernel is not None:
-            state = context.get_discrete_state(self._state).value()
             if not self._kernel.rrs(self._kernel_params, self._packed, state, p_dot_d, qdot, s):
                 return
             # More constraints active than the kernel takes: the numpy reference takes the tick.
@@ -291,7 +296,6 @@ class RedundancyResolution(TickSystem):
                 n, h, k = self._kinematics.n, len(self.names), self._kinematics.k
                 sample = self._sample = kernels.UnpackRrsSample(self._packed, n, h, k)
         J_pinv, N, sigma, _, _, points, sigma_min = sample
-        state = context.get_discrete_state(self._state).value()
         n = self._kinematics.n
         g_prev = state[:n]
         if self.phi_velocity == "measured":
@@ -322,12 +326,14 @@ class RedundancyResolution(TickSystem):
         ratio = 1.0 if self._qdot_max is None else float(np.max(np.abs(qdot_d) / self._qdot_max))
         s[at["qdot_d_sat"]] = qdot_d / ratio if ratio > 1.0 else qdot_d  # uniformly: direction kept
 
-    def _Update(self, context, discrete_state):
-        s = self.signals(context)
-        state = discrete_state.get_mutable_value(self._state)
+    def NextState(self, state, s) -> None:
+        """Stores tick k's ``s`` in the state for tick k+1: g, and the command the robot was sent."""
         n = self._kinematics.n
         state[:n] = s[self._at["f_rr"]]
         state[n:] = s[self._at["qdot_d_sat"]][self._task]  # what the robot was sent (= qdot_d unsaturated)
+
+    def _Update(self, context, discrete_state):
+        self.NextState(discrete_state.get_mutable_value(self._state), self.signals(context))
 
 
 def ConfigurationConstraints(

@@ -80,13 +80,17 @@ class SensorHold(TickSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._Update)
 
     def _CalcSignals(self, context, s):
-        x = context.get_discrete_state(self._x).value()
+        self.CalcSignals(context.get_discrete_state(self._x).value(), lambda: self._state_in.Eval(context), s)
+
+    def CalcSignals(self, x, state_in, s) -> None:
+        """Tick k's held (q, qdot) into ``s`` from the state ``x`` and ``state_in()``, the robot's
+        state (called only at a sampling tick, without latency)."""
         tick = int(x[0])
         if tick % self._ticks == 0:
             if self._latency and tick > 0:
                 s[:] = x[1 + self._n :]
             else:
-                s[:] = self._state_in.Eval(context)
+                s[:] = state_in()
             if self._noisy:
                 s[:] += self._std * self._noise(tick)
         else:
@@ -100,12 +104,16 @@ class SensorHold(TickSystem):
             self._noise_tick, self._noise_value = tick, draw
         return self._noise_value
 
+    def NextState(self, x, s, state_in) -> None:
+        """Stores tick k's ``s`` (and, with latency, the robot's state ``state_in``) in ``x`` for tick k+1."""
+        x[0] += 1
+        x[1 : 1 + self._n] = s
+        if self._latency:
+            x[1 + self._n :] = state_in
+
     def _Update(self, context, discrete_state):
         x = discrete_state.get_mutable_value(self._x)
-        x[0] += 1
-        x[1 : 1 + self._n] = self.signals(context)
-        if self._latency:
-            x[1 + self._n :] = self._state_in.Eval(context)
+        self.NextState(x, self.signals(context), self._state_in.Eval(context) if self._latency else None)
 
 
 def AddSensorHold(

@@ -126,17 +126,24 @@ class SpeedAutoRegulation(TickSystem):
                 self._kernel = None
 
     def _CalcLambdaDot(self, context, output):
-        f = context.get_discrete_state(self._f).value()
-        output.SetAtIndex(0, self.lambda_dot_d * float(np.prod(f)))
+        output.SetAtIndex(0, self.LambdaDot(context.get_discrete_state(self._f).value()))
+
+    def LambdaDot(self, f) -> float:
+        """lambda_dot_d prod f_g of the state ``f`` (the tick before's filters): the path source's input."""
+        return self.lambda_dot_d * float(np.prod(f))
 
     def _CalcSignals(self, context, s):
         p_dot_d = self._p_dot_d.Eval(context)
         qdot_d = self._qdot_d.Eval(context)
+        self.CalcSignals(context.get_discrete_state(self._f).value(), p_dot_d, qdot_d, s)
+
+    def CalcSignals(self, f_prev, p_dot_d, qdot_d, s) -> None:
+        """Tick k's signals into ``s`` from the filters' state ``f_prev`` and this tick's commands: the
+        block's arithmetic, without a context (the compiled kernel, or its numpy reference)."""
         if self._kernel is not None:
-            f_prev = context.get_discrete_state(self._f).value()
             self._kernel.saa(self._kernel_params, p_dot_d, qdot_d, f_prev, s)
             return
-        f_prev = context.get_discrete_state(self._f).value().tolist()
+        f_prev = f_prev.tolist()
         scale = self.lambda_dot_d
         for g, constraint in enumerate(self.constraints):
             sigma = float(constraint.sigma(p_dot_d, qdot_d).max())
@@ -148,9 +155,12 @@ class SpeedAutoRegulation(TickSystem):
             scale *= f
         s[-1] = scale
 
+    def NextState(self, f, s) -> None:
+        """Stores tick k's filter outputs of ``s`` in the state ``f`` for tick k+1."""
+        f[:] = s[self._u_index + 1]
+
     def _Update(self, context, discrete_state):
-        s = self.signals(context)
-        discrete_state.get_mutable_value(self._f)[:] = s[self._u_index + 1]
+        self.NextState(discrete_state.get_mutable_value(self._f), self.signals(context))
 
 
 def _CheckPathRate(config: SpeedAutoRegulationConfig, period: float, path_span, where: str) -> None:

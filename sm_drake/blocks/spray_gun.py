@@ -63,19 +63,28 @@ class SprayGun(TickSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._Update)
 
     def _CalcSignals(self, context, s):
-        ex, ey, ez = self._e_p.Eval(context).tolist()  # 3-vectors: scalar arithmetic is cheaper
-        vx, vy, vz = self._p_dot.Eval(context).tolist()
+        e_p, p_dot = self._e_p.Eval(context), self._p_dot.Eval(context)
+        self.CalcSignals(context.get_discrete_state(self._state).value(), e_p, p_dot, s)
+
+    def CalcSignals(self, x, e_p, p_dot, s) -> None:
+        """Tick k's signals into ``s`` from the state ``x`` (painted length, time off) and the
+        kinematic controller's e_p and p_dot: the block's arithmetic, without a context."""
+        ex, ey, ez = e_p.tolist()  # 3-vectors: scalar arithmetic is cheaper
+        vx, vy, vz = p_dot.tolist()
         speed = math.sqrt(vx * vx + vy * vy + vz * vz)
         on = math.sqrt(ex * ex + ey * ey + ez * ez) < self.error_threshold
-        length, off = context.get_discrete_state(self._state).value().tolist()
+        length, off = x.tolist()
         s[0] = 1.0 if on else 0.0
         s[1] = (min(1.0, speed / self.p_dot_max) if self.proportional_flow else 1.0) if on else 0.0
         s[2] = length + (speed * self.period if on else 0.0)
         s[3] = off + (0.0 if on else self.period)
 
+    def NextState(self, x, s) -> None:
+        """Stores tick k's painted length and time off in ``x`` for tick k+1."""
+        x[:] = s[2:4]
+
     def _Update(self, context, discrete_state):
-        s = self.signals(context)
-        discrete_state.get_mutable_value(self._state)[:] = s[2:4]
+        self.NextState(discrete_state.get_mutable_value(self._state), self.signals(context))
 
 
 def AddSprayGun(

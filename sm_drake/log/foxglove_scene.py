@@ -180,10 +180,18 @@ class SceneLogger(LeafSystem):
             self._sink.Later(log_time, lambda: channel.log(message, log_time=log_time))
 
     def _Publish(self, context):
+        scheme = self._scheme
+        p_ref_star = self._p_ref_star.Eval(context) if scheme else None
+        on = bool(self._gun_on_port.Eval(context)[0] > 0.5) if scheme else False
+        self.Publish(context.get_time(), self._poses.Eval(context), p_ref_star, on)
+
+    def Publish(self, t: float, poses, p_ref_star, gun_on: bool) -> None:
+        """What the periodic event publishes at time ``t`` s from the bodies' ``poses`` (by BodyIndex),
+        the PCA's ``p_ref_star`` and the gun's state (both unused without the scheme): for a run
+        computed without the Simulator (:mod:`sm_drake.run.main_loop`)."""
         self._tf_count += 1
-        t = context.get_time()
         log_time = round(t * 1e9)
-        changed = self._PublishTf(context)
+        changed = self._PublishTf(t, poses, p_ref_star, gun_on)
         if changed or (self._tf_count % self._tf_per_scene == 1 and self._tf_count > 1):
             self._PublishScene(log_time)
         if self._tf_count % self._tf_per_resend == 1 and self._tf_count > 1:
@@ -192,17 +200,19 @@ class SceneLogger(LeafSystem):
                     self._Log(live, message, log_time)
 
     def _PublishStatic(self, context):
-        log_time = round(context.get_time() * 1e9)
+        self.PublishStatic(context.get_time())
+
+    def PublishStatic(self, t: float) -> None:
+        """The topics written once (the robot's bodies, the planes, the path; the URDF), at ``t`` s."""
+        log_time = round(t * 1e9)
         for file, live, message in self._statics:
             self._Log(file, message, log_time)
             if live is not None:
                 self._Log(live, message, log_time)
 
-    def _PublishTf(self, context) -> bool:
+    def _PublishTf(self, t: float, poses, p_ref_star, on: bool) -> bool:
         """Logs /tf; returns whether the gun switched (the scene to write again now)."""
-        t = context.get_time()
         stamp, log_time = Stamp(t), round(t * 1e9)
-        poses = self._poses.Eval(context)
         transforms = []
         for parent, child, parent_index, index in self._edges:
             X = poses[index] if parent_index is None else poses[parent_index].InvertAndCompose(poses[index])
@@ -211,11 +221,10 @@ class SceneLogger(LeafSystem):
         self._Log(self._tf, FrameTransforms(transforms=transforms), log_time)
         if not self._scheme:  # a robot without the scheme (a replay): no modified path, no spray
             return False
-        self._trail.append(self._p_ref_star.Eval(context).copy())
+        self._trail.append(np.array(p_ref_star, dtype=float))
         if len(self._trail) > MAX_TRAIL_POINTS:  # a long run: every other point of the older half
             half = len(self._trail) // 2
             self._trail = self._trail[:half:2] + self._trail[half:]
-        on = bool(self._gun_on_port.Eval(context)[0] > 0.5)
         if on != self._gun_on:
             self._gun_on = on
             return True

@@ -122,11 +122,15 @@ class McapLogger(LeafSystem):
         self.DeclarePeriodicPublishEvent(period, 0.0, self._Publish)
 
     def _Publish(self, context):
+        self.Record(context.get_time(), self._values.Eval(context))
+
+    def Record(self, t: float, values) -> None:
+        """One tick's ``values`` (every channel's vector, concatenated) at time ``t`` s, as the publish
+        event records them: for a run computed without the Simulator (:mod:`sm_drake.run.main_loop`)."""
         row = self._pending
-        t = context.get_time()
         self._seconds[row] = t
         self._times[row] = round(t * 1e9)
-        self._batch[row] = self._values.Eval(context)
+        self._batch[row] = values
         self._pending = row + 1
         if self._pending == self.batch_ticks:
             self.WritePending()

@@ -18,7 +18,7 @@ import copy
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import foxglove
@@ -28,87 +28,45 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
-from sm_drake.constraints import SigmaAlong
 from sm_drake.diagram import AddTrackingControl, TrackingHandles, ValidateScenario
-from sm_drake.errors import SmDrakeError
 from sm_drake.files import CheckLogPath
 from sm_drake.log.live import LiveServer, LiveView, ServeLive
 from sm_drake.log.mcap_log import McapLogger, RunLog
 from sm_drake.log.meshcat import AddMeshcat
 from sm_drake.log.tracking_log import AddTrackingLog, TrackingChannels, TrackingLog
-from sm_drake.run.metrics import TcpVelocity
+from sm_drake.run.main_loop import MainLoopFits, RunMainLoop
+from sm_drake.run.result import (
+    FLUSH_INTERVAL_S,
+    PROGRESS_INTERVAL_S,
+    STEP_TICKS,
+    TRAP_PROGRESS,
+    FirstNonFinite,
+    IntegrationError,
+    MakeResult,
+    NonFiniteError,
+    SimulationResult,
+    TrappedError,
+    Watch,
+)
 from sm_drake.scenario import PlantSimulatorConfig, Scenario
 
+__all__ = [
+    "FLUSH_INTERVAL_S",
+    "PROGRESS_INTERVAL_S",
+    "STEP_TICKS",
+    "TRAP_PROGRESS",
+    "IntegrationError",
+    "MakeTrackingDiagram",
+    "NonFiniteError",
+    "RunDiagram",
+    "RunToLambdaEnd",
+    "RunUntil",
+    "SimulationResult",
+    "TrappedError",
+    "simulate",
+]
 
-class NonFiniteError(SmDrakeError, RuntimeError):
-    """The run produced a NaN or an infinity; the log holds every tick up to it."""
-
-
-class IntegrationError(SmDrakeError, RuntimeError):
-    """Drake's simulator gave up (the plant's error control found no step small enough); the log
-    holds every tick up to it."""
-
-
-class TrappedError(SmDrakeError, RuntimeError):
-    """lambda stood still with constraints active for ``simulation.trap_time`` (Section 6's trap)."""
-
-
-TRAP_PROGRESS = 1e-3  # lambda must advance more than this per trap_time, 1
-
-
-PROGRESS_INTERVAL_S = 0.1  # simulated time between progress reports
-STEP_TICKS = 200  # at most this many ticks between two reports (0.1 s at 0.5 ms: about 50 ms of computing)
-FLUSH_INTERVAL_S = 0.5  # simulated time between flushes of the MCAP log
-
-
-@dataclass
-class SimulationResult:
-    """Everything a run produced, as numpy arrays over its ticks.
-
-    ``signals[block][name]`` is the signal ``name`` of block ``block`` at every
-    tick (rows: ticks); ``t`` the tick times. ``q`` and ``qdot`` are the
-    robot's true (continuous) state at the ticks, not the sampled readings.
-    """
-
-    scenario: Scenario
-    t: np.ndarray
-    signals: dict[str, dict[str, np.ndarray]]
-    q: np.ndarray
-    qdot: np.ndarray
-    constraint_names: dict[str, tuple[str, ...]]
-    completed: bool
-    task_time: float | None
-    wall_time: float
-    handles: TrackingHandles = field(repr=False)
-    _cache: dict = field(default_factory=dict, repr=False, compare=False)
-
-    @property
-    def simulated_time(self) -> float:
-        return float(self.t[-1]) if len(self.t) else 0.0
-
-    @property
-    def real_time_factor(self) -> float:
-        """Simulated seconds per wall-clock second."""
-        return self.simulated_time / self.wall_time if self.wall_time > 0 else math.inf
-
-    def configuration_sigma(self) -> np.ndarray:
-        """sigma of every RRS constraint at the robot's true q, (ticks, h); computed once."""
-        if "sigma" not in self._cache:
-            self._cache["sigma"] = self._configuration_sigma()
-        return self._cache["sigma"]
-
-    def tcp_velocity(self) -> np.ndarray:
-        """The true tracked point's velocity J(q) qdot, (ticks, 3), m/s; computed once."""
-        if "p_dot" not in self._cache:
-            self._cache["p_dot"] = self._tcp_velocity()
-        return self._cache["p_dot"]
-
-    def _configuration_sigma(self) -> np.ndarray:
-        # The constraint objects the RRS ran with, at the robot's true q.
-        return SigmaAlong(self.handles.redundancy_resolution.constraints, self.handles.kinematics, self.q)
-
-    def _tcp_velocity(self) -> np.ndarray:
-        return TcpVelocity(self.handles.kinematics, self.q, self.qdot)
+ENGINES = ("auto", "simulator", "main_loop")  # how simulate runs the ticks
 
 
 @dataclass
@@ -174,6 +132,7 @@ def simulate(
     log_opened: Callable[[foxglove.Context, object, McapLogger], None] | None = None,
     log_extras: Callable[[SimulationResult, foxglove.Context, object], None] | None = None,
     live: LiveView | None = None,
+    engine: str = "auto",
 ) -> SimulationResult:
     """Runs ``scenario`` to the end of its path (or ``duration_max``).
 
@@ -199,6 +158,12 @@ def simulate(
             add channels or metadata made from it (written after the run's).
         live: stream every channel of the log to the Foxglove app while the
             run goes (:mod:`sm_drake.log.live`), with or without a file.
+        engine: what runs the ticks: ``"simulator"``, Drake's Simulator over
+            the diagram; ``"main_loop"``, the offline scheme's blocks called in
+            one loop without the Simulator's dispatch
+            (:func:`sm_drake.run.main_loop.RunMainLoop`: the same result and
+            log, bit for bit, several times faster); ``"auto"``, the Main Loop
+            where it fits (offline, not live) and the Simulator elsewhere.
 
     Raises:
         ScenarioError: a bad scenario value, before anything is written.
@@ -212,12 +177,17 @@ def simulate(
     Warns:
         ScenarioWarning: q0 outside the model's joint limits.
     """
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
     ValidateScenario(scenario)  # what needs no model, before the log's path: bad input is said first
     if log_path is not None:
         CheckLogPath(log_path, overwrite=overwrite)
     diagram, handles, sinks = MakeTrackingDiagram(
         scenario, log=log_path is not None or live is not None, meshcat=meshcat, offline=offline
     )
+    main_loop = engine != "simulator" and live is None and MainLoopFits(handles)
+    if engine == "main_loop" and not main_loop:
+        raise ValueError("the Main Loop runs an offline scenario, not watched live, its scene on ticks")
     with contextlib.ExitStack() as stack:
         server = None
         if live is not None:
@@ -226,7 +196,13 @@ def simulate(
         log = stack.enter_context(sinks.log.Open(log_path, overwrite=overwrite)) if log_path else None
         if log is not None and log_opened is not None:
             log_opened(sinks.log.context, log.writer, sinks.log.sink)
-        result = _run(scenario, diagram, handles, sinks, progress, log, server)
+        if main_loop:
+            logged = sinks.log if log is not None else None
+            result = RunMainLoop(
+                scenario, progress=progress, diagram=diagram, handles=handles, log=logged, run_log=log
+            )
+        else:
+            result = _run(scenario, diagram, handles, sinks, progress, log, server)
         if log is not None and log_extras is not None:
             sinks.log.sink.WritePending(everything=True)  # the run's messages first: then the extras'
             log_extras(result, sinks.log.context, log.writer)
@@ -382,88 +358,37 @@ def _run(
     log: RunLog | None = None,
     live: LiveServer | None = None,
 ) -> SimulationResult:
-    history = [(0.0, handles.path_source.lambda_start)]  # (t, lambda) at every progress report
-    trap_time = scenario.simulation.trap_time
+    watch = Watch(handles, progress)
 
     def on_chunk(t, lam, context):
-        history.append((t, lam))
-        if trap_time > 0 and t >= trap_time:
-            earlier = next(value for time_, value in reversed(history) if time_ <= t - trap_time + 1e-9)
-            if lam - earlier <= TRAP_PROGRESS and (active := _ActiveConstraints(handles, context)):
-                raise TrappedError(_TrapReport(handles, context, t, lam, trap_time, active))
-        if progress is not None:
-            progress(t, lam)
+        watch.Chunk(t, lam, lambda: SignalsIn(handles, context))
 
     meshcat = sinks.meshcat
     context, wall_time = RunToLambdaEnd(
         diagram, handles, scenario, on_chunk, _Diagnose(handles), log=log, meshcat=meshcat, live=live
     )
-    return _collect(scenario, handles, sinks, context, wall_time)
+    t, rows = sinks.Rows(context)
+    return MakeResult(scenario, handles, t, rows, wall_time)
 
 
-def _ActiveConstraints(handles, context) -> list[str]:
-    """The constraints active now (the PCA's and the RRS's, and the SAA's that hold lambda's speed)."""
-    blocks = handles.blocks()
-
-    def now(name):
-        block = blocks[name]
-        return block.signal_layout.unpack(block.signals(block.GetMyContextFromRoot(context)))
-
-    active = []
-    for name in ("path_conditioning", "redundancy_resolution"):
-        flags = now(name)["active"]
-        active += [c for c, on in zip(blocks[name].names, flags, strict=True) if on]
-    saa = now("speed_auto_regulation")
-    active += [c.name for c in blocks["speed_auto_regulation"].constraints if saa[f"u_{c.name.lower()}"] == 0]
-    return active
-
-
-def _TrapReport(handles, context, t: float, lam: float, trap_time: float, active: list[str]) -> str:
-    """Where the run is stuck and which constraints hold it."""
-    block = handles.blocks()["kinematic_controller"]
-    p = block.signal_layout.unpack(block.signals(block.GetMyContextFromRoot(context)))["p"]
-    where = ", ".join(f"{x:.4f}" for x in p)
-    return (
-        f"trapped at t = {t:.3f} s: lambda = {lam:.4f} has not moved for {trap_time:g} s; "
-        f"tcp at [{where}] m; active constraints: {', '.join(active)}"
-    )
+def SignalsIn(handles, context) -> dict[str, dict]:
+    """Block name -> its signals now (unpacked), in ``context``, the diagram's root context."""
+    return {
+        name: block.signal_layout.unpack(block.signals(block.GetMyContextFromRoot(context)))
+        for name, block in handles.blocks().items()
+    }
 
 
 def _Diagnose(handles):
     def diagnose(context) -> str | None:
-        """The first block.signal, in the data flow's order, not all finite now (None: all are)."""
-        for name, block in handles.blocks().items():
-            values = block.signal_layout.unpack(block.signals(block.GetMyContextFromRoot(context)))
-            for signal, value in values.items():
-                if signal == "u_plus_bound":
-                    continue  # infinite when transversality fails: a fact, not a fault
-                if not np.isfinite(value).all():
-                    return f"{name}.{signal}"
-        return None
+        blocks = handles.blocks().items()
+        now = (
+            (name, block.signal_layout.unpack(block.signals(block.GetMyContextFromRoot(context))))
+            for name, block in blocks
+        )
+        return FirstNonFinite(now)
 
     return diagnose
-
-
-def _collect(scenario, handles, sinks: Sinks, context, wall_time) -> SimulationResult:
-    t, rows = sinks.Rows(context)
-    signals = {name: block.signal_layout.unpack(rows[name]) for name, block in handles.blocks().items()}
-    state = rows["robot"]
-    nq = handles.plant.num_positions(handles.robot)
-    lam = signals["path_source"]["lambda"]
-    reached = np.flatnonzero(lam >= handles.path_source.lambda_end)
-    task_time = float(t[reached[0]]) if len(reached) else None
-    return SimulationResult(
-        scenario=scenario,
-        t=t,
-        signals=signals,
-        q=state[:, :nq].copy(),
-        qdot=state[:, nq:].copy(),
-        constraint_names=handles.constraint_names(),
-        completed=task_time is not None,
-        task_time=task_time,
-        wall_time=wall_time,
-        handles=handles,
-    )
 
 
 def RunUntil(diagram, loop, scenario: Scenario, t: float):
