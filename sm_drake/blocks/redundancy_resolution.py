@@ -75,6 +75,7 @@ from sm_drake.constraints import (
     JointLimits,
     JointSpeedLimitArray,
     PointPlanes,
+    SigmaAlong,
     ToolCone,
 )
 from sm_drake.robot.kinematics import RobotKinematics
@@ -442,3 +443,18 @@ def RrsSampleKernelParams(kinematics, constraints: Sequence, *, threshold: float
         else:
             return None
     return np.array(params, dtype=float)
+
+
+def ConfigurationSigmaAlong(constraints: Sequence, kinematics, q_rows: np.ndarray) -> np.ndarray:
+    """sigma of every configuration constraint at each row of q, (rows, h): in one compiled pass where
+    the kinematics and every constraint have kernels (as the RRS computes a sample), else
+    :func:`sm_drake.constraints.SigmaAlong`'s Python pass. What a run's metrics judge the true robot by."""
+    params = RrsSampleKernelParams(kinematics, constraints, threshold=0.0, max_damping=1.0)
+    if params is None:
+        return SigmaAlong(constraints, kinematics, q_rows)
+    q_rows = np.ascontiguousarray(q_rows, dtype=float).reshape(len(q_rows), kinematics.num_positions)
+    h = sum(len(c.names) for c in constraints)
+    velocity, sigma = np.empty((len(q_rows), 3)), np.empty((len(q_rows), h))
+    v = np.zeros((len(q_rows), kinematics.num_velocities))  # sigma is a function of q alone
+    kinematics._kernel.true_rows(kinematics._kernel_params, params, q_rows, v, velocity, sigma)
+    return sigma

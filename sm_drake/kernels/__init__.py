@@ -166,7 +166,7 @@ def KinematicsParams(plant, instance, frames: Sequence, plant_columns: Sequence[
 
 def KinematicsOut(num_frames: int, n: int) -> int:
     """The size of the kinematics kernel's output for ``num_frames`` frames and n task joints."""
-    return num_frames * (18 + 6 * n)
+    return num_frames * (21 + 6 * n)
 
 
 def KinematicsViews(num_frames: int, n: int) -> dict[str, tuple[slice, tuple[int, ...]]]:
@@ -174,12 +174,13 @@ def KinematicsViews(num_frames: int, n: int) -> dict[str, tuple[slice, tuple[int
     then the k = ``num_frames`` - 2 characteristic points: name -> (slice, shape).
 
     The output holds, for every frame f in turn, p (3), then R (9), Jv (3 x n), Jw (3 x n), the bias
-    translational (3) and angular (3) accelerations."""
+    translational (3) and angular (3) accelerations, the velocity Jv v (3)."""
     f, k = num_frames, num_frames - 2
     p, R, Jv = 0, 3 * f, 12 * f
     Jw = Jv + 3 * n * f
     a = Jw + 3 * n * f
     alpha = a + 3 * f
+    velocity = alpha + 3 * f
     return {
         "p": (slice(p, p + 3), (3,)),
         "P": (slice(p + 6, p + 3 * f), (k, 3)),
@@ -189,6 +190,7 @@ def KinematicsViews(num_frames: int, n: int) -> dict[str, tuple[slice, tuple[int
         "Jw": (slice(Jw + 3 * n, Jw + 6 * n), (3, n)),
         "Ab": (slice(a + 6, a + 3 * f), (k, 3)),
         "alpha_tool": (slice(alpha + 3, alpha + 6), (3,)),
+        "p_dot": (slice(velocity, velocity + 3), (3,)),  # the tcp's velocity J v, summed in column order
     }
 
 

@@ -340,9 +340,27 @@ class RobotKinematics:
     def tcp_velocity(self) -> np.ndarray:
         """J(q) qdot over the task joints: the tracked point's velocity, (3,), m/s."""
         p_dot = self._cache.get("p_dot")
+        if p_dot is None and self._kernel is not None:
+            return self._compiled("p_dot")
         if p_dot is None:
             p_dot = self._cache["p_dot"] = _read_only(self.tcp_jacobian() @ self.task_velocities())
         return p_dot
+
+    def tcp_velocities(self, q_rows: np.ndarray, qdot_rows: np.ndarray) -> np.ndarray:
+        """``tcp_velocity`` at each row of (q, qdot): (rows, 3), m/s, in one compiled pass where the
+        kinematics is compiled (its state then stays as it was; else it is left at the last row)."""
+        q_rows = np.ascontiguousarray(q_rows, dtype=float).reshape(len(q_rows), self.num_positions)
+        qdot_rows = np.asarray(qdot_rows, dtype=float).reshape(len(q_rows), self.num_velocities)
+        out = np.empty((len(q_rows), 3))
+        if self._kernel is not None:
+            v = np.zeros_like(qdot_rows)
+            v[:, self._columns] = qdot_rows[:, self._columns]
+            self._kernel.true_rows(self._kernel_params, None, q_rows, v, out, None)
+            return out
+        for i, (q_i, qdot_i) in enumerate(zip(q_rows, qdot_rows, strict=True)):
+            self.set_state(q_i, qdot_i)
+            out[i] = self.tcp_velocity()
+        return out
 
     def tcp_jacobian(self) -> np.ndarray:
         """J(q) = dp/dq over the task joints, (3, n), m/rad."""

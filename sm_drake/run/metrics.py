@@ -40,12 +40,7 @@ def Violation(sigma: np.ndarray) -> float:
 
 def TcpVelocity(kinematics, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
     """The true tracked point's velocity J(q) qdot at each tick, (ticks, 3), m/s."""
-    task = kinematics.task_velocity_indices
-    out = np.empty((len(q), 3))
-    for i, (q_i, qdot_i) in enumerate(zip(q, qdot, strict=True)):
-        kinematics.set_positions(q_i)
-        out[i] = kinematics.tcp_jacobian() @ qdot_i[task]
-    return out
+    return kinematics.tcp_velocities(q, qdot)
 
 
 def SpeedViolation(qdot: np.ndarray, qdot_max: np.ndarray) -> float:

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sm_drake.constraints import SigmaAlong
+from sm_drake.blocks.redundancy_resolution import ConfigurationSigmaAlong
 from sm_drake.diagram import TrackingHandles
 from sm_drake.errors import SmDrakeError
 from sm_drake.run.metrics import TcpVelocity
@@ -89,7 +89,8 @@ class SimulationResult:
 
     def _configuration_sigma(self) -> np.ndarray:
         # The constraint objects the RRS ran with, at the robot's true q.
-        return SigmaAlong(self.handles.redundancy_resolution.constraints, self.handles.kinematics, self.q)
+        constraints = self.handles.redundancy_resolution.constraints
+        return ConfigurationSigmaAlong(constraints, self.handles.kinematics, self.q)
 
     def _tcp_velocity(self) -> np.ndarray:
         return TcpVelocity(self.handles.kinematics, self.q, self.qdot)

@@ -34,7 +34,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from sm_drake.blocks.path_conditioning import WorkspaceConstraints
-from sm_drake.blocks.redundancy_resolution import ConfigurationConstraints
+from sm_drake.blocks.redundancy_resolution import ConfigurationConstraints, ConfigurationSigmaAlong
 from sm_drake.constraints import ConfigurationEvaluation, EvaluateAll, SigmaAlong, WorkspaceEvaluation
 from sm_drake.robot.kinematics import RobotKinematics
 from sm_drake.robot.plant import MakeKinematics
@@ -246,7 +246,7 @@ def SimulateBaseline(scenario: Scenario, kind: str) -> BaselineResult:
     reached = np.flatnonzero(lam >= loop.path_source.lambda_end)
     q = state[:, :nq]
     rrs = ConfigurationConstraints(scenario.redundancy_resolution)
-    sigma_rr = SigmaAlong(rrs, kinematics, q)
+    sigma_rr = ConfigurationSigmaAlong(rrs, kinematics, q)
     sigma_pc = SigmaAlong(WorkspaceConstraints(scenario.path_conditioning), kinematics, q, workspace=True)
     return BaselineResult(
         kind=kind,

@@ -11,8 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sm_drake.blocks.redundancy_resolution import ConfigurationConstraints
-from sm_drake.constraints import SigmaAlong
+from sm_drake.blocks.redundancy_resolution import ConfigurationConstraints, ConfigurationSigmaAlong
 from sm_drake.robot.plant import MakeKinematics, MakeRobotModel
 from sm_drake.run.metrics import CONSTRAINT_TOLERANCE, SPEED_TOLERANCE, AfterTransient, TcpVelocity
 from sm_drake.scenario import JointSpeedLimits
@@ -71,7 +70,7 @@ def RrsConstraintsHold(log: Log) -> str | None:
     if constraints is None:
         t, sigma = log.t["/redundancy_resolution"], log.channels["/redundancy_resolution"]["sigma"]
     else:
-        sigma = SigmaAlong(constraints, kinematics, q)
+        sigma = ConfigurationSigmaAlong(constraints, kinematics, q)
     after = AfterTransient(t, log.scenario.simulation.transient)
     sigma = sigma[after]
     if sigma.size == 0 or sigma.max() <= CONSTRAINT_TOLERANCE:
