@@ -34,8 +34,12 @@ def damped_pseudo_inverse_and_projector(
     direction the robot cannot move. N = I - V_1 V_1^T projects onto the
     orthogonal complement of J's row space (the null space, for full rank),
     whatever the damping; it does not depend on the SVD's choice of basis.
+    A J that is not finite (a NaN upstream) gives J+ and N of NaN: the fault goes on downstream, where
+    the run finds it and names its origin, instead of stopping in the SVD.
     """
-    m = J.shape[0]
+    m, n = J.shape
+    if not np.isfinite(J).all():
+        return np.full((n, m), np.nan), np.full((n, n), np.nan), float("nan")
     U, s, Vt = np.linalg.svd(J, full_matrices=True)
     sigma_min = float(s[-1])
     damping2 = 0.0 if sigma_min >= threshold else (1.0 - (sigma_min / threshold) ** 2) * max_damping**2

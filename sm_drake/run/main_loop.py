@@ -29,10 +29,12 @@ from collections.abc import Callable
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 
+from sm_drake import kernels
 from sm_drake.diagram import AddTrackingControl, TrackingHandles, ValidateScenario
 from sm_drake.log.foxglove_scene import TF_PERIOD_S
 from sm_drake.log.mcap_log import RunLog
 from sm_drake.log.tracking_log import TrackingLog
+from sm_drake.paths import FlowerPath
 from sm_drake.run.result import (
     FLUSH_INTERVAL_S,
     PROGRESS_INTERVAL_S,
@@ -54,6 +56,7 @@ def RunMainLoop(
     handles: TrackingHandles | None = None,
     log: TrackingLog | None = None,
     run_log: RunLog | None = None,
+    compiled: bool = True,
 ) -> SimulationResult:
     """Runs ``scenario`` offline (Section 6's integrator robot) as one loop over the blocks' arithmetic.
 
@@ -63,7 +66,10 @@ def RunMainLoop(
     ``handles``: the offline tracking diagram whose blocks to run (default: one
     made here); ``log``: its :class:`~sm_drake.log.tracking_log.TrackingLog`,
     open as ``run_log``, written whatever ends the run, with the messages the
-    Simulator's run would write (where :func:`MainLoopFits`).
+    Simulator's run would write (where :func:`MainLoopFits`). ``compiled``: the
+    ticks in the compiled loop where every block has its kernel; False, every
+    tick by the blocks' own Python methods (where a breakpoint stops).
+    The result's ``wall_time`` includes writing the log.
 
     Raises:
         ScenarioError: a bad scenario value (the rules a run holds it to).
@@ -80,13 +86,12 @@ def RunMainLoop(
     loop = _MainLoop(scenario, diagram, handles, Watch(handles, progress))
     start = time.perf_counter()
     try:
-        loop.Run()
+        loop.Run(compiled=compiled)
     finally:  # a trapped, faulty or interrupted run is logged up to where it stopped
-        wall_time = time.perf_counter() - start
         t, rows = loop.Rows()
         if log is not None:
             _Replay(handles, log, run_log, t, rows)
-    return MakeResult(scenario, handles, t, rows, wall_time)
+    return MakeResult(scenario, handles, t, rows, time.perf_counter() - start)
 
 
 def MainLoopFits(handles: TrackingHandles) -> bool:
@@ -129,86 +134,92 @@ class _MainLoop:
         }
         return t, rows
 
-    def Run(self) -> None:
-        """Ticks from t = 0 until lambda reaches its end or ``simulation.duration_max``, watched at the
-        end of every 0.1 s step as the Simulator's run is (:func:`sm_drake.run.simulate.RunDiagram`)."""
-        handles, x, nq = self.handles, self.x, self.nq
-        source, saa, pca = handles.path_source, handles.speed_auto_regulation, handles.path_conditioning
-        controller, rrs, gun = handles.kinematic_controller, handles.redundancy_resolution, handles.spray_gun
-        sensors, robot = handles.sensor_hold, handles.kinematic_robot
-        x_ps, x_saa, x_pca = x["path_source"], x["speed_auto_regulation"], x["path_conditioning"]
-        x_rrs, x_gun, x_sh, x_kr = (
-            x["redundancy_resolution"],
-            x["spray_gun"],
-            x["sensor_hold"],
-            x["kinematic_robot"],
-        )
-        rrs_at = rrs.signal_layout.slices
-        qdot_d_at, qdot_d_sat_at = rrs_at["qdot_d"], rrs_at["qdot_d_sat"]
-        n_robot = self.sizes["robot"] - nq
+    def Run(self, *, compiled: bool = True) -> None:
+        """Ticks from t = 0 until lambda reaches its end or ``simulation.duration_max``, in steps of 0.1 s
+        (200 ticks at most) watched at their ends as the Simulator's run is
+        (:func:`sm_drake.run.simulate.RunDiagram`): compiled where every block's kernel is
+        (:func:`CompiledMainLoop`), else, and at a tick the compiled loop hands back, by the blocks' own
+        methods."""
         scenario = self.scenario
-        extrapolated = scenario.speed_auto_regulation.tcp_between_samples == "extrapolated"
         T, end = scenario.simulation.algorithm_period, scenario.simulation.duration_max
-        robot_ticks = ticks_per_sample(scenario.joint_controller.period, T)
         step_ticks = max(1, min(round(PROGRESS_INTERVAL_S / T), STEP_TICKS))  # the diagram's run's steps
-        lambda_dot = np.zeros(1)
-        y = np.empty(self.sizes["robot"])  # the robot's state at this tick
-
-        def state_in():  # what the sensors read at a sampling tick
-            return y
-
-        k, ended = 0, False
-        while not ended and k * T <= end:
-            t_rows = np.empty(step_ticks)
+        compiled = CompiledMainLoop(self.handles, self.x) if compiled else None
+        k, ended, past, last = 0, False, False, None
+        while not (ended or past):
             rows = {name: np.empty((step_ticks, size)) for name, size in self.sizes.items()}
-            s_ps, s_saa, s_pca = rows["path_source"], rows["speed_auto_regulation"], rows["path_conditioning"]
-            s_kc, s_rrs, s_gun = (
-                rows["kinematic_controller"],
-                rows["redundancy_resolution"],
-                rows["spray_gun"],
-            )
-            s_sh, s_kr, s_robot = rows["sensor_hold"], rows["kinematic_robot"], rows["robot"]
-            chunk = [t_rows, rows, 0]
+            chunk = [np.empty(step_ticks), rows, 0]
             self.chunks.append(chunk)
-            i = 0
-            while i < step_ticks and not ended and k * T <= end:
-                t = k * T  # as Drake times a periodic event (offset 0): the same float
-                t_rows[i] = t
-                robot.CalcState(x_kr, t, y)
-                s_robot[i] = y
-                sh, ps, pc, kc, rr = s_sh[i], s_ps[i], s_pca[i], s_kc[i], s_rrs[i]
-                sensors.CalcSignals(x_sh, state_in, sh)
-                q, qdot = sh[:nq], sh[nq:]
-                lambda_dot[0] = saa.LambdaDot(x_saa)
-                source.CalcSignals(x_ps, lambda_dot, ps)
-                pca.CalcSignals(x_pca, ps[3:6], ps[6:9], ps[9:12], pc)
-                controller.CalcSignals(pc[0:3], pc[3:6], q, qdot, kc)
-                rrs.CalcSignals(x_rrs, kc[9:12], q, qdot, rr)  # p_dot_d_sat
-                p_dot_d = controller.Extrapolated(kc, k) if extrapolated else kc[6:9]
-                saa.CalcSignals(x_saa, p_dot_d, rr[qdot_d_at], s_saa[i])
-                gun.CalcSignals(x_gun, kc[3:6], kc[12:15], s_gun[i])
-                s_kr[i] = x_kr[n_robot : 2 * n_robot]
-                i += 1
+            t_rows, i = chunk[0], 0
+            while i < step_ticks and not (ended or past):
+                if compiled is not None:
+                    done, reason = compiled(k, t_rows, rows, i, step_ticks - i)
+                    i, k = i + done, k + done
+                    chunk[2] = i
+                    ended, past = reason == 1, reason == 2
+                    if reason != 3:  # else the blocks' methods take the tick it handed back
+                        continue
+                if not k * T <= end:
+                    past = True
+                    break
+                t_rows[i] = k * T  # as Drake times a periodic event (offset 0): the same float
+                ended = self._Tick(k, rows, i)
+                i, k = i + 1, k + 1
                 chunk[2] = i
-                if k % step_ticks == 0 and k > 0:
-                    self._Watch(t, x_ps[0], y, rows, i - 1)  # the end of a step, before its updates
-                # The updates of tick k, each block from its own signals (into its own state).
-                ended = source.NextState(x_ps, ps)
-                saa.NextState(x_saa, s_saa[i - 1])
-                pca.NextState(x_pca, pc)
-                rrs.NextState(x_rrs, rr)
-                gun.NextState(x_gun, s_gun[i - 1])
-                sensors.NextState(x_sh, sh, y)
-                if k % robot_ticks == 0:
-                    robot.NextState(x_kr, t, y, rr[qdot_d_sat_at])
-                k += 1
-            if (ended or not k * T <= end) and (k - 1) % step_ticks:  # the last step, as the diagram's
-                self._Watch(t, x_ps[0], y, rows, i - 1)
+            if i and k - i > 0:  # the end of the step before this one, whose last tick is this chunk's first
+                try:
+                    self._Watch(t_rows[0], last[0]["path_source"][last[1], 0], rows, 0)
+                except BaseException:
+                    chunk[2] = 1  # the run stops at that tick, as the diagram's does
+                    raise
+            if i:
+                last = (rows, i - 1, t_rows[i - 1])
+        if last is not None and (k - 1) % step_ticks:  # the last step, as the diagram's run reports it
+            rows, i, t = last
+            self._Watch(t, rows["path_source"][i, 0], rows, i)
 
-    def _Watch(self, t: float, lam: float, y: np.ndarray, rows: dict[str, np.ndarray], i: int) -> None:
+    def _Tick(self, k: int, rows: dict[str, np.ndarray], i: int) -> bool:
+        """Tick k by the blocks' own methods, its signals into row i of ``rows`` and its updates into the
+        states; True when lambda reached its end."""
+        handles, x, nq = self.handles, self.x, self.nq
+        T = self.scenario.simulation.algorithm_period
+        y = rows["robot"][i]
+        handles.kinematic_robot.CalcState(x["kinematic_robot"], k * T, y)
+        sh, ps, pc = rows["sensor_hold"][i], rows["path_source"][i], rows["path_conditioning"][i]
+        kc, rr = rows["kinematic_controller"][i], rows["redundancy_resolution"][i]
+        sa, gn = rows["speed_auto_regulation"][i], rows["spray_gun"][i]
+        saa, rrs, controller = (
+            handles.speed_auto_regulation,
+            handles.redundancy_resolution,
+            handles.kinematic_controller,
+        )
+        handles.sensor_hold.CalcSignals(x["sensor_hold"], lambda: y, sh)
+        q, qdot = sh[:nq], sh[nq:]
+        handles.path_source.CalcSignals(x["path_source"], [saa.LambdaDot(x["speed_auto_regulation"])], ps)
+        handles.path_conditioning.CalcSignals(x["path_conditioning"], ps[3:6], ps[6:9], ps[9:12], pc)
+        controller.CalcSignals(pc[0:3], pc[3:6], q, qdot, kc)
+        rrs.CalcSignals(x["redundancy_resolution"], kc[9:12], q, qdot, rr)  # p_dot_d_sat
+        extrapolated = self.scenario.speed_auto_regulation.tcp_between_samples == "extrapolated"
+        p_dot_d = controller.Extrapolated(kc, k) if extrapolated else kc[6:9]
+        saa.CalcSignals(x["speed_auto_regulation"], p_dot_d, rr[rrs.signal_layout.slices["qdot_d"]], sa)
+        handles.spray_gun.CalcSignals(x["spray_gun"], kc[3:6], kc[12:15], gn)
+        x_kr = x["kinematic_robot"]
+        nv = len(y) - nq
+        rows["kinematic_robot"][i] = x_kr[nv : 2 * nv]
+        # The updates of tick k, each block from its own signals (into its own state).
+        ended = handles.path_source.NextState(x["path_source"], ps)
+        saa.NextState(x["speed_auto_regulation"], sa)
+        handles.path_conditioning.NextState(x["path_conditioning"], pc)
+        rrs.NextState(x["redundancy_resolution"], rr)
+        handles.spray_gun.NextState(x["spray_gun"], gn)
+        handles.sensor_hold.NextState(x["sensor_hold"], sh, y)
+        if k % ticks_per_sample(self.scenario.joint_controller.period, T) == 0:
+            handles.kinematic_robot.NextState(x_kr, k * T, y, rr[rrs.signal_layout.slices["qdot_d_sat"]])
+        return ended
+
+    def _Watch(self, t: float, lam: float, rows: dict[str, np.ndarray], i: int) -> None:
         """The robot's state finite, then the trap and the progress report, at time ``t`` (row ``i``
         of ``rows``: the tick's signals)."""
-        blocks = self.blocks
+        blocks, y = self.blocks, rows["robot"][i]
 
         def now():
             return {name: block.signal_layout.unpack(rows[name][i]) for name, block in blocks.items()}
@@ -242,3 +253,96 @@ def _Replay(handles: TrackingHandles, log: TrackingLog, run_log: RunLog | None, 
         if run_log is not None and k % step_ticks == 0 and k > 0 and t_k >= next_flush - 1e-9:
             run_log.Flush()
             next_flush += FLUSH_INTERVAL_S
+
+
+def CompiledMainLoop(handles: TrackingHandles, x: dict[str, np.ndarray]):
+    """The compiled Main Loop (``sm_drake.kernels``) on the blocks of ``handles`` and their states ``x``,
+    as ``run(k, t_rows, rows, i, count) -> (done, reason)``: ticks k, k + 1, ... into rows i, i + 1, ...
+    (reason 3: the tick after the last done is the blocks' own to take). None where a block has no
+    kernel (``SM_DRAKE_KERNELS=numpy``, a constraint of another kind, noisy or late sensors)."""
+    saa, pca, rrs = handles.speed_auto_regulation, handles.path_conditioning, handles.redundancy_resolution
+    controller, gun, sensors = handles.kinematic_controller, handles.spray_gun, handles.sensor_hold
+    kinematics, source = controller._kinematics, handles.path_source
+    kernel = kernels.Compiled()
+    blocks_compiled = saa._kernel and pca._kernel and rrs._kernel and rrs._sample_params is not None
+    if (
+        kernel is None
+        or not blocks_compiled
+        or kinematics._kernel is None
+        or rrs._kinematics is not kinematics
+    ):
+        return None
+    if sensors._noisy or sensors._latency or len(saa.constraints) > 8:
+        return None
+    scenario = handles.scenario
+    T = scenario.simulation.algorithm_period
+    nq, nv = kinematics.num_positions, kinematics.num_velocities
+    columns = np.arange(nv)[kinematics.task_velocity_indices]
+    path = source.path
+    flower = [0.0] * 6
+    if type(path) is FlowerPath:
+        flower, evaluate = [*path.centre, path.radius, path.frequency, path.phase], None
+    else:
+        evaluate = path.evaluate
+    layout = np.array(
+        [
+            T,
+            scenario.simulation.duration_max,
+            source.lambda_end,
+            nq,
+            nv,
+            kinematics.n,
+            len(saa.constraints),
+            len(pca.names),
+            len(rrs.names),
+            kinematics.k,
+            sensors._ticks,
+            controller._ticks_per_sample,
+            ticks_per_sample(scenario.joint_controller.period, T),
+            scenario.speed_auto_regulation.tcp_between_samples == "extrapolated",
+            *controller.K_p,
+            controller.p_dot_max is not None,
+            controller.p_dot_max or 0.0,
+            gun.error_threshold,
+            gun.p_dot_max,
+            gun.proportional_flow,
+            saa.lambda_dot_d,
+            evaluate is not None,
+            *flower,
+            *columns,
+        ],
+        dtype=float,
+    )
+    params = (kinematics._kernel_params, rrs._sample_params, saa._kernel_params, pca._kernel_params)
+    params += (rrs._kernel_params,)
+    key = np.zeros(nq + nv + 1)  # the sample the kinematics out is of: none yet
+    states = (
+        x["path_source"],
+        x["speed_auto_regulation"],
+        x["path_conditioning"],
+        x["redundancy_resolution"],
+        x["spray_gun"],
+        x["sensor_hold"],
+        x["kinematic_robot"],
+        np.empty(kinematics._kernel_size),
+        np.empty(kernels.RrsSampleSize(kinematics.n, len(rrs.names), kinematics.k)),
+        key,
+    )
+    names = (
+        "path_source",
+        "speed_auto_regulation",
+        "path_conditioning",
+        "kinematic_controller",
+        "redundancy_resolution",
+        "kinematic_robot",
+        "sensor_hold",
+        "spray_gun",
+        "robot",
+    )
+
+    def run(k: int, t_rows: np.ndarray, rows: dict[str, np.ndarray], i: int, count: int):
+        key[-1] = 0.0  # the blocks' methods may have taken a tick since: the sample is computed again
+        out = (t_rows[i:], *(rows[name][i:] for name in names))
+        return kernel.main_loop(layout, *params, states, out, k, count, evaluate)
+
+    return run
