@@ -31,6 +31,12 @@ def test_bench_quick_writes_its_report(tmp_path):
     assert report["control_tick"]["sm"]["median_us"] > 0 and report["control_tick"]["qp"]["median_us"] > 0
     assert set(report["baselines"]) == {"sm", "qp", "diffik"}
     assert list(report["growth"]) == ["28", "118"]  # the paper's 18 constraints plus 10 and 100
+    run = report["run"]
+    assert run["real_time_factor_offline"] > run["real_time_factor_offline_simulator"] > 0
+    assert run["main_loop_speedup"] > 1 and run["real_time_factor_plan"] > 0
+    mc = report["montecarlo"]
+    assert mc["runs"] == 2 and mc["runs_per_minute"] > 0
+    assert not any(outcome.startswith("error") for outcome in mc["outcomes"])  # 0.3 s runs: incomplete
     table = (tmp_path / "bench.md").read_text()
     assert "| path_conditioning |" in table and "Command: `sm-drake bench --quick`" in table
     assert re.search(
@@ -39,7 +45,10 @@ def test_bench_quick_writes_its_report(tmp_path):
     if peers.Available():  # the peers extra: the tick against mink, on both robots
         for row in report["peers"]["robots"].values():
             assert row["sm"]["mean_us"] > row["sm_floor"]["mean_us"] > 0 and row["mink_alone"]["mean_us"] > 0
-        assert "| panda_wall_painting |" in table and "What bounds it" in table
+            # the compiled Main Loop's tick: the kinematics at a new sample cost more than a held tick
+            compiled = row["sm_compiled"]
+            assert 0 < compiled["held_us"] < compiled["new_sample_us"] < row["sm_floor"]["mean_us"]
+        assert "| panda_wall_painting |" in table and "What bounds the diagram's" in table
     else:
         assert report["peers"] == {"skipped": peers.SKIPPED} and peers.SKIPPED in table
 

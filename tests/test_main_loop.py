@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from cases import UNREACHABLE
 from mcap.reader import make_reader
 from pydrake.systems.framework import DiagramBuilder
 
-from cases import UNREACHABLE
 from sm_drake.diagram import AddTrackingControl
 from sm_drake.load import LoadScenario
 from sm_drake.paths import FlowerPath
@@ -69,7 +69,7 @@ def test_ticks_handed_back_to_the_blocks_methods_leave_the_run_unchanged():
     whole = RunMainLoop(scenario)
     builder = DiagramBuilder()
     handles = AddTrackingControl(builder, scenario, offline=True)
-    loop = main_loop._MainLoop(scenario, builder.Build(), handles, main_loop.Watch(handles))
+    loop = main_loop.MainLoop(scenario, builder.Build(), handles, main_loop.Watch(handles))
     run = CompiledMainLoop(handles, loop.x)
     ticks = len(whole.t)
     t_rows = np.empty(ticks)
@@ -79,8 +79,9 @@ def test_ticks_handed_back_to_the_blocks_methods_leave_the_run_unchanged():
         if k % 3 == 2:
             t_rows[k] = k * T
             loop._Tick(k, rows, k)
+            run.Forget()
         else:
-            assert run(k, t_rows, rows, k, 1) == (1, 0)
+            assert run(k, run.Rows(t_rows, rows, k), 1) == (1, 0)
     np.testing.assert_array_equal(t_rows, whole.t)
     for name, layout_block in handles.blocks().items():
         expected = layout_block.signal_layout.unpack(rows[name])
@@ -132,7 +133,9 @@ def test_a_non_finite_value_stops_the_main_loop_and_names_its_origin(compiled):
     path = _NotFiniteAfter(after=0.05)
     handles = AddTrackingControl(builder, scenario, offline=True, path=path)
     path.broken = True
-    expected = r"non-finite value found at t = 0\.[1-9]\d* s, first in path_source\.p_ref; the run was stopped"
+    expected = (
+        r"non-finite value found at t = 0\.[1-9]\d* s, first in path_source\.p_ref; the run was stopped"
+    )
     with pytest.raises(NonFiniteError, match=expected):
         RunMainLoop(scenario, diagram=builder.Build(), handles=handles, compiled=compiled)
 

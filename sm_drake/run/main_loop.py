@@ -83,7 +83,7 @@ def RunMainLoop(
         diagram = builder.Build()  # owns the blocks; their default states are the run's initial state
     if not handles.offline:
         raise ValueError("the Main Loop runs the offline scheme (Section 6's integrator robot) alone")
-    loop = _MainLoop(scenario, diagram, handles, Watch(handles, progress))
+    loop = MainLoop(scenario, diagram, handles, Watch(handles, progress))
     start = time.perf_counter()
     try:
         loop.Run(compiled=compiled)
@@ -106,8 +106,10 @@ def MainLoopFits(handles: TrackingHandles) -> bool:
     return all(m * TF_PERIOD_S == (m * ticks) * T for m in range(last + 1))
 
 
-class _MainLoop:
-    """The blocks of one offline scheme, their states, and the rows of the ticks run so far."""
+class MainLoop:
+    """The blocks of one offline scheme (``handles`` of its ``diagram``), their states ``x`` (block name
+    -> its discrete state, from the diagram's initial one), and the rows of the ticks run so far
+    (:meth:`Rows`); :meth:`Run` runs them, :func:`RunMainLoop` runs a scenario."""
 
     def __init__(self, scenario: Scenario, diagram, handles: TrackingHandles, watch: Watch):
         self.scenario, self.handles, self.watch = scenario, handles, watch
@@ -152,7 +154,7 @@ class _MainLoop:
             t_rows, i = chunk[0], 0
             while i < step_ticks and not (ended or past):
                 if compiled is not None:
-                    done, reason = compiled(k, t_rows, rows, i, step_ticks - i)
+                    done, reason = compiled(k, compiled.Rows(t_rows, rows, i), step_ticks - i)
                     i, k = i + done, k + done
                     chunk[2] = i
                     ended, past = reason == 1, reason == 2
@@ -163,6 +165,8 @@ class _MainLoop:
                     break
                 t_rows[i] = k * T  # as Drake times a periodic event (offset 0): the same float
                 ended = self._Tick(k, rows, i)
+                if compiled is not None:
+                    compiled.Forget()
                 i, k = i + 1, k + 1
                 chunk[2] = i
             if i and k - i > 0:  # the end of the step before this one, whose last tick is this chunk's first
@@ -255,11 +259,10 @@ def _Replay(handles: TrackingHandles, log: TrackingLog, run_log: RunLog | None, 
             next_flush += FLUSH_INTERVAL_S
 
 
-def CompiledMainLoop(handles: TrackingHandles, x: dict[str, np.ndarray]):
-    """The compiled Main Loop (``sm_drake.kernels``) on the blocks of ``handles`` and their states ``x``,
-    as ``run(k, t_rows, rows, i, count) -> (done, reason)``: ticks k, k + 1, ... into rows i, i + 1, ...
-    (reason 3: the tick after the last done is the blocks' own to take). None where a block has no
-    kernel (``SM_DRAKE_KERNELS=numpy``, a constraint of another kind, noisy or late sensors)."""
+def CompiledMainLoop(handles: TrackingHandles, x: dict[str, np.ndarray]) -> CompiledTicks | None:
+    """The compiled Main Loop (``sm_drake.kernels``) on the blocks of ``handles`` and their states ``x``
+    (:class:`CompiledTicks`), or None where a block has no kernel (``SM_DRAKE_KERNELS=numpy``, a
+    constraint of another kind, noisy or late sensors)."""
     saa, pca, rrs = handles.speed_auto_regulation, handles.path_conditioning, handles.redundancy_resolution
     controller, gun, sensors = handles.kinematic_controller, handles.spray_gun, handles.sensor_hold
     kinematics, source = controller._kinematics, handles.path_source
@@ -340,9 +343,27 @@ def CompiledMainLoop(handles: TrackingHandles, x: dict[str, np.ndarray]):
         "robot",
     )
 
-    def run(k: int, t_rows: np.ndarray, rows: dict[str, np.ndarray], i: int, count: int):
-        key[-1] = 0.0  # the blocks' methods may have taken a tick since: the sample is computed again
-        out = (t_rows[i:], *(rows[name][i:] for name in names))
-        return kernel.main_loop(layout, *params, states, out, k, count, evaluate)
+    return CompiledTicks(kernel, (layout, *params, states), names, key, evaluate)
 
-    return run
+
+class CompiledTicks:
+    """The compiled Main Loop on one scheme's blocks and states (:func:`CompiledMainLoop`)."""
+
+    def __init__(self, kernel, arguments: tuple, names: tuple[str, ...], key: np.ndarray, evaluate):
+        self._kernel, self._arguments, self._names = kernel, arguments, names
+        self._key, self._evaluate = key, evaluate
+
+    def Rows(self, t_rows: np.ndarray, rows: dict[str, np.ndarray], i: int) -> tuple:
+        """Where the ticks go: from row i of ``t_rows`` and of each of ``rows`` (block name -> rows)."""
+        return (t_rows[i:], *(rows[name][i:] for name in self._names))
+
+    def __call__(self, k: int, out: tuple, count: int) -> tuple[int, int]:
+        """Ticks k, k + 1, ... into ``out`` (:meth:`Rows`), at most ``count``: (ticks done, why it
+        stopped: 0 ``count`` done, 1 lambda reached its end, 2 duration_max, 3 the next tick is the blocks'
+        methods' to take)."""
+        return self._kernel.main_loop(*self._arguments, out, k, count, self._evaluate)
+
+    def Forget(self) -> None:
+        """The kinematics and the RRS's sample are computed again at the next tick (after a tick the blocks'
+        methods took, whose sample the loop has not seen)."""
+        self._key[-1] = 0.0

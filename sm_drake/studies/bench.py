@@ -321,6 +321,34 @@ def StartUp(runs: int) -> dict:
     return {name: statistics.median(values) for name, values in parts.items()}
 
 
+def MonteCarloThroughput(scenario: Scenario, runs: int, workers: int | None = None) -> dict:
+    """Monte Carlo's runs per minute on a local Dask cluster (``sm-drake montecarlo``'s own study):
+    perturbed online runs, timed from the cluster being up to the last run's row."""
+    from sm_drake.studies.montecarlo import RunStudy
+
+    marks = {}
+
+    def progress(done, total):
+        marks.setdefault(done, time.perf_counter())
+
+    start = time.perf_counter()
+    study = RunStudy(scenario, runs, seed=0, workers=workers, progress=progress)
+    end = time.perf_counter()
+    running = end - marks[0]
+    outcomes: dict[str, int] = {}
+    for row in study.rows:
+        outcomes[row["outcome"]] = outcomes.get(row["outcome"], 0) + 1
+    return {
+        "runs": runs,
+        "workers": study.workers,
+        "simulated_s_per_run": scenario.simulation.duration_max,
+        "outcomes": outcomes,
+        "cluster_start_s": marks[0] - start,
+        "running_s": running,
+        "runs_per_minute": 60.0 * runs / running,
+    }
+
+
 def RunBenchmarks(quick: bool = False) -> dict:
     repeat = 300 if quick else 3000
     duration = 1.5 if quick else None
@@ -337,7 +365,7 @@ def RunBenchmarks(quick: bool = False) -> dict:
 
     # Whole runs, side by side: no log, MCAP log, the QP and the differential IK baselines.
     runs = 1 if quick else 3
-    walls = {"no log": [], "MCAP log": [], "offline": [], "offline plan": []}
+    walls = {"no log": [], "MCAP log": [], "offline": [], "offline plan": [], "offline, simulator": []}
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "bench.mcap"
         for _ in range(runs):
@@ -345,8 +373,10 @@ def RunBenchmarks(quick: bool = False) -> dict:
             walls["no log"].append(plain.wall_time)
             logged = simulate(scenario, log_path=log, overwrite=True)
             walls["MCAP log"].append(logged.wall_time)
-            offline = simulate(scenario, offline=True)
+            offline = simulate(scenario, offline=True)  # the Main Loop (run/main_loop.py)
             walls["offline"].append(offline.wall_time)
+            simulated = simulate(scenario, offline=True, engine="simulator")
+            walls["offline, simulator"].append(simulated.wall_time)
             _, planned = MakePlan(scenario, out=Path(tmp) / "plan.mcap", overwrite=True)
             walls["offline plan"].append(planned.wall_time)
         log_size = log.stat().st_size
@@ -364,8 +394,12 @@ def RunBenchmarks(quick: bool = False) -> dict:
         # Offline (Section 6's integrator robot, no plant), the same scenario: no log, and
         # sm-drake plan's file (the MCAP log with /plan).
         "wall_offline_s": wall["offline"],
+        "wall_offline_simulator_s": wall["offline, simulator"],
+        "main_loop_speedup": wall["offline, simulator"] / wall["offline"],
         "wall_offline_plan_s": wall["offline plan"],
         "real_time_factor_offline": offline.simulated_time / wall["offline"],
+        "real_time_factor_offline_simulator": offline.simulated_time / wall["offline, simulator"],
+        "real_time_factor_plan": planned.simulated_time / wall["offline plan"],
         "offline_speedup_no_log": wall["no log"] / wall["offline"],
         "offline_speedup_logged": wall["MCAP log"] / wall["offline plan"],
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
@@ -408,6 +442,8 @@ def RunBenchmarks(quick: bool = False) -> dict:
     }
     report["cycle_time"] = CycleTimeBound(sm_full) if sm_full.completed else None
     report["growth"] = Growth([10, 100] if quick else [10, 100, 1000], 200 if quick else 1000)
+    study = LoadScenario(overrides=["simulation.duration_max=0.3"]) if quick else LoadScenario()
+    report["montecarlo"] = MonteCarloThroughput(study, runs=2 if quick else 6)
     return report
 
 

@@ -52,10 +52,14 @@ def Markdown(report: dict) -> str:
         f"| real-time factor, no log / MCAP log | {r['real_time_factor_no_log']:.2f} / "
         f"{r['real_time_factor_mcap_log']:.2f} (target: 5 with the log, 4 at the very least) |",
         f"| logging overhead | {100 * r['log_overhead']:.0f} % (target: under 30 %) |",
-        f"| offline (integrator robot, no plant), no log / plan file | {r['wall_offline_s']:.2f} s / "
-        f"{r['wall_offline_plan_s']:.2f} s: {r['offline_speedup_no_log']:.2f}x / "
-        f"{r['offline_speedup_logged']:.2f}x faster than online; real-time factor "
-        f"{r['real_time_factor_offline']:.2f} (target: 10) |",
+        f"| offline (integrator robot, no plant), no log / plan file | {r['wall_offline_s']:.3f} s / "
+        f"{r['wall_offline_plan_s']:.2f} s: {r['offline_speedup_no_log']:.0f}x / "
+        f"{r['offline_speedup_logged']:.1f}x faster than online; real-time factor "
+        f"{r['real_time_factor_offline']:.0f} / {r['real_time_factor_plan']:.1f} (targets: 10; a plan 20) |",
+        f"| offline, the compiled Main Loop against Drake's Simulator over the diagram | "
+        f"{r['wall_offline_s']:.3f} s against {r['wall_offline_simulator_s']:.2f} s: "
+        f"{r['main_loop_speedup']:.0f}x (real-time factor {r['real_time_factor_offline']:.0f} against "
+        f"{r['real_time_factor_offline_simulator']:.2f}); the same ticks, bit for bit |",
         f"| one control tick (every block, no plant), SM / QP | {c['sm']['median_us']:.0f} µs / "
         f"{c['qp']['median_us']:.0f} µs, ratio {c['ratio']:.2f} (target: 1/3 or less) |",
         f"| log size | {r['log_mb_per_simulated_s']:.2f} MB per simulated second |",
@@ -87,6 +91,7 @@ def Markdown(report: dict) -> str:
             f"{1e3 * row['tracking_error_max_m']:.1f} / {1e3 * row['tracking_error_rms_m']:.1f} |"
         )
     lines += _Peers(report.get("peers"))
+    lines += _MonteCarlo(report.get("montecarlo"))
     ct = report["cycle_time"]
     if ct:
         lines += [
@@ -128,21 +133,24 @@ def _Peers(peers: dict | None) -> list[str]:
         f"rounds of {peers['repeat']} ticks; mink {peers.get('mink', '')} with the same planes, cone, joint "
         f"ranges and speeds as Limits, solver {peers['solver']})",
         "",
-        "| robot | sliding modes (this project) | the same tick with no arithmetic | QP baseline (OSQP) | "
-        "mink in the robot loop | mink alone (its kinematics and QP) | of which the QP solver "
-        "| SM / mink alone | SM / QP |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| robot | sliding modes (this project) | the same tick with no arithmetic | sliding modes, the "
+        "compiled Main Loop | QP baseline (OSQP) | mink in the robot loop | mink alone (its kinematics and "
+        "QP) | of which the QP solver | SM / mink alone | compiled SM / mink alone | SM / QP |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
 
     def cell(row):
         return f"{row['mean_us']:.0f} ({row['held_us']:.0f} / {row['new_sample_us']:.0f})"
 
+    def compiled(row):
+        return f"{row['mean_us']:.1f} ({row['held_us']:.1f} / {row['new_sample_us']:.1f})"
+
     for robot, row in peers["robots"].items():
         lines.append(
-            f"| {robot} | {cell(row['sm'])} | {cell(row['sm_floor'])} | {cell(row['qp'])} | "
-            f"{cell(row['mink'])} | {cell(row['mink_alone'])} | {row['mink_qp_solve']['held_us']:.0f} | "
-            f"{row['ratio_to_mink_alone']:.2f} | "
-            f"{row['ratio_to_qp']:.2f} |"
+            f"| {robot} | {cell(row['sm'])} | {cell(row['sm_floor'])} | {compiled(row['sm_compiled'])} | "
+            f"{cell(row['qp'])} | {cell(row['mink'])} | {cell(row['mink_alone'])} | "
+            f"{row['mink_qp_solve']['held_us']:.0f} | {row['ratio_to_mink_alone']:.2f} | "
+            f"{row['compiled_ratio_to_mink_alone']:.3f} | {row['ratio_to_qp']:.2f} |"
         )
     lines.append("")
     bounds = "; ".join(
@@ -152,10 +160,25 @@ def _Peers(peers: dict | None) -> list[str]:
         for robot, row in peers["robots"].items()
     )
     lines.append(
-        "Target: the scheme's tick at most 1/3 of mink's. What bounds it: Drake dispatching its Python "
-        f"blocks, the tick with no arithmetic at all, {bounds}."
+        "Target: the scheme's tick at most 1/3 of mink's. What bounds the diagram's: Drake dispatching its "
+        f"Python blocks, the tick with no arithmetic at all, {bounds}. The compiled Main Loop runs the same "
+        "kernels without that dispatch (offline: Section 6's integrator robot; a plant needs the Simulator)."
     )
     return lines
+
+
+def _MonteCarlo(mc: dict | None) -> list[str]:
+    if not mc:
+        return []
+    return [
+        "",
+        f"**Monte Carlo** (`sm-drake montecarlo`'s study on a local Dask cluster: {mc['runs']} perturbed "
+        f"online runs of at most {mc['simulated_s_per_run']:g} s on {mc['workers']} workers; "
+        + ", ".join(f"{outcome} {count}" for outcome, count in mc["outcomes"].items())
+        + f"): {mc['runs_per_minute']:.1f} runs per minute once the cluster is up "
+        f"({mc['cluster_start_s']:.1f} s to start it). Each run is online: the plant's dynamics need "
+        "Drake's Simulator, so the Main Loop does not apply.",
+    ]
 
 
 def ReportPaths(out_dir: str | Path) -> tuple[Path, Path]:

@@ -17,7 +17,7 @@ import numpy as np
 
 from sm_drake.scenario import Scenario
 from sm_drake.studies.mink_peer import PEER_SCENARIOS, SOLVER, Available, MinkPeer
-from sm_drake.studies.timing import TickCalls
+from sm_drake.studies.timing import CompiledTickCalls, TickCalls
 
 
 def _Contestants(scenario: Scenario, at: float) -> dict:
@@ -69,6 +69,7 @@ def _Contestants(scenario: Scenario, at: float) -> dict:
         handles.redundancy_resolution.GetOutputPort("qdot_d"),
         [],
     )
+    out["sm_compiled"] = CompiledTickCalls(scenario, at)
     peer = MinkPeer(scenario)
     peer.set_positions(sample["q"])
 
@@ -132,7 +133,8 @@ def PeerTicks(scenario_names=PEER_SCENARIOS, *, rounds: int = 5, repeat: int = 4
     (``sm``, ``qp``, ``mink``: the whole controller in its robot loop, as
     ``bench.ControlTick`` times it), and ``mink_alone`` on the scheme's
     sampled state (its kinematics and QP, no Drake: what a mink user pays),
-    ``mink_qp_solve`` the solver's call alone on that tick's QP.
+    ``mink_qp_solve`` the solver's call alone on that tick's QP, and ``sm_compiled`` the scheme's tick
+    in the compiled Main Loop (every block's kernel in one call, at ``at`` s of the offline run).
     A round times every contestant ``repeat`` ticks with the sensors held and
     ``repeat // 9`` at a new sample (kinematics memos dropped), the order
     rotating round by round; the medians are over all rounds, and a tick's
@@ -179,6 +181,7 @@ def PeerTicks(scenario_names=PEER_SCENARIOS, *, rounds: int = 5, repeat: int = 4
         row["ratio_to_mink_alone"] = row["sm"]["mean_us"] / row["mink_alone"]["mean_us"]
         row["ratio_to_mink_in_loop"] = row["sm"]["mean_us"] / row["mink"]["mean_us"]
         row["ratio_to_qp"] = row["sm"]["mean_us"] / row["qp"]["mean_us"]
+        row["compiled_ratio_to_mink_alone"] = row["sm_compiled"]["mean_us"] / row["mink_alone"]["mean_us"]
         out["robots"][name] = row
     return out
 
