@@ -139,8 +139,8 @@ class MainLoop:
     def Run(self, *, compiled: bool = True) -> None:
         """Ticks from t = 0 until lambda reaches its end or ``simulation.duration_max``, in steps of 0.1 s
         (200 ticks at most) watched at their ends as the Simulator's run is
-        (:func:`sm_drake.run.simulate.RunDiagram`): compiled where every block's kernel is
-        (:func:`CompiledMainLoop`), else, and at a tick the compiled loop hands back, by the blocks' own
+        (:func:`sm_drake.run.simulate.RunDiagram`): compiled where every block has its kernel
+        (:func:`CompiledMainLoop`); else, and at a tick the compiled loop hands back, by the blocks' own
         methods."""
         scenario = self.scenario
         T, end = scenario.simulation.algorithm_period, scenario.simulation.duration_max

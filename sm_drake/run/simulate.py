@@ -4,11 +4,13 @@ The run starts the robot at the scenario's q0 and ends at the tick where
 lambda reaches lambda_end (the Main Loop's ``while lambda < lambda_end``) or
 at ``simulation.duration_max``, whichever comes first.
 
-:func:`RunDiagram` is the one run loop of the package (online, offline,
-hybrid, open-loop and baseline runs): it steps the simulator 0.1 s (at most 200 ticks) at a
-time on whole ticks, reports progress, flushes the log, watches for a
-non-finite state and records Meshcat. :func:`MakeTrackingDiagram` is the
-scheme with the sinks a run records with.
+:func:`RunDiagram` is the one loop of the package's runs in Drake's Simulator
+(online, hybrid, open-loop and baseline runs, and offline ones when asked):
+it steps the simulator 0.1 s (at most 200 ticks) at a time on whole ticks,
+reports progress, flushes the log, watches for a non-finite state and
+records Meshcat. An offline run needs no Simulator: by default it is the
+Main Loop's (:mod:`sm_drake.run.main_loop`), the same result bit for bit.
+:func:`MakeTrackingDiagram` is the scheme with the sinks a run records with.
 """
 
 from __future__ import annotations
@@ -162,8 +164,9 @@ def simulate(
             the diagram; ``"main_loop"``, the offline scheme's blocks called in
             one loop without the Simulator's dispatch
             (:func:`sm_drake.run.main_loop.RunMainLoop`: the same result and
-            log, bit for bit, several times faster); ``"auto"``, the Main Loop
-            where it fits (offline, not live) and the Simulator elsewhere.
+            log, bit for bit, the ticks about 180 times sooner on the case
+            study); ``"auto"``, the Main Loop where it fits (offline, not
+            live) and the Simulator elsewhere.
 
     Raises:
         ScenarioError: a bad scenario value, before anything is written.
