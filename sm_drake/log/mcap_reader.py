@@ -14,8 +14,10 @@ import numpy as np
 import orjson
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from mcap.reader import make_reader
+from mcap.records import Channel, Schema
 
 from sm_drake.errors import SmDrakeError
+from sm_drake.log.mcap_chunks import ChannelMessages, ReadChunkedMessages
 from sm_drake.log.protobuf_rows import RowCodec
 
 
@@ -54,54 +56,42 @@ def ReadSignalLog(path: str | Path, topics: list[str] | None = None, *, first: b
     path = Path(path)
     if not path.is_file():
         raise LogReadError(f"no log {path}")
-    times: dict[str, list[int]] = {}
-    raw: dict[str, list[bytes]] = {}
-    schemas: dict[str, object] = {}
-    messages: dict[str, list[dict]] = {}
-    units: dict[str, dict[str, str]] = {}
-    has_scene = False
     try:
         with open(path, "rb") as f:
             reader = make_reader(f, validate_crcs=True)
             metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-            summary = reader.get_summary() if first and topics is None else None
-            channel_count = len(summary.channels) if summary is not None else None
-            # Whole, in the file's order: the reader's log-time merge costs more than the rest of the
-            # reading. The first messages, in log-time order: it reads the chunks it needs, no more.
-            for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=first):
-                if channel.topic not in units:
-                    units[channel.topic] = _Units(channel.metadata.get("units"))
-                    has_scene = has_scene or channel.topic in ("/tf", "/scene", "/scene/static")
-                elif first:
-                    if len(units) == channel_count:
-                        break
-                    continue
-                if channel.topic == "/robot_description":  # the robot's URDF, for Foxglove: not signals
-                    continue
-                if channel.message_encoding == "json":
-                    messages.setdefault(channel.topic, []).append(orjson.loads(message.data))
-                elif channel.message_encoding != "protobuf" or schema.name.startswith("foxglove."):
-                    continue
-                else:
-                    raw.setdefault(channel.topic, []).append(message.data)
-                    schemas[channel.topic] = schema
-                times.setdefault(channel.topic, []).append(message.log_time)
-        order = {topic: _TimeOrder(ts) for topic, ts in times.items()}
-        channels = {}
-        for topic, data in raw.items():
-            columns = _Columns(schemas[topic], _Take(data, order[topic]))
-            if columns is not None:  # a channel of other messages (nested ones, texts) is not signals
-                channels[topic] = columns
+            summary = reader.get_summary()
+            if first or summary is None or not summary.chunk_indexes:
+                read = _ReadByMessage(reader, summary, topics, first=first)
+            else:  # the whole log, the chunks in bulk: the library's reader costs seconds per message
+                read = ReadChunkedMessages(f, summary, topics)
+        has_scene = any(topic in ("/tf", "/scene", "/scene/static") for topic in read)
+        units = {topic: _Units(messages.channel.metadata.get("units")) for topic, messages in read.items()}
+        times, channels, messages = {}, {}, {}
+        for topic, read_messages in read.items():
+            channel, schema = read_messages.channel, read_messages.schema
+            if topic == "/robot_description":  # the robot's URDF, for Foxglove: not signals
+                continue
+            order = _TimeOrder(read_messages.times)
+            if channel.message_encoding == "json":
+                messages[topic] = _Take([orjson.loads(m) for m in read_messages.Messages()], order)
+            elif (
+                channel.message_encoding != "protobuf"
+                or schema is None
+                or schema.name.startswith("foxglove.")
+            ):
+                continue
             else:
-                del times[topic]
-        messages = {topic: _Take(data, order[topic]) for topic, data in messages.items()}
-        times = {topic: _Take(ts, order[topic]) for topic, ts in times.items()}
+                columns = _Columns(schema, read_messages, order)
+                if columns is None:  # a channel of other messages (nested ones, texts) is not signals
+                    continue
+                channels[topic] = columns
+            times[topic] = read_messages.times if order is None else read_messages.times[order]
     except Exception as error:  # the mcap library raises many kinds; one line for the user
         raise LogReadError(
             f"{path}: not a readable MCAP log ({type(error).__name__}: {error}); "
             f"if its run was killed, try sm-drake repair {path}"
         ) from None
-    times = {t: np.array(v, dtype=np.int64) for t, v in times.items()}
     return SignalLog(metadata, times, channels, messages, units, has_scene)
 
 
@@ -114,9 +104,55 @@ def _Units(text: str | None) -> dict[str, str]:
     return {str(k): str(v) for k, v in units.items()} if isinstance(units, dict) else {}
 
 
-def _TimeOrder(times: list[int]) -> np.ndarray | None:
+def _ReadByMessage(reader, summary, topics, *, first: bool) -> dict[str, ListedMessages]:
+    """The messages by the library's reader, one at a time: for a log without chunk indexes, and for
+    ``first`` (each channel's first message, in log-time order: it reads the chunks it needs, no more)."""
+    channel_count = len(summary.channels) if first and topics is None and summary is not None else None
+    read: dict[str, ListedMessages] = {}
+    # Whole, in the file's order: the reader's log-time merge costs more than the rest of the reading.
+    for schema, channel, message in reader.iter_messages(topics=topics, log_time_order=first):
+        if channel.topic not in read:
+            read[channel.topic] = ListedMessages(channel, schema, [], [])
+        elif first:
+            if len(read) == channel_count:
+                break
+            continue
+        read[channel.topic].data.append(message.data)
+        read[channel.topic].log_times.append(message.log_time)
+    return read
+
+
+@dataclass
+class ListedMessages:
+    """One channel's messages as the library's reader gives them, one bytes each (read as
+    :class:`~sm_drake.log.mcap_chunks.ChannelMessages`, which holds them in one buffer)."""
+
+    channel: Channel
+    schema: Schema | None
+    data: list[bytes]
+    log_times: list[int]
+
+    @property
+    def times(self) -> np.ndarray:
+        return np.array(self.log_times, dtype=np.int64)
+
+    @property
+    def lengths(self) -> np.ndarray:
+        return np.fromiter(map(len, self.data), np.int64, len(self.data))
+
+    def First(self) -> bytes:
+        return self.data[0]
+
+    def Messages(self) -> list[bytes]:
+        return self.data
+
+    def Rows(self, width: int) -> np.ndarray:
+        rows = b"".join([m[:width].ljust(width, b"\0") for m in self.data])
+        return np.frombuffer(rows, np.uint8).reshape(len(self.data), width)
+
+
+def _TimeOrder(t: np.ndarray) -> np.ndarray | None:
     """The permutation that sorts one channel's messages by log time (stable); None if they are."""
-    t = np.array(times, dtype=np.int64)
     return None if np.all(t[1:] >= t[:-1]) else np.argsort(t, kind="stable")
 
 
@@ -124,18 +160,21 @@ def _Take(items: list, order: np.ndarray | None) -> list:
     return items if order is None else [items[i] for i in order]
 
 
-def _Columns(schema, data: list[bytes]) -> dict[str, np.ndarray] | None:
-    """A protobuf channel's messages as arrays: all at once for flat messages of doubles, else one
-    message at a time with the protobuf runtime; None if they are not numbers of fixed sizes."""
-    codec = RowCodec.Reading(schema.name, schema.data, data[0])
-    columns = codec.Decode(data) if codec is not None else None
+def _Columns(
+    schema, read: ChannelMessages | ListedMessages, order: np.ndarray | None
+) -> dict[str, np.ndarray] | None:
+    """A protobuf channel's messages as arrays, in log-time ``order``: all at once for flat messages of
+    doubles, else one message at a time with the protobuf runtime; None if they are not numbers of
+    fixed sizes."""
+    codec = RowCodec.Reading(schema.name, schema.data, read.First())
+    columns = codec.DecodeRows(read.Rows(codec.width), read.lengths) if codec is not None else None
     if columns is not None:
-        return columns
+        return columns if order is None else {name: values[order] for name, values in columns.items()}
     pool = descriptor_pool.DescriptorPool()
     for file in descriptor_pb2.FileDescriptorSet.FromString(schema.data).file:
         pool.Add(file)
     message_class = message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
-    decoded = [message_class.FromString(m) for m in data]
+    decoded = [message_class.FromString(m) for m in _Take(read.Messages(), order)]
     names = [field.name for field in message_class.DESCRIPTOR.fields if field.message_type is None]
     try:
         return {name: np.array([getattr(m, name) for m in decoded], dtype=float) for name in names}

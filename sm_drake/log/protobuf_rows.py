@@ -174,6 +174,11 @@ class RowCodec:
             data[i : i + size] + stamp for i, stamp in zip(range(0, count * size, size), stamps, strict=True)
         ]
 
+    @property
+    def width(self) -> int:
+        """The most bytes one of its messages has (with the longest time, when it has one)."""
+        return self.dtype.itemsize + _STAMP_WIDTH if self.timestamp else self._bare.itemsize
+
     def Decode(self, messages: list[bytes], *, with_times: bool = False):
         """field -> (messages,) or (messages, size) values, if every message is this codec's layout
         (None otherwise: decode them with a protobuf reader).
@@ -182,18 +187,29 @@ class RowCodec:
         answer is (the fields, the messages' times in ns, or None when they
         have none: a log written before the time was a field), or None.
         """
-        count = len(messages)
-        size, bare = self.dtype.itemsize, self._bare.itemsize
+        count, width = len(messages), self.width
         lengths = np.fromiter(map(len, messages), np.int64, count)
+        if (lengths > width).any():
+            return None
+        rows = np.frombuffer(b"".join([m.ljust(width, b"\0") for m in messages]), np.uint8)
+        return self.DecodeRows(rows.reshape(count, width), lengths, with_times=with_times)
+
+    def DecodeRows(self, rows: np.ndarray, lengths: np.ndarray, *, with_times: bool = False):
+        """:meth:`Decode` of messages given as (messages, :attr:`width`) bytes, message i the first
+        ``lengths[i]`` of row i (the bytes after it are not read): what a reader that has the
+        messages in one buffer gives, without a Python pass per message."""
+        count = len(lengths)
+        size, bare = self.dtype.itemsize, self._bare.itemsize
         times = None
         if (lengths == bare).all():  # no time: the values alone (every old log; a time never written)
-            array = np.frombuffer(b"".join(messages), self._bare)
+            array = np.ascontiguousarray(rows[:, :bare]).view(self._bare).reshape(count)
             headers = [(h, v) for h, v in self._headers if h != "stamp"]
         elif self.timestamp and ((lengths > size) & (lengths <= size + _STAMP_WIDTH)).all():
-            array = np.frombuffer(b"".join([m[:size] for m in messages]), self.dtype)
+            array = np.ascontiguousarray(rows[:, :size]).view(self.dtype).reshape(count)
             headers = self._headers
-            tails = b"".join([m[size:].ljust(_STAMP_WIDTH, b"\0") for m in messages])
-            times = _ReadStamps(np.frombuffer(tails, np.uint8).reshape(count, _STAMP_WIDTH), lengths - size)
+            tails = np.array(rows[:, size : size + _STAMP_WIDTH])
+            tails[np.arange(_STAMP_WIDTH) >= (lengths - size)[:, None]] = 0  # another message's bytes
+            times = _ReadStamps(tails, lengths - size)
             if times is None:
                 return None
         else:

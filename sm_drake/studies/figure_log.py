@@ -27,14 +27,28 @@ class Log:
     derived: dict = field(default_factory=dict)  # what the claims compute from it, once
 
 
+# The channels the figures and their claims draw on (the rest of a log is not read), and an open-loop
+# replay's, to say that its log is not one to draw.
+TOPICS = [
+    "/path_source",
+    "/speed_auto_regulation",
+    "/path_conditioning",
+    "/kinematic_controller",
+    "/redundancy_resolution",
+    "/joint_controller",
+    "/robot",
+    "/plan_player",
+]
+
+
 def ReadLog(path: str | Path) -> Log:
-    """Reads an sm-drake MCAP log (CRCs checked).
+    """Reads what the figures draw of an sm-drake MCAP log (its :data:`TOPICS`, CRCs checked).
 
     Raises:
         LogReadError: not a readable sm-drake log.
     """
     path = Path(path)
-    log = ReadSignalLog(path)
+    log = ReadSignalLog(path, TOPICS)
     metadata, times = log.metadata, log.times
     channels = dict(log.channels)
     for topic, messages in log.messages.items():  # a log of JSON channels (docs/log.md)

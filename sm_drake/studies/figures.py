@@ -50,6 +50,9 @@ def _save(fig, out: Path, name: str) -> Path:
     there is replaced, never written through)."""
     path = out / f"{name}.png"
     fig.tight_layout()
+    # The layout is set once, here: without an engine left on the figure, savefig draws it once, not a
+    # second time first without rendering.
+    fig.set_layout_engine(None)
     partial = NewPartial(path)
     try:
         fig.savefig(partial, dpi=DPI, format="png")
