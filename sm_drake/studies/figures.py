@@ -45,17 +45,47 @@ def _legend(ax, **options) -> None:
         ax.legend(**options)
 
 
+def _layout(fig) -> None:
+    """``fig.tight_layout()``, set once: no layout engine is left on the figure (savefig would draw it
+    a second time first, without rendering, to run the engine again).
+
+    A legend that fits in its axes lies inside them wherever it goes, so it takes none of the
+    layout's room: it is left out of the layout, and its "best" place (a search over every point of
+    every line) is sought once, when the figure is drawn, not once more for the layout.
+    """
+    renderer = fig.canvas.get_renderer()
+    inside = [
+        legend
+        for ax in fig.axes
+        if (legend := ax.get_legend()) is not None and legend.get_in_layout() and _Fits(legend, renderer)
+    ]
+    for legend in inside:
+        legend.set_in_layout(False)
+    try:
+        fig.tight_layout()
+    finally:
+        for legend in inside:
+            legend.set_in_layout(True)
+    fig.set_layout_engine(None)
+
+
+def _Fits(legend, renderer) -> bool:
+    """Whether the legend's box fits in what it is anchored to (its axes), less the pad it keeps."""
+    box = legend.get_children()[0].get_bbox(renderer)  # the legend's box (its frame is drawn around it)
+    anchor = legend.get_bbox_to_anchor()
+    pad = 2 * legend.borderaxespad * renderer.points_to_pixels(legend.prop.get_size_in_points())
+    return box.width <= anchor.width - pad and box.height <= anchor.height - pad
+
+
 def _save(fig, out: Path, name: str) -> Path:
     """The figure as ``out/<name>.png``, written whole (into a helper file, then renamed: a link
-    there is replaced, never written through)."""
+    there is replaced, never written through). The PNG is compressed at zlib's fastest level: the
+    same pixels, in files a tenth larger, written in a third of the time."""
     path = out / f"{name}.png"
-    fig.tight_layout()
-    # The layout is set once, here: without an engine left on the figure, savefig draws it once, not a
-    # second time first without rendering.
-    fig.set_layout_engine(None)
+    _layout(fig)
     partial = NewPartial(path)
     try:
-        fig.savefig(partial, dpi=DPI, format="png")
+        fig.savefig(partial, dpi=DPI, format="png", pil_kwargs={"compress_level": 1})
         partial.replace(path)
     except BaseException:
         partial.unlink(missing_ok=True)
