@@ -38,6 +38,15 @@ def test_figures_command_draws_figures_5_to_12(short_log, tmp_path):
     assert len(FIGURES) == 8
 
 
+@pytest.mark.slow
+def test_two_processes_draw_the_same_files_as_one(short_log, tmp_path):
+    one = DrawFigures(short_log, tmp_path / "one", fork=False)
+    two = DrawFigures(short_log, tmp_path / "two", fork=True)
+    assert [p.name for p in one] == [p.name for p in two] and len(one) == 9
+    for a, b in zip(one, two, strict=True):
+        assert a.read_bytes() == b.read_bytes(), a.name
+
+
 def test_the_log_alone_carries_what_the_figures_need(short_log):
     log = ReadLog(short_log)
     assert log.scenario.name == "puma560_spray_painting"

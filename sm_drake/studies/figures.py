@@ -13,6 +13,7 @@ whether this log shows it, within the tolerances of ``sm_drake.run.summary``
 from __future__ import annotations
 
 import html
+from functools import partial
 from pathlib import Path
 
 import matplotlib
@@ -35,6 +36,7 @@ from sm_drake.studies.figure_claims import (
     SpeedsWithinLimitsAfterTheStart,
 )
 from sm_drake.studies.figure_log import Log, ReadLog, TcpSpeed
+from sm_drake.studies.two_processes import InTwoProcesses
 
 DPI = 110
 
@@ -430,8 +432,12 @@ def _caption(log: Log, label: str, shows: str, claim: str | None, check) -> str:
     )
 
 
-def DrawFigures(log_path: str | Path, out_dir: str | Path) -> list[Path]:
+def DrawFigures(log_path: str | Path, out_dir: str | Path, *, fork: bool | None = None) -> list[Path]:
     """Draws Figs. 5-12 of the log into ``out_dir`` (created) and writes ``index.html``.
+
+    The figures are drawn by this process and a fork of it
+    (:func:`~sm_drake.studies.two_processes.InTwoProcesses`; ``fork``: whether,
+    default where two cores are), the same files either way.
 
     Each file is written whole (:func:`~sm_drake.files.WriteWhole`): a stop
     leaves each figure as it was or as it is drawn, never torn.
@@ -442,9 +448,15 @@ def DrawFigures(log_path: str | Path, out_dir: str | Path) -> list[Path]:
     log = ReadLog(log_path)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    # Drawn on two cores; meanwhile this process judges the claims (the captions), which draw nothing.
+    figures, captions = InTwoProcesses(
+        [partial(draw, log, out) for draw, *_ in FIGURES],
+        lambda: [_caption(log, label, shows, claim, check) for _, label, shows, claim, check in FIGURES],
+        fork=fork,
+    )
     drawn = [
-        (draw(log, out), label, _caption(log, label, shows, claim, check))
-        for draw, label, shows, claim, check in FIGURES
+        (path, label, caption)
+        for path, (_, label, *_), caption in zip(figures, FIGURES, captions, strict=True)
     ]
     paths = [path for path, _, _ in drawn if path is not None]
     items = "\n".join(
