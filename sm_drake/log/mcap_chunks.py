@@ -29,6 +29,7 @@ from mcap.summary import Summary
 
 _RECORD = struct.Struct("<BQH")  # a record's opcode and length, then (for a message) its channel id
 _RECORD_HEAD = struct.Struct("<BQ")  # a record's opcode and length alone (a record too short for more)
+_INDEX_HEAD = struct.Struct("<BQHI")  # a message index's opcode, length, channel id and entries' bytes
 _HEAD = 9  # a record's opcode and length
 _MESSAGE_HEAD = 22  # a message's channel id, sequence, log time and publish time, before its data
 _LOG_TIME = 6  # the log time's place in a message record after the head
@@ -84,37 +85,106 @@ def ReadChunkedMessages(
         for channel_id, channel in summary.channels.items()
         if topics is None or channel.topic in topics
     }
-    chunks, at = [], 0
-    starts: dict[int, list[int]] = {}
-    lengths: dict[int, list[int]] = {}
-    for index in summary.chunk_indexes:
-        # A chunk that says which channels it holds, none of them wanted, is not read (the library's
-        # choice too); one that does not say is.
-        if index.message_index_offsets and wanted.isdisjoint(index.message_index_offsets):
-            continue
+    # A chunk that says which channels it holds, none of them wanted, is not read (the library's
+    # choice too); one that does not say is.
+    indexes = [
+        index
+        for index in summary.chunk_indexes
+        if not (index.message_index_offsets and wanted.isdisjoint(index.message_index_offsets))
+    ]
+    chunks = []
+    for index in indexes:
         stream.seek(index.chunk_start_offset + _HEAD)
-        data = _Decompressed(Chunk.read(ReadDataStream(stream)))
-        _Walk(data, at, starts, lengths)
-        chunks.append(data)
-        at += len(data)
-    unknown = set(starts) - set(summary.channels)
-    if unknown:
-        raise McapError(f"a message of channel {min(unknown)}, which the summary does not have")
+        chunks.append(_Decompressed(Chunk.read(ReadDataStream(stream))))
+    bases = np.cumsum([0, *map(len, chunks)])  # where each chunk's records begin in the buffer
     buffer = np.frombuffer(b"".join([*chunks, bytes(_PAD)]), np.uint8)
+    located = _Indexed(stream, summary, indexes, bases, buffer, wanted)
+    if located is None:  # no message indexes, or not ones to trust: every record walked
+        located = _Walked(chunks, bases)
+        unknown = set(located) - set(summary.channels)
+        if unknown:
+            raise McapError(f"a message of channel {min(unknown)}, which the summary does not have")
     out = {}
-    for channel_id in sorted(wanted & set(starts)):
+    for channel_id in sorted(wanted & set(located)):
         channel = summary.channels[channel_id]
-        record = np.array(starts[channel_id], np.int64)
-        times = np.lib.stride_tricks.sliding_window_view(buffer, 8)[record + _HEAD + _LOG_TIME]
+        record, length = located[channel_id]
         out[channel.topic] = ChannelMessages(
             channel=channel,
             schema=summary.schemas.get(channel.schema_id),
-            times=np.ascontiguousarray(times).view("<u8").ravel().astype(np.int64),
+            times=_Uint64(buffer, record + _HEAD + _LOG_TIME),
             starts=record + _HEAD + _MESSAGE_HEAD,
-            lengths=np.array(lengths[channel_id], np.int64) - _MESSAGE_HEAD,
+            lengths=length - _MESSAGE_HEAD,
             buffer=buffer,
         )
     return out
+
+
+def _Uint64(buffer: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """The little-endian 64-bit integers at ``at`` in ``buffer``, as int64."""
+    eight = np.lib.stride_tricks.sliding_window_view(buffer, 8)[at]
+    return np.ascontiguousarray(eight).view("<u8").ravel().astype(np.int64)
+
+
+def _Indexed(stream, summary, indexes, bases, buffer, wanted) -> dict[int, tuple] | None:
+    """channel id -> (where each message record begins in ``buffer``, its length), from the message
+    indexes after each chunk, in the file's order; None unless every chunk has them and they hold up:
+    each entry a message record of its channel within its chunk, none twice, as many per channel as
+    the summary's statistics count (so none is missed)."""
+    counts = summary.statistics.channel_message_counts if summary.statistics is not None else None
+    if counts is None or not all(index.message_index_offsets for index in indexes):
+        return None
+    found: dict[int, list[np.ndarray]] = {}
+    ends: dict[int, list[np.ndarray]] = {}
+    for index, base, end in zip(indexes, bases[:-1].tolist(), bases[1:].tolist(), strict=True):
+        start = index.chunk_start_offset + index.chunk_length  # the chunk's message indexes follow it
+        stream.seek(start)
+        block = stream.read(index.message_index_length)
+        for channel_id, offset in index.message_index_offsets.items():
+            if channel_id not in wanted:
+                continue
+            at = offset - start
+            opcode, _, indexed, size = _INDEX_HEAD.unpack_from(block, at)
+            if opcode != Opcode.MESSAGE_INDEX or indexed != channel_id or size % 16:
+                return None
+            entries = np.frombuffer(block, "<u8", size // 8, at + _INDEX_HEAD.size).reshape(-1, 2)
+            found.setdefault(channel_id, []).append(entries[:, 1].astype(np.int64) + base)
+            ends.setdefault(channel_id, []).append(np.full(len(entries), end, np.int64))
+    located = {}
+    for channel_id in wanted:
+        if channel_id not in found:
+            if counts.get(channel_id, 0):
+                return None
+            continue
+        record, end = np.concatenate(found[channel_id]), np.concatenate(ends[channel_id])
+        order = np.argsort(record, kind="stable")
+        record, end = record[order], end[order]
+        if (
+            len(record) != counts.get(channel_id)
+            or (np.diff(record) <= 0).any()
+            or (record + _HEAD + _MESSAGE_HEAD > end).any()
+        ):
+            return None
+        length = _Uint64(buffer, record + 1)
+        channel = buffer[record + _HEAD].astype(np.int64) | buffer[record + _HEAD + 1].astype(np.int64) << 8
+        if (buffer[record] != Opcode.MESSAGE).any() or (channel != channel_id).any():
+            return None
+        if (length < _MESSAGE_HEAD).any() or (record + _HEAD + length > end).any():
+            return None
+        located[channel_id] = (record, length)
+    return located
+
+
+def _Walked(chunks: list[bytes], bases: np.ndarray) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """channel id -> (where each message record begins, its length): every record of every chunk
+    walked, in the file's order."""
+    starts: dict[int, list[int]] = {}
+    lengths: dict[int, list[int]] = {}
+    for data, base in zip(chunks, bases.tolist(), strict=False):
+        _Walk(data, base, starts, lengths)
+    return {
+        channel_id: (np.array(starts[channel_id], np.int64), np.array(lengths[channel_id], np.int64))
+        for channel_id in starts
+    }
 
 
 def _Decompressed(chunk: Chunk) -> bytes:
