@@ -449,11 +449,14 @@ def DrawFigures(log_path: str | Path, out_dir: str | Path, *, fork: bool | None 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     # Drawn on two cores; meanwhile this process judges the claims (the captions), which draw nothing.
-    figures, captions = InTwoProcesses(
-        [partial(draw, log, out) for draw, *_ in FIGURES],
+    # Figs. 12 to 5, the last first: they have the most panels (Figs. 9, 10, 12 cost the most), so the
+    # two processes end on small ones, about together.
+    last_first, captions = InTwoProcesses(
+        [partial(draw, log, out) for draw, *_ in reversed(FIGURES)],
         lambda: [_caption(log, label, shows, claim, check) for _, label, shows, claim, check in FIGURES],
         fork=fork,
     )
+    figures = last_first[::-1]
     drawn = [
         (path, label, caption)
         for path, (_, label, *_), caption in zip(figures, FIGURES, captions, strict=True)

@@ -17,6 +17,7 @@ stopped, sends the fork SIGTERM and waits for it before it goes on.
 
 from __future__ import annotations
 
+import gc
 import multiprocessing
 import os
 import signal
@@ -64,11 +65,15 @@ def InTwoProcesses(
     taken = context.Value("i", 0)  # the next job not yet taken
     receive, send = context.Pipe(duplex=False)
     process = context.Process(target=_Fork, args=(jobs, taken, send), daemon=True)
-    # The stop signals held until the fork has its own handlers (it starts with this process's mask).
+    # The stop signals held until the fork has its own handlers (it starts with this process's mask);
+    # the objects so far frozen out of the garbage collector's passes, which would otherwise write to
+    # every one of them in the fork (copying the pages it shares).
     held = signal.pthread_sigmask(signal.SIG_BLOCK, _STOPS)
+    gc.freeze()
     try:
         process.start()
     finally:
+        gc.unfreeze()
         signal.pthread_sigmask(signal.SIG_SETMASK, held)
     send.close()  # the fork's end alone: its end of the pipe closes when it ends, however it ends
     try:
