@@ -10,6 +10,7 @@ work is done by library functions that tests and tools call directly.
 
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import sys
@@ -242,6 +243,9 @@ def _figures(args) -> int:
     with RaiseOnSignal():  # a stop leaves every figure whole: as it was, or as drawn
         paths = DrawFigures(log, out)  # reads the whole log before it makes or writes anything
     print(f"wrote {len(paths) - 1} figures and {paths[-1]}")
+    # The command ends here: every object so far is left out of the garbage collector's last pass
+    # at exit (a walk over the log's, matplotlib's and Drake's objects, 0.2 s), freed with the process.
+    gc.freeze()
     return 0
 
 
