@@ -13,6 +13,7 @@ whether this log shows it, within the tolerances of ``sm_drake.run.summary``
 from __future__ import annotations
 
 import html
+from functools import partial
 from pathlib import Path
 
 import matplotlib
@@ -35,6 +36,7 @@ from sm_drake.studies.figure_claims import (
     SpeedsWithinLimitsAfterTheStart,
 )
 from sm_drake.studies.figure_log import Log, ReadLog, TcpSpeed
+from sm_drake.studies.two_processes import InTwoProcesses
 
 DPI = 110
 
@@ -45,14 +47,47 @@ def _legend(ax, **options) -> None:
         ax.legend(**options)
 
 
+def _layout(fig) -> None:
+    """``fig.tight_layout()``, set once: no layout engine is left on the figure (savefig would draw it
+    a second time first, without rendering, to run the engine again).
+
+    A legend that fits in its axes lies inside them wherever it goes, so it takes none of the
+    layout's room: it is left out of the layout, and its "best" place (a search over every point of
+    every line) is sought once, when the figure is drawn, not once more for the layout.
+    """
+    renderer = fig.canvas.get_renderer()
+    inside = [
+        legend
+        for ax in fig.axes
+        if (legend := ax.get_legend()) is not None and legend.get_in_layout() and _Fits(legend, renderer)
+    ]
+    for legend in inside:
+        legend.set_in_layout(False)
+    try:
+        fig.tight_layout()
+    finally:
+        for legend in inside:
+            legend.set_in_layout(True)
+    fig.set_layout_engine(None)
+
+
+def _Fits(legend, renderer) -> bool:
+    """Whether the legend's box fits in what it is anchored to (its axes), less the pad it keeps."""
+    box = legend.get_children()[0].get_bbox(renderer)  # the legend's box (its frame is drawn around it)
+    anchor = legend.get_bbox_to_anchor()
+    pad = 2 * legend.borderaxespad * renderer.points_to_pixels(legend.prop.get_size_in_points())
+    return box.width <= anchor.width - pad and box.height <= anchor.height - pad
+
+
 def _save(fig, out: Path, name: str) -> Path:
     """The figure as ``out/<name>.png``, written whole (into a helper file, then renamed: a link
-    there is replaced, never written through)."""
+    there is replaced, never written through). The PNG is compressed at zlib's fastest level: the
+    same pixels, in files a tenth larger, written in a third of the time."""
     path = out / f"{name}.png"
-    fig.tight_layout()
+    _layout(fig)
     partial = NewPartial(path)
     try:
-        fig.savefig(partial, dpi=DPI, format="png")
+        fig.savefig(partial, dpi=DPI, format="png", pil_kwargs={"compress_level": 1})
         partial.replace(path)
     except BaseException:
         partial.unlink(missing_ok=True)
@@ -397,8 +432,12 @@ def _caption(log: Log, label: str, shows: str, claim: str | None, check) -> str:
     )
 
 
-def DrawFigures(log_path: str | Path, out_dir: str | Path) -> list[Path]:
+def DrawFigures(log_path: str | Path, out_dir: str | Path, *, fork: bool | None = None) -> list[Path]:
     """Draws Figs. 5-12 of the log into ``out_dir`` (created) and writes ``index.html``.
+
+    The figures are drawn by this process and a fork of it
+    (:func:`~sm_drake.studies.two_processes.InTwoProcesses`; ``fork``: whether,
+    default where two cores are), the same files either way.
 
     Each file is written whole (:func:`~sm_drake.files.WriteWhole`): a stop
     leaves each figure as it was or as it is drawn, never torn.
@@ -409,9 +448,18 @@ def DrawFigures(log_path: str | Path, out_dir: str | Path) -> list[Path]:
     log = ReadLog(log_path)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    # Drawn on two cores; meanwhile this process judges the claims (the captions), which draw nothing.
+    # Figs. 12 to 5, the last first: they have the most panels (Figs. 9, 10, 12 cost the most), so the
+    # two processes end on small ones, about together.
+    last_first, captions = InTwoProcesses(
+        [partial(draw, log, out) for draw, *_ in reversed(FIGURES)],
+        lambda: [_caption(log, label, shows, claim, check) for _, label, shows, claim, check in FIGURES],
+        fork=fork,
+    )
+    figures = last_first[::-1]
     drawn = [
-        (draw(log, out), label, _caption(log, label, shows, claim, check))
-        for draw, label, shows, claim, check in FIGURES
+        (path, label, caption)
+        for path, (_, label, *_), caption in zip(figures, FIGURES, captions, strict=True)
     ]
     paths = [path for path, _, _ in drawn if path is not None]
     items = "\n".join(
