@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 from conftest import cli
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from sm_drake.constraints import (
@@ -89,6 +89,8 @@ def test_loader_and_validation_on_hostile_scalars(field, value):
     field=st.sampled_from(VECTOR_FIELDS),
     values=st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=8),
 )
+# A subnormal axis: its norm underflows.
+@example(field="robot.tool_axis", values=[0.0, 0.0, 4.69545380131383e-309])
 def test_loader_and_validation_on_hostile_vectors(field, values):
     text = "[" + ", ".join(_yaml(v) for v in values) + "]"
     try:

@@ -3,6 +3,7 @@ raised here."""
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import sys
 import time
@@ -70,6 +71,6 @@ def test_an_exception_here_stops_the_fork():
 
     with pytest.raises(KeyError):
         InTwoProcesses([_job(i) for i in range(50)], fails, fork=True)
-    # The fork was stopped and waited for: no child of this process is left.
-    with pytest.raises(ChildProcessError):
-        os.waitpid(-1, os.WNOHANG)
+    # The fork was stopped and waited for: none of this process's forks is left (other children of
+    # the test session, a browser's or a command's, are not this function's to count).
+    assert multiprocessing.active_children() == []

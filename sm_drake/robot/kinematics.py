@@ -551,7 +551,8 @@ def _unit(vector: Sequence[float], name: str) -> np.ndarray:
     v = np.asarray(vector, dtype=float)
     with np.errstate(over="ignore"):
         norm = np.linalg.norm(v) if v.shape == (3,) else 0.0
-    if norm == np.inf and np.all(np.isfinite(v)):  # finite, but its square overflows: scaled first
+    if norm in (0.0, np.inf) and v.shape == (3,) and np.all(np.isfinite(v)) and np.any(v != 0.0):
+        # finite and non-zero, but its square overflows or underflows (a subnormal): scaled first
         v = v / np.abs(v).max()
         norm = np.linalg.norm(v)
     if not np.isfinite(norm) or norm == 0.0:

@@ -25,12 +25,14 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import TypeVar
 
+from sm_drake.errors import SmDrakeError
+
 T = TypeVar("T")
 _STOPS = {signal.SIGINT, signal.SIGHUP, signal.SIGTERM}
 U = TypeVar("U")
 
 
-class ForkFailedError(RuntimeError):
+class ForkFailedError(SmDrakeError, RuntimeError):
     """The second process ended without giving its results (it was killed)."""
 
 
