@@ -43,7 +43,10 @@ from sm_drake.log.protobuf_rows import RowCodec
 BATCH_TICKS = 200  # ticks serialised together (0.1 s at 0.5 ms)
 # zstd without extra threads: on 2 cores, compression threads slow the
 # simulation's own thread more than they save (measured: 6.6 s against 7.0 s).
-WRITE_OPTIONS = dict(compression_threads=0)
+# At zstd's level 1: the case study's plan writes its 40 MB of messages in 0.42 s against 0.72 at the
+# SDK's default level, for a file 5 % larger (15.7 against 15.0 MB); the online run 3.30 against 3.42 s
+# (2026-12-24, medians of 3; BENCHMARKS.md, "The compiled Main Loop").
+WRITE_OPTIONS = dict(compression_threads=0, compression_level=1)
 
 
 class McapLogger(LeafSystem):
@@ -103,6 +106,7 @@ class McapLogger(LeafSystem):
             )
             for name, codec in self._codecs.items()
         }
+        self._writes = {name: _BytesLog(channel) for name, channel in self._channels.items()}
         self._batch = np.empty((BATCH_TICKS, start))
         self._times = np.empty(BATCH_TICKS, dtype=np.int64)  # log times, ns
         self._seconds = np.empty(BATCH_TICKS)  # the same, as the simulator's times
@@ -134,6 +138,22 @@ class McapLogger(LeafSystem):
         self._pending = row + 1
         if self._pending == self.batch_ticks:
             self.WritePending()
+
+    def RecordMany(self, t: np.ndarray, values: np.ndarray) -> None:
+        """:meth:`Record` of every row of ``values`` (ticks, every channel's size) at the times ``t`` s,
+        the batches written where ticks recorded one by one would write them."""
+        start, count = 0, len(t)
+        while start < count:
+            row = self._pending
+            take = min(self.batch_ticks - row, count - start)
+            stop = start + take
+            self._seconds[row : row + take] = t[start:stop]
+            self._times[row : row + take] = [round(t_k * 1e9) for t_k in t[start:stop].tolist()]
+            self._batch[row : row + take] = values[start:stop]
+            self._pending = row + take
+            start = stop
+            if self._pending == self.batch_ticks:
+                self.WritePending()
 
     def Batch(self, ticks: int) -> None:
         """Lets up to ``ticks`` ticks (at most ``BATCH_TICKS``) wait to be written together, for an
@@ -170,8 +190,8 @@ class McapLogger(LeafSystem):
             batch = self._batch[:count].copy()
             self._kept.append(batch)
             encoded = [
-                (channel.log, self._codecs[name].Encode(batch[:, self._parts[name]], stamps))
-                for name, channel in self._channels.items()
+                (self._writes[name], self._codecs[name].Encode(batch[:, self._parts[name]], stamps))
+                for name in self._channels
             ]
         later, i = self._later, 0
         for k, log_time in enumerate(times):
@@ -181,7 +201,7 @@ class McapLogger(LeafSystem):
                 i += 1
             self._Tell(log_time)
             for log, messages in encoded:
-                log(messages[k], log_time=log_time)
+                log(messages[k], log_time, None)
         last = times[-1] if times else -1
         while i < len(later) and (everything or later[i][0] <= last):
             self._Tell(later[i][0])
@@ -193,6 +213,17 @@ class McapLogger(LeafSystem):
         if self.on_time is not None and log_time > self._told:
             self._told = log_time
             self.on_time(log_time)
+
+
+def _BytesLog(channel: foxglove.Channel) -> Callable[[bytes, int, int | None], None]:
+    """``channel``'s write of one message's bytes, ``(message, log time in ns, sink id or None)``: the
+    SDK's own channel's where the channel has one (``Channel.base.log``, typed in foxglove-sdk's stubs),
+    without the wrapper's checks of a message that is always bytes (1.0 against 1.6 µs a message;
+    173 000 messages in the case study's plan)."""
+    base = getattr(channel, "base", None)
+    if base is not None and callable(getattr(base, "log", None)):
+        return base.log
+    return lambda message, log_time, sink_id: channel.log(message, log_time=log_time, sink_id=sink_id)
 
 
 def OpenMcapLog(

@@ -250,13 +250,22 @@ def _Replay(handles: TrackingHandles, log: TrackingLog, run_log: RunLog | None, 
     if scene is not None:
         scene.PublishStatic(0.0)
     next_flush = FLUSH_INTERVAL_S
-    for k, t_k in enumerate(t.tolist()):
-        sink.Record(t_k, values[k])
+    # The ticks between two events (the scene's, a flush's) recorded at once: the same calls in the same
+    # order as one by one.
+    count, times = len(t), t.tolist()
+    every = [tf_ticks] if scene is not None else []
+    every += [step_ticks] if run_log is not None else []
+    events = sorted({k for period in every for k in range(0, count, period)})
+    start = 0
+    for k in events:
+        sink.RecordMany(t[start : k + 1], values[start : k + 1])
+        start, t_k = k + 1, times[k]
         if scene is not None and k % tf_ticks == 0:
             scene.Publish(t_k, robot.BodyPoses(q[k]), pca[k, p_ref_star], bool(on[k, 0] > 0.5))
         if run_log is not None and k % step_ticks == 0 and k > 0 and t_k >= next_flush - 1e-9:
             run_log.Flush()
             next_flush += FLUSH_INTERVAL_S
+    sink.RecordMany(t[start:], values[start:])
 
 
 def CompiledMainLoop(handles: TrackingHandles, x: dict[str, np.ndarray]) -> CompiledTicks | None:
