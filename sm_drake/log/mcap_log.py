@@ -43,9 +43,9 @@ from sm_drake.log.protobuf_rows import RowCodec
 BATCH_TICKS = 200  # ticks serialised together (0.1 s at 0.5 ms)
 # zstd without extra threads: on 2 cores, compression threads slow the
 # simulation's own thread more than they save (measured: 6.6 s against 7.0 s).
-# At zstd's level 1: the case study's plan writes its 40 MB of messages in 0.42 s against 0.72 at the
-# SDK's default level, for a file 5 % larger (15.7 against 15.0 MB); the online run 3.30 against 3.42 s
-# (2026-12-24, medians of 3; BENCHMARKS.md, "The compiled Main Loop").
+# At zstd's level 1: the case study's plan with its 40 MB of messages 0.42-0.43 s against 0.48-0.72 s at
+# the SDK's default level, for a file 5 % larger (15.7 against 15.0 MB); the online run 3.30 against
+# 3.42 s (2026-12-24, medians of 3 alternating, twice for the plan; BENCHMARKS.md, "The compiled Main Loop").
 WRITE_OPTIONS = dict(compression_threads=0, compression_level=1)
 
 
