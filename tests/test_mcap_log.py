@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import logging
 import re
 
 import numpy as np
@@ -565,3 +566,14 @@ def test_the_sink_alone_writes_every_tick_and_keeps_each_simulator_s_rows_apart(
     assert len(times) == 2 * 252
     ticks = np.round(np.asarray(times, dtype=float) / 500_000).astype(int)  # log times in ns
     assert sorted(ticks.tolist()) == sorted(2 * list(range(252)))
+
+
+def test_a_second_logged_run_in_one_process_gives_no_notice_of_its_twin_channels(tmp_path, caplog):
+    # Each static topic has a channel for the file and a twin for the live view (docs/log.md); the
+    # SDK's notice of a second channel on one topic, which it gives once a log has been opened in the
+    # process, is not the user's to read.
+    scenario = LoadScenario(overrides=["simulation.duration_max=0.05", "simulation.trap_time=0"])
+    with caplog.at_level(logging.INFO):
+        for run in range(2):
+            simulate(scenario, offline=True, log_path=tmp_path / f"{run}.mcap")
+    assert [r.getMessage() for r in caplog.records if r.name.startswith("foxglove")] == []

@@ -22,6 +22,7 @@ after a seek and for a live client joining late (docs/log.md).
 
 from __future__ import annotations
 
+import logging
 import re
 from collections.abc import Sequence
 from xml.etree import ElementTree
@@ -153,8 +154,7 @@ class SceneLogger(LeafSystem):
             description = orjson.dumps({"data": robot_description})
             static_topics.append((lambda **kw: _DescriptionChannel(context, **kw), description))
         self._statics = [
-            (make(), make(metadata=LIVE_TWIN) if sink is not None else None, message)
-            for make, message in static_topics
+            (make(), _Twin(make) if sink is not None else None, message) for make, message in static_topics
         ]
         if sink is not None:  # each of these topics once in the file, again and again live
             sink.file_only |= {file.id() for file, _, _ in self._statics}
@@ -291,6 +291,24 @@ def _ChainEdges(plant, instance) -> list[tuple[str, str, int | None, int]]:
         else:
             edges.append(("world", body.name(), None, index))
     return edges
+
+
+class _TwinNotice(logging.Filter):
+    """Drops the SDK's notice of a second channel on one topic (its logger ``foxglove.context``, which
+    says it once a log has been opened in the process): a static topic's live twin is one by design."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "already exists in this context" not in record.getMessage()
+
+
+def _Twin(make):
+    """The live view's channel of a static topic (``make(metadata=LIVE_TWIN)``), its SDK notice left out."""
+    sdk_log, notice = logging.getLogger("foxglove.context"), _TwinNotice()
+    sdk_log.addFilter(notice)
+    try:
+        return make(metadata=LIVE_TWIN)
+    finally:
+        sdk_log.removeFilter(notice)
 
 
 def _DescriptionChannel(
