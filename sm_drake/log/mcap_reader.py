@@ -63,7 +63,8 @@ def ReadSignalLog(path: str | Path, topics: list[str] | None = None, *, first: b
             summary = reader.get_summary()
             if first or summary is None or not summary.chunk_indexes:
                 read = _ReadByMessage(reader, summary, topics, first=first)
-            else:  # the whole log, the chunks in bulk: the library's reader costs seconds per message
+            else:  # the whole log, the chunks in bulk (the library's reader makes an object of every
+                # record: seconds for a whole log)
                 read = ReadChunkedMessages(f, summary, topics)
         has_scene = any(topic in ("/tf", "/scene", "/scene/static") for topic in read)
         units = {topic: _Units(messages.channel.metadata.get("units")) for topic, messages in read.items()}

@@ -11,7 +11,7 @@ calls each block's ``CalcSignals`` and ``NextState`` (the very methods its
 LeafSystem callbacks call) in the order of the Main Loop, with the wiring of
 :func:`sm_drake.diagram.AddTrackingControl`, writing every signal of every
 tick into arrays. It then hands the rows to the diagram's log sinks as their
-publish events would (:meth:`McapLogger.Record`, :meth:`SceneLogger.Publish`).
+publish events would (:meth:`McapLogger.RecordMany`, :meth:`SceneLogger.Publish`).
 The result and the log are ``simulate(scenario, offline=True)``'s, bit for
 bit: the same ticks, signals, messages and errors (tests/test_main_loop.py).
 

@@ -12,8 +12,8 @@ whether this log shows it, within the tolerances of ``sm_drake.run.summary``
 
 from __future__ import annotations
 
+import functools
 import html
-from functools import partial
 from pathlib import Path
 
 import matplotlib
@@ -452,7 +452,7 @@ def DrawFigures(log_path: str | Path, out_dir: str | Path, *, fork: bool | None 
     # Figs. 12 to 5, the last first: they have the most panels (Figs. 9, 10, 12 cost the most), so the
     # two processes end on small ones, about together.
     last_first, captions = InTwoProcesses(
-        [partial(draw, log, out) for draw, *_ in reversed(FIGURES)],
+        [functools.partial(draw, log, out) for draw, *_ in reversed(FIGURES)],
         lambda: [_caption(log, label, shows, claim, check) for _, label, shows, claim, check in FIGURES],
         fork=fork,
     )
